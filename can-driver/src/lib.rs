@@ -1,0 +1,24 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod busload;
+pub mod errors;
+pub mod frame;
+pub mod ids;
+pub mod monitor;
+pub mod protocol;
+pub mod sequence;
+pub mod transport;
+
+pub use busload::{BusLoadConfig, BusLoadReport, bus_load};
+pub use errors::{Error, ErrorKind};
+pub use frame::{Frame, ReceiveFilter};
+pub use ids::{AxisIndex, AxisMask, CanId, MAX_AXES, MessageKind, NodeId};
+pub use monitor::{MonitorOptions, MonitorSummary, monitor_iface};
+pub use protocol::Message;
+pub use sequence::{SeqStats, SeqStatus, SequenceTracker};
+pub use transport::inproc::{BusConfig, BusEndpoint, BusStats, InProcessBus};
+pub use transport::socket::{FdMode, SocketCanConfig, SocketCanTransport};
+pub use transport::{
+    BusError, BusErrorKind, Clock, ManualClock, MonotonicClock, Received, RxEvent, Transport,
+};

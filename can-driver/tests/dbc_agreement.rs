@@ -1,0 +1,799 @@
+//! Keeps `flexstage.dbc` (the published spec) and the Rust codec in agreement.
+//!
+//! The test packs and unpacks signals *generically* from the parsed DBC (start bit,
+//! length, byte order, signedness, factor, offset, multiplexing) and compares:
+//!
+//! * Rust → DBC: random Rust messages are encoded by the crate and every DBC signal is
+//!   read back from the bytes; the values must equal the message's fields (in SI units,
+//!   converted from the DBC unit) within one LSB, and bytes no signal covers must be 0.
+//! * DBC → Rust: random raw values inside each signal's DBC range (and value table) are
+//!   packed by the DBC description; the crate must decode the frame and give the same
+//!   values. A raw value one step beyond the DBC range must be refused.
+//! * The set of ids (and names) is the same on both sides.
+//!
+//! The only protocol knowledge here is the mapping from DBC signal names to Rust
+//! fields, and two cross-signal validity rules that the DBC states in its comments.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use can_dbc::{ByteOrder, Dbc, MessageId, MultiplexIndicator, NumericValue, Signal, ValueType};
+use can_driver::protocol::*;
+use can_driver::{AxisIndex, AxisMask, CanId, Frame, MAX_AXES, Message, MessageKind, NodeId};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+const DBC_TEXT: &str = include_str!("../flexstage.dbc");
+const ROUNDS: usize = 2_000;
+
+fn dbc() -> Dbc {
+    Dbc::try_from(DBC_TEXT).expect("flexstage.dbc parses with can-dbc")
+}
+
+// ---------------------------------------------------------------- generic DBC codec
+
+/// Absolute bit positions of a signal, least significant bit first.
+fn bit_positions(s: &Signal) -> Vec<usize> {
+    let len = s.size as usize;
+    let start = s.start_bit as usize;
+    match s.byte_order {
+        ByteOrder::LittleEndian => (start..start + len).collect(),
+        ByteOrder::BigEndian => {
+            // Start bit is the MSB in the DBC "sawtooth" numbering.
+            let mut msb_first = Vec::with_capacity(len);
+            let mut pos = start;
+            for _ in 0..len {
+                msb_first.push(pos);
+                pos = if pos.is_multiple_of(8) {
+                    pos + 15
+                } else {
+                    pos - 1
+                };
+            }
+            msb_first.reverse();
+            msb_first
+        }
+    }
+}
+
+fn extract_raw(data: &[u8], s: &Signal) -> i64 {
+    let mut v: u64 = 0;
+    for (k, pos) in bit_positions(s).into_iter().enumerate() {
+        let bit = (data[pos / 8] >> (pos % 8)) & 1;
+        v |= u64::from(bit) << k;
+    }
+    match s.value_type {
+        ValueType::Unsigned => v as i64,
+        ValueType::Signed => {
+            let shift = 64 - s.size;
+            ((v << shift) as i64) >> shift
+        }
+    }
+}
+
+fn insert_raw(data: &mut [u8], s: &Signal, raw: i64) {
+    let v = raw as u64;
+    for (k, pos) in bit_positions(s).into_iter().enumerate() {
+        let bit = ((v >> k) & 1) as u8;
+        data[pos / 8] = (data[pos / 8] & !(1 << (pos % 8))) | (bit << (pos % 8));
+    }
+}
+
+fn num(v: &NumericValue) -> f64 {
+    match v {
+        NumericValue::Uint(u) => *u as f64,
+        NumericValue::Int(i) => *i as f64,
+        NumericValue::Double(d) => *d,
+    }
+}
+
+/// Factor from the DBC unit to SI.
+fn si_factor(unit: &str) -> f64 {
+    match unit {
+        "" | "V" | "Hz" | "V/s" => 1.0,
+        "nm" => 1e-9,
+        "us" => 1e-6,
+        "ms" => 1e-3,
+        other => panic!("DBC unit {other:?} unknown to this test"),
+    }
+}
+
+fn physical_si(s: &Signal, raw: i64) -> f64 {
+    (raw as f64 * s.factor + s.offset) * si_factor(&s.unit)
+}
+
+fn lsb_si(s: &Signal) -> f64 {
+    s.factor.abs() * si_factor(&s.unit)
+}
+
+fn raw_range(s: &Signal) -> (i64, i64) {
+    let lo = ((num(&s.min) - s.offset) / s.factor).round() as i64;
+    let hi = ((num(&s.max) - s.offset) / s.factor).round() as i64;
+    (lo.min(hi), lo.max(hi))
+}
+
+fn bit_range(s: &Signal) -> (i64, i64) {
+    match s.value_type {
+        ValueType::Unsigned => (0, ((1u128 << s.size) - 1) as i64),
+        ValueType::Signed => (-(1i64 << (s.size - 1)), (1i64 << (s.size - 1)) - 1),
+    }
+}
+
+struct DbcMessage<'a> {
+    msg: &'a can_dbc::Message,
+    fd: bool,
+}
+
+fn messages(db: &Dbc) -> Vec<DbcMessage<'_>> {
+    db.messages
+        .iter()
+        .map(|m| {
+            let fd = matches!(
+                db.message_attribute(m.id, "VFrameFormat"),
+                Some(can_dbc::AttributeValue::Uint(14 | 15))
+                    | Some(can_dbc::AttributeValue::Int(14 | 15))
+            );
+            DbcMessage { msg: m, fd }
+        })
+        .collect()
+}
+
+fn mux_signal(m: &can_dbc::Message) -> Option<&Signal> {
+    m.signals
+        .iter()
+        .find(|s| s.multiplexer_indicator == MultiplexIndicator::Multiplexor)
+}
+
+/// Signals that apply for the multiplexor value `mux`.
+fn active(m: &can_dbc::Message, mux: Option<i64>) -> Vec<&Signal> {
+    m.signals
+        .iter()
+        .filter(|s| match s.multiplexer_indicator {
+            MultiplexIndicator::MultiplexedSignal(v) => Some(v as i64) == mux,
+            _ => true,
+        })
+        .collect()
+}
+
+fn unpack(m: &can_dbc::Message, data: &[u8]) -> BTreeMap<String, (f64, f64)> {
+    let mux = mux_signal(m).map(|s| extract_raw(data, s));
+    active(m, mux)
+        .into_iter()
+        .map(|s| {
+            let raw = extract_raw(data, s);
+            (s.name.clone(), (physical_si(s, raw), lsb_si(s)))
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------- Rust side
+
+const STATUS_BITS: [(&str, u8); 8] = [
+    ("SensorValid", AxisStatus::SENSOR_VALID),
+    ("OutputEnabled", AxisStatus::OUTPUT_ENABLED),
+    ("VoltageLimit", AxisStatus::VOLTAGE_LIMIT),
+    ("SlewLimit", AxisStatus::SLEW_LIMIT),
+    ("SensorOverrange", AxisStatus::SENSOR_OVERRANGE),
+    ("AxisFault", AxisStatus::AXIS_FAULT),
+    ("SafeStop", AxisStatus::SAFE_STOP),
+    ("WatchdogExpired", AxisStatus::WATCHDOG_EXPIRED),
+];
+
+const ERR_BITS: [(&str, u8); 7] = [
+    ("ErrGeneric", ErrorRegister::GENERIC),
+    ("ErrCurrent", ErrorRegister::CURRENT),
+    ("ErrVoltage", ErrorRegister::VOLTAGE),
+    ("ErrTemperature", ErrorRegister::TEMPERATURE),
+    ("ErrCommunication", ErrorRegister::COMMUNICATION),
+    ("ErrDeviceProfile", ErrorRegister::DEVICE_PROFILE),
+    ("ErrManufacturer", ErrorRegister::MANUFACTURER),
+];
+
+fn flag(bits: u8, mask: u8) -> f64 {
+    f64::from(u8::from(bits & mask != 0))
+}
+
+/// The message's fields by DBC signal name, in SI units.
+fn rust_signals(m: &Message) -> BTreeMap<String, f64> {
+    let mut out = BTreeMap::new();
+    let mut put = |k: &str, v: f64| {
+        out.insert(k.to_owned(), v);
+    };
+    let axis_or_node = |a: Option<AxisIndex>| a.map_or(255.0, |a| f64::from(a.get()));
+    match m {
+        Message::Nmt(n) => {
+            put("Command", f64::from(n.command as u8));
+            put("Node", n.target.map_or(0.0, |n| f64::from(n.get())));
+        }
+        Message::Sync(s) => put("Cycle", f64::from(s.cycle)),
+        Message::Emergency(e) => {
+            put("Code", f64::from(e.code.0));
+            for (name, b) in ERR_BITS {
+                put(name, flag(e.error_register.bits(), b));
+            }
+            put("Axis", axis_or_node(e.axis));
+            put("Data", f64::from(e.data));
+        }
+        Message::AxisReading(r) => {
+            put("Axis", f64::from(r.axis.get()));
+            put("Seq", f64::from(r.seq));
+            for (name, b) in STATUS_BITS {
+                put(name, flag(r.status.bits(), b));
+            }
+            put("AppliedSeq", f64::from(r.applied_seq));
+            put("Position", r.position_m);
+        }
+        Message::AxisCommand(c) => {
+            put("Axis", f64::from(c.axis.get()));
+            put("Seq", f64::from(c.seq));
+            put("Voltage", c.voltage_v);
+        }
+        Message::PackedReadings(p) => {
+            put("Seq", f64::from(p.seq));
+            put("AppliedSeq", f64::from(p.applied_seq));
+            let mut mask = 0u8;
+            for i in 0..MAX_AXES {
+                let (bits, pos) = match p.samples[i] {
+                    Some(s) => {
+                        mask |= 1 << i;
+                        (s.status.bits(), s.position_m)
+                    }
+                    None => (0, 0.0),
+                };
+                for (name, b) in STATUS_BITS {
+                    put(&format!("{name}_{i}"), flag(bits, b));
+                }
+                put(&format!("Position_{i}"), pos);
+            }
+            put("AxisMask", f64::from(mask));
+        }
+        Message::PackedCommands(p) => {
+            put("Seq", f64::from(p.seq));
+            let mut mask = 0u8;
+            for i in 0..MAX_AXES {
+                if p.voltages_v[i].is_some() {
+                    mask |= 1 << i;
+                }
+                put(&format!("Voltage_{i}"), p.voltages_v[i].unwrap_or(0.0));
+            }
+            put("AxisMask", f64::from(mask));
+        }
+        Message::Control(c) => {
+            put("Request", f64::from(c.request as u8));
+            put("AxisMask", f64::from(c.axes.bits()));
+            put("Token", f64::from(c.token));
+        }
+        Message::ConfigWrite(w) => {
+            put("Param", f64::from(w.parameter.id()));
+            put("Axis", axis_or_node(w.parameter.axis()));
+            put("Token", f64::from(w.token));
+            put(w.parameter.name(), w.parameter.value());
+        }
+        Message::ConfigAck(a) => {
+            put("Param", f64::from(a.parameter.id()));
+            put("Axis", axis_or_node(a.parameter.axis()));
+            put("Token", f64::from(a.token));
+            put("Status", f64::from(a.status as u8));
+            put(a.parameter.name(), a.parameter.value());
+        }
+        Message::Heartbeat(h) => {
+            put("State", f64::from(h.state as u8));
+            put("Counter", f64::from(h.counter));
+            put("Enabled", f64::from(h.enabled.bits()));
+            for (name, b) in ERR_BITS {
+                put(name, flag(h.error_register.bits(), b));
+            }
+        }
+        other => panic!("message kind {:?} not mapped in this test", other.kind()),
+    }
+    out
+}
+
+fn random_axis(rng: &mut StdRng) -> AxisIndex {
+    AxisIndex::new(rng.random_range(0..MAX_AXES as u8)).unwrap()
+}
+
+fn random_err(rng: &mut StdRng) -> ErrorRegister {
+    ErrorRegister::new(rng.random::<u8>() & !0x40).unwrap()
+}
+
+fn random_parameter(rng: &mut StdRng) -> Parameter {
+    let axis = random_axis(rng);
+    let v = |rng: &mut StdRng| rng.random_range(-500.0..=500.0);
+    let rate = |rng: &mut StdRng| rng.random_range(0.01..=1e7);
+    match rng.random_range(1..=9) {
+        1 => Parameter::LoopRate {
+            rate_hz: f64::from(rng.random_range(1..=100_000u32)),
+        },
+        2 => Parameter::CommandWatchdog {
+            timeout_s: rng.random_range(100e-6..=10.0),
+        },
+        3 => Parameter::HeartbeatPeriod {
+            period_s: rng.random_range(1e-3..=60.0),
+        },
+        4 => Parameter::HeartbeatTimeout {
+            timeout_s: rng.random_range(1e-3..=60.0),
+        },
+        5 => Parameter::VoltageMin {
+            axis,
+            voltage_v: v(rng),
+        },
+        6 => Parameter::VoltageMax {
+            axis,
+            voltage_v: v(rng),
+        },
+        7 => Parameter::SlewLimit {
+            axis,
+            rate_v_per_s: rate(rng),
+        },
+        8 => Parameter::SafeStopRamp {
+            axis,
+            rate_v_per_s: rate(rng),
+        },
+        _ => Parameter::RestVoltage {
+            axis,
+            voltage_v: v(rng),
+        },
+    }
+}
+
+fn random_message(kind: MessageKind, rng: &mut StdRng) -> Message {
+    let node = NodeId::DEFAULT;
+    let pos = |rng: &mut StdRng| rng.random_range(-2.147e-3..=2.147e-3);
+    let volt = |rng: &mut StdRng| rng.random_range(-500.0..=500.0);
+    match kind {
+        MessageKind::Nmt => Message::Nmt(Nmt {
+            command: [
+                NmtCommand::Start,
+                NmtCommand::Stop,
+                NmtCommand::EnterPreOperational,
+                NmtCommand::ResetNode,
+                NmtCommand::ResetCommunication,
+            ][rng.random_range(0..5)],
+            target: NodeId::new(rng.random_range(0..=127)),
+        }),
+        MessageKind::Sync => Message::Sync(Sync {
+            cycle: rng.random(),
+        }),
+        MessageKind::Emergency => Message::Emergency(Emergency {
+            node,
+            code: FaultCode(rng.random()),
+            error_register: random_err(rng),
+            axis: rng.random_bool(0.8).then(|| random_axis(rng)),
+            data: rng.random(),
+        }),
+        MessageKind::AxisReading => Message::AxisReading(AxisReading {
+            node,
+            axis: random_axis(rng),
+            seq: rng.random(),
+            status: AxisStatus::from_bits(rng.random()),
+            applied_seq: rng.random(),
+            position_m: pos(rng),
+        }),
+        MessageKind::AxisCommand => Message::AxisCommand(AxisCommand {
+            node,
+            axis: random_axis(rng),
+            seq: rng.random(),
+            voltage_v: volt(rng),
+        }),
+        MessageKind::PackedReadings => {
+            let mut samples = [None; MAX_AXES];
+            for s in &mut samples {
+                if rng.random_bool(0.7) {
+                    *s = Some(AxisSample {
+                        status: AxisStatus::from_bits(rng.random()),
+                        position_m: pos(rng),
+                    });
+                }
+            }
+            Message::PackedReadings(PackedReadings {
+                node,
+                seq: rng.random(),
+                applied_seq: rng.random(),
+                samples,
+            })
+        }
+        MessageKind::PackedCommands => {
+            let mut voltages_v = [None; MAX_AXES];
+            for v in &mut voltages_v {
+                if rng.random_bool(0.7) {
+                    *v = Some(volt(rng));
+                }
+            }
+            Message::PackedCommands(PackedCommands {
+                node,
+                seq: rng.random(),
+                voltages_v,
+            })
+        }
+        MessageKind::Control => Message::Control(Control {
+            node,
+            request: [
+                ControlRequest::Enable,
+                ControlRequest::Disable,
+                ControlRequest::SafeStop,
+                ControlRequest::FaultReset,
+            ][rng.random_range(0..4)],
+            axes: AxisMask::new(rng.random_range(0..64)).unwrap(),
+            token: rng.random(),
+        }),
+        MessageKind::ConfigWrite => Message::ConfigWrite(ConfigWrite {
+            node,
+            token: rng.random(),
+            parameter: random_parameter(rng),
+        }),
+        MessageKind::ConfigAck => Message::ConfigAck(ConfigAck {
+            node,
+            token: rng.random(),
+            status: [
+                AckStatus::Accepted,
+                AckStatus::OutOfRange,
+                AckStatus::WrongState,
+                AckStatus::Rejected,
+            ][rng.random_range(0..4)],
+            parameter: random_parameter(rng),
+        }),
+        MessageKind::Heartbeat => Message::Heartbeat(Heartbeat {
+            node,
+            state: [
+                NodeState::Boot,
+                NodeState::Stopped,
+                NodeState::Operational,
+                NodeState::Fault,
+                NodeState::PreOperational,
+            ][rng.random_range(0..5)],
+            counter: rng.random(),
+            enabled: AxisMask::new(rng.random_range(0..64)).unwrap(),
+            error_register: random_err(rng),
+        }),
+        other => panic!("message kind {other:?} not generated by this test"),
+    }
+}
+
+fn assert_same(
+    context: &str,
+    dbc_vals: &BTreeMap<String, (f64, f64)>,
+    rust_vals: &BTreeMap<String, f64>,
+) {
+    let dk: BTreeSet<_> = dbc_vals.keys().collect();
+    let rk: BTreeSet<_> = rust_vals.keys().collect();
+    assert_eq!(dk, rk, "{context}: DBC signals vs Rust fields");
+    for (name, (dv, lsb)) in dbc_vals {
+        let rv = rust_vals[name];
+        // Within one LSB (plus f64 round-off on large magnitudes).
+        let tol = lsb * 1.000_001 + rv.abs() * 1e-12;
+        assert!(
+            (dv - rv).abs() <= tol,
+            "{context}: signal {name}: DBC {dv} vs Rust {rv} (LSB {lsb})"
+        );
+    }
+}
+
+fn covered_bits(m: &can_dbc::Message, mux: Option<i64>) -> BTreeSet<usize> {
+    active(m, mux).into_iter().flat_map(bit_positions).collect()
+}
+
+// ---------------------------------------------------------------- tests
+
+#[test]
+fn ids_and_names_agree_both_ways() {
+    let db = dbc();
+    let dbc_ids: BTreeMap<u32, (String, u64, bool)> = messages(&db)
+        .iter()
+        .map(|m| {
+            let MessageId::Standard(id) = m.msg.id else {
+                panic!("{} has an extended id", m.msg.name)
+            };
+            (u32::from(id), (m.msg.name.clone(), m.msg.size, m.fd))
+        })
+        .collect();
+    let rust_ids: BTreeMap<u32, (String, u64, bool)> = MessageKind::ALL
+        .iter()
+        .map(|k| {
+            (
+                k.can_id(NodeId::DEFAULT).raw(),
+                (k.name().to_owned(), k.data_len() as u64, k.is_fd()),
+            )
+        })
+        .collect();
+    assert_eq!(dbc_ids, rust_ids);
+}
+
+#[test]
+fn rust_encoding_reads_back_through_the_dbc() {
+    let db = dbc();
+    let msgs = messages(&db);
+    let mut rng = StdRng::seed_from_u64(0xF1E5_57A6);
+    let mut checked = 0usize;
+    for kind in MessageKind::ALL {
+        let dm = msgs
+            .iter()
+            .find(|m| m.msg.name == kind.name())
+            .expect("message in DBC");
+        for _ in 0..ROUNDS {
+            let m = random_message(kind, &mut rng);
+            let f = m.encode().unwrap_or_else(|e| panic!("{m:?}: {e}"));
+            assert_eq!(f.len() as u64, dm.msg.size, "{}", kind.name());
+            assert_eq!(f.is_fd(), dm.fd, "{}", kind.name());
+            let vals = unpack(dm.msg, f.data());
+            assert_same(kind.name(), &vals, &rust_signals(&m));
+            // Bytes that no active signal covers are reserved: zero.
+            let mux = mux_signal(dm.msg).map(|s| extract_raw(f.data(), s));
+            let covered = covered_bits(dm.msg, mux);
+            for bit in 0..f.len() * 8 {
+                if !covered.contains(&bit) {
+                    assert_eq!(
+                        (f.data()[bit / 8] >> (bit % 8)) & 1,
+                        0,
+                        "{}: uncovered bit {bit} set",
+                        kind.name()
+                    );
+                }
+            }
+            checked += 1;
+        }
+    }
+    println!("Rust -> DBC: {checked} random messages agree");
+}
+
+/// The value table of a signal, if it has one (then only those values are valid).
+fn table(db: &Dbc, id: MessageId, s: &Signal) -> Option<Vec<i64>> {
+    db.value_descriptions_for_signal(id, &s.name)
+        .map(|v| v.iter().map(|d| d.id).collect())
+}
+
+fn random_raw(db: &Dbc, id: MessageId, s: &Signal, rng: &mut StdRng) -> i64 {
+    if let Some(t) = table(db, id, s) {
+        return t[rng.random_range(0..t.len())];
+    }
+    let (lo, hi) = raw_range(s);
+    match rng.random_range(0..10) {
+        0 => lo,
+        1 => hi,
+        _ => rng.random_range(lo..=hi),
+    }
+}
+
+/// Packs random valid raw values for every signal of `m`, following the two
+/// cross-signal rules the DBC comments state.
+fn random_dbc_frame(
+    db: &Dbc,
+    m: &can_dbc::Message,
+    rng: &mut StdRng,
+) -> (Vec<u8>, BTreeMap<String, i64>) {
+    let mut data = vec![0u8; m.size as usize];
+    let mux_sig = mux_signal(m);
+    let mux = mux_sig.map(|s| random_raw(db, m.id, s, rng));
+    let mut raws = BTreeMap::new();
+    for s in active(m, mux) {
+        let raw = if Some(s) == mux_sig {
+            mux.unwrap_or(0)
+        } else {
+            random_raw(db, m.id, s, rng)
+        };
+        raws.insert(s.name.clone(), raw);
+    }
+    // Rule 1 (PACKED_*): signals of axis i are 0 unless AxisMask bit i is set.
+    if let Some(&mask) = raws.get("AxisMask")
+        && m.name.starts_with("PACKED_")
+    {
+        for (name, raw) in raws.iter_mut() {
+            if let Some((_, i)) = name.rsplit_once('_')
+                && let Ok(i) = i.parse::<u32>()
+                && mask & (1 << i) == 0
+            {
+                *raw = 0;
+            }
+        }
+    }
+    // Rule 2 (CONFIG_*): Axis is 255 for node parameters 1-4 and 0-5 otherwise.
+    if let (Some(p), Some(axis)) = (mux, raws.get_mut("Axis"))
+        && m.name.starts_with("CONFIG_")
+    {
+        *axis = if p <= 4 { 255 } else { rng.random_range(0..6) };
+    }
+    for s in active(m, mux) {
+        insert_raw(&mut data, s, raws[&s.name]);
+    }
+    (data, raws)
+}
+
+fn frame_for(dm: &DbcMessage<'_>, data: &[u8]) -> Frame {
+    let MessageId::Standard(id) = dm.msg.id else {
+        panic!()
+    };
+    let id = CanId::standard(id).unwrap();
+    if dm.fd {
+        Frame::new_fd(id, data, true).unwrap()
+    } else {
+        Frame::new(id, data).unwrap()
+    }
+}
+
+#[test]
+fn dbc_packing_decodes_in_rust() {
+    let db = dbc();
+    let mut rng = StdRng::seed_from_u64(0xDBC0_0001);
+    let mut checked = 0usize;
+    for dm in messages(&db) {
+        for _ in 0..ROUNDS {
+            let (data, _) = random_dbc_frame(&db, dm.msg, &mut rng);
+            let f = frame_for(&dm, &data);
+            let m = Message::decode(&f)
+                .unwrap_or_else(|e| panic!("{}: {f} refused by Rust: {e}", dm.msg.name));
+            assert_eq!(m.kind().name(), dm.msg.name);
+            assert_same(&dm.msg.name, &unpack(dm.msg, &data), &rust_signals(&m));
+            // And the Rust encoding of what it decoded is the same bytes.
+            assert_eq!(m.encode().unwrap(), f, "{}", dm.msg.name);
+            checked += 1;
+        }
+    }
+    println!("DBC -> Rust: {checked} random frames agree");
+}
+
+#[test]
+fn one_step_beyond_the_dbc_range_is_refused() {
+    let db = dbc();
+    let mut rng = StdRng::seed_from_u64(7);
+    let mut checked = 0usize;
+    for dm in messages(&db) {
+        for s in &dm.msg.signals {
+            let (lo, hi) = raw_range(s);
+            let (blo, bhi) = bit_range(s);
+            for beyond in [lo.checked_sub(1), hi.checked_add(1)].into_iter().flatten() {
+                if beyond < blo || beyond > bhi {
+                    continue;
+                }
+                // Keep the frame valid except for this one signal.
+                for _ in 0..20 {
+                    let (mut data, raws) = random_dbc_frame(&db, dm.msg, &mut rng);
+                    if !raws.contains_key(&s.name) {
+                        continue;
+                    }
+                    if s.name == "AxisMask"
+                        || s.name.ends_with(char::is_numeric)
+                            && dm.msg.name.starts_with("PACKED_")
+                            && raws["AxisMask"] != 0x3F
+                    {
+                        // Per-axis signals only count when their axis is present.
+                        continue;
+                    }
+                    insert_raw(&mut data, s, beyond);
+                    let f = frame_for(&dm, &data);
+                    assert!(
+                        Message::decode(&f).is_err(),
+                        "{}.{} = raw {beyond} (DBC range {lo}..={hi}) was accepted",
+                        dm.msg.name,
+                        s.name
+                    );
+                    checked += 1;
+                    break;
+                }
+            }
+        }
+    }
+    assert!(checked > 20, "{checked}");
+    println!("{checked} out-of-range signal values refused");
+}
+
+#[test]
+fn enum_names_agree() {
+    let db = dbc();
+    let norm = |s: &str| s.replace('-', "_").to_lowercase();
+    let lookup = |msg: &str, sig: &str, raw: i64| -> String {
+        let m = db.messages.iter().find(|m| m.name == msg).unwrap();
+        let d = db.value_descriptions_for_signal(m.id, sig).unwrap();
+        d.iter().find(|d| d.id == raw).unwrap().description.clone()
+    };
+    for s in [
+        NodeState::Boot,
+        NodeState::Stopped,
+        NodeState::Operational,
+        NodeState::Fault,
+        NodeState::PreOperational,
+    ] {
+        assert_eq!(lookup("HEARTBEAT", "State", s as i64), norm(s.name()));
+    }
+    for r in [
+        ControlRequest::Enable,
+        ControlRequest::Disable,
+        ControlRequest::SafeStop,
+        ControlRequest::FaultReset,
+    ] {
+        assert_eq!(lookup("CONTROL", "Request", r as i64), norm(r.name()));
+    }
+    for a in [
+        AckStatus::Accepted,
+        AckStatus::OutOfRange,
+        AckStatus::WrongState,
+        AckStatus::Rejected,
+    ] {
+        assert_eq!(lookup("CONFIG_ACK", "Status", a as i64), norm(a.name()));
+    }
+    let mut rng = StdRng::seed_from_u64(1);
+    for _ in 0..200 {
+        let p = random_parameter(&mut rng);
+        assert_eq!(lookup("CONFIG_WRITE", "Param", i64::from(p.id())), p.name());
+    }
+}
+
+#[test]
+fn dbc_documents_every_message_and_signal() {
+    let db = dbc();
+    for m in &db.messages {
+        assert!(
+            db.message_comment(m.id).is_some_and(|c| !c.is_empty()),
+            "{} has no comment",
+            m.name
+        );
+        for s in &m.signals {
+            assert!(
+                db.signal_comment(m.id, &s.name)
+                    .is_some_and(|c| !c.is_empty()),
+                "{}.{} has no comment",
+                m.name,
+                s.name
+            );
+        }
+    }
+    assert!(DBC_TEXT.contains("describes node id 1"));
+}
+
+/// `candump -L … | cantools decode flexstage.dbc` works on frames the crate encodes
+/// (classical and CAN FD). Skipped when python3 with cantools is not installed.
+#[test]
+fn cantools_decodes_candump_lines_of_rust_frames() {
+    use std::io::Write as _;
+    use std::process::{Command, Stdio};
+    let has_cantools = Command::new("python3")
+        .args(["-c", "import cantools"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !has_cantools {
+        println!("skipped: cantools not installed (pip install cantools)");
+        return;
+    }
+    let reading = Message::AxisReading(AxisReading {
+        node: NodeId::DEFAULT,
+        axis: AxisIndex::new(5).unwrap(),
+        seq: 16,
+        status: AxisStatus::from_bits(0x03),
+        applied_seq: 15,
+        position_m: 1.5e-6,
+    });
+    let packed = Message::PackedCommands(PackedCommands {
+        node: NodeId::DEFAULT,
+        seq: 3,
+        voltages_v: [None, Some(-12.5), None, None, None, None],
+    });
+    let input = format!(
+        "(1700000000.000000) vcan0 {}\n(1700000000.000100) vcan0 {}\n",
+        reading.encode().unwrap(),
+        packed.encode().unwrap()
+    );
+    let dbc = concat!(env!("CARGO_MANIFEST_DIR"), "/flexstage.dbc");
+    let mut child = Command::new("python3")
+        .args(["-m", "cantools", "decode", dbc])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(out.status.success());
+    assert!(text.contains("AXIS_READING("), "{text}");
+    assert!(text.contains("Position: 1500.0 nm"), "{text}");
+    assert!(text.contains("SensorValid: 1"), "{text}");
+    assert!(text.contains("PACKED_COMMANDS("), "{text}");
+    assert!(text.contains("Voltage_1: -12.5 V"), "{text}");
+    assert!(text.contains("AxisMask: 2"), "{text}");
+}

@@ -1,0 +1,3 @@
+//! The `flexstage` command line.
+
+pub mod reproduce;

@@ -1,0 +1,174 @@
+//! `flexstage reproduce`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use models::scenario::Scenario;
+
+use crate::reproduce::{LawKind, RunSettings, Summary, output, run, sweep};
+
+/// Arguments of `flexstage reproduce`.
+#[derive(Debug, clap::Args)]
+pub struct ReproduceArgs {
+    /// Scenario file (TOML); default: the embedded models/scenarios/liaw2005.toml.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Which realization of the law to run.
+    #[arg(long, value_enum, default_value = "continuous")]
+    pub law: LawKind,
+    /// Loop rate for the zoh and sampled laws, Hz (default: the scenario's sampled.rate_hz).
+    #[arg(long, value_name = "HZ", value_parser = positive_f64)]
+    pub rate: Option<f64>,
+    /// Transport delay, samples (default: the scenario's sampled.transport_delay_samples).
+    #[arg(long, value_name = "SAMPLES")]
+    pub delay: Option<usize>,
+    /// Sensor noise RMS, m (default: the scenario's sensor.noise_rms_m).
+    #[arg(long = "noise-m", value_name = "RMS", value_parser = non_negative_f64)]
+    pub noise_m: Option<f64>,
+    /// Output directory.
+    #[arg(long, value_name = "DIR", default_value = "out/reproduce")]
+    pub out: PathBuf,
+    /// Also run N plants drawn inside the bounds (12) and report the worst case.
+    #[arg(long, value_name = "N")]
+    pub sweep: Option<usize>,
+    /// Seed of the sweep's draw.
+    #[arg(long, default_value_t = 2005)]
+    pub seed: u64,
+}
+
+fn positive_f64(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|e| format!("{s:?} is not a number: {e}"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be a finite number > 0"))
+    }
+}
+
+fn non_negative_f64(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|e| format!("{s:?} is not a number: {e}"))?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be a finite number >= 0"))
+    }
+}
+
+fn fmt_len(m: f64) -> String {
+    let a = m.abs();
+    if !a.is_finite() {
+        format!("{m}")
+    } else if a >= 1e-6 {
+        format!("{:.3} µm", m * 1e6)
+    } else if a >= 1e-9 {
+        format!("{:.2} nm", m * 1e9)
+    } else {
+        format!("{:.1} pm", m * 1e12)
+    }
+}
+
+/// The summary table printed after a run.
+pub fn table(s: &Summary) -> String {
+    let rate = s.rate_hz.map_or("continuous (RK45)".into(), |r| {
+        format!("{r} Hz, delay {} sample(s)", s.delay_samples.unwrap_or(0))
+    });
+    let mut t = String::new();
+    t += &format!("law                      {} ({rate})\n", s.law);
+    t += &format!("sensor noise (rms)       {}\n", fmt_len(s.noise_rms_m));
+    t += &format!(
+        "moving max |e|           {}\n",
+        fmt_len(s.moving_max_abs_error_m)
+    );
+    t += &format!(
+        "moving rms e             {}\n",
+        fmt_len(s.moving_rms_error_m)
+    );
+    t += &format!(
+        "rest max |e|             {}\n",
+        fmt_len(s.rest_max_abs_error_m)
+    );
+    t += &format!(
+        "v_in range               {:.3} .. {:.3} V\n",
+        s.v_in_min_v, s.v_in_max_v
+    );
+    t += &format!(
+        "v_h range                {:.3} .. {:.3} V\n",
+        s.v_h_min_v, s.v_h_max_v
+    );
+    t += &format!(
+        "voltage within limits    {}\n",
+        if s.voltage_within_limits { "yes" } else { "NO" }
+    );
+    if let Some(r) = s.stability_worst_radius {
+        t +=
+            &format!("stability check          passed, worst closed-loop spectral radius {r:.4}\n");
+    }
+    t += &format!(
+        "simulated / wall time    {} s / {:.3} s\n",
+        s.simulated_s, s.wall_s
+    );
+    t
+}
+
+/// Runs the command.
+pub fn run_cmd(args: &ReproduceArgs) -> Result<()> {
+    let scenario = match &args.scenario {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::liaw2005()?,
+    };
+    let settings = RunSettings {
+        rate_hz: args.rate,
+        delay_samples: args.delay,
+        noise_m: args.noise_m,
+    };
+    let outcome = run(&scenario, args.law, settings)?;
+    print!("{}", table(&outcome.summary));
+    output::write(&outcome, &args.out)
+        .with_context(|| format!("writing results to {}", args.out.display()))?;
+    println!(
+        "wrote {}/{{summary.json, trace.csv, {}}}",
+        args.out.display(),
+        output::FIGURES.join(", ")
+    );
+    if let Some(n) = args.sweep {
+        let bar = ProgressBar::new(n as u64);
+        bar.set_style(
+            ProgressStyle::with_template("sweep {bar:40} {pos}/{len} plants ({eta})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        let report = sweep(&scenario, args.law, settings, n, args.seed, |i| {
+            bar.set_position(i as u64)
+        })?;
+        bar.finish_and_clear();
+        println!(
+            "sweep: {} plants inside the bounds (12), {} failed; worst moving max |e| {} (m = {:e}, b = {:.3}, k = {:e}); worst rest max |e| {}",
+            report.plants,
+            report.failures,
+            fmt_len(report.worst_moving_max_abs_error_m),
+            report.worst_plant.map_or(f64::NAN, |p| p.m),
+            report.worst_plant.map_or(f64::NAN, |p| p.b),
+            report.worst_plant.map_or(f64::NAN, |p| p.k),
+            fmt_len(report.worst_rest_max_abs_error_m),
+        );
+        for c in report.cases.iter().filter(|c| c.failure.is_some()) {
+            println!(
+                "  failed: m = {:e}, b = {:.3}, k = {:e}: {}",
+                c.plant.m,
+                c.plant.b,
+                c.plant.k,
+                c.failure.as_deref().unwrap_or("")
+            );
+        }
+        output::write_json(&report, &args.out, "sweep.json")?;
+        println!("wrote {}/sweep.json", args.out.display());
+        if report.failures > 0 {
+            anyhow::bail!("{} of {} plants failed", report.failures, report.plants);
+        }
+    }
+    Ok(())
+}

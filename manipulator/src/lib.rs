@@ -1,0 +1,6 @@
+//! flexstage's stage-side crate: the `flexstage` CLI's commands and the pieces they drive.
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod plot;
+pub mod reproduce;

@@ -1,0 +1,138 @@
+//! Files of a reproduce run: `summary.json`, `trace.csv` and the four figures of the paper.
+//!
+//! Everything is first written into a hidden staging directory beside `DIR` and moved into
+//! place only when every file is complete, so an interrupted run never leaves half a result.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use crate::plot::{Panel, write_png};
+
+use super::simulate::Outcome;
+
+/// The figures, named after the paper's.
+pub const FIGURES: [&str; 4] = [
+    "fig5_position.png",
+    "fig6_voltage_sigma.png",
+    "fig7_hysteresis_error.png",
+    "fig8_actuator_vs_desired.png",
+];
+
+fn staging_dir(out: &Path) -> Result<PathBuf> {
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let name = out
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    let stage = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    if stage.exists() {
+        fs::remove_dir_all(&stage)?;
+    }
+    fs::create_dir_all(&stage).with_context(|| format!("creating {}", stage.display()))?;
+    Ok(stage)
+}
+
+/// Moves every file of `stage` into `out` (created if needed), then removes `stage`.
+pub fn commit_dir(stage: &Path, out: &Path) -> Result<()> {
+    fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    for entry in fs::read_dir(stage)? {
+        let entry = entry?;
+        let dest = out.join(entry.file_name());
+        fs::rename(entry.path(), &dest)
+            .with_context(|| format!("moving result to {}", dest.display()))?;
+    }
+    fs::remove_dir(stage).ok();
+    Ok(())
+}
+
+/// Writes the run's files into `out`.
+pub fn write(outcome: &Outcome, out: &Path) -> Result<()> {
+    let stage = staging_dir(out)?;
+    let result = write_into(outcome, &stage).and_then(|()| commit_dir(&stage, out));
+    if result.is_err() {
+        fs::remove_dir_all(&stage).ok();
+    }
+    result
+}
+
+/// Writes an extra JSON document (e.g. the sweep) atomically into `out`.
+pub fn write_json(value: &impl serde::Serialize, out: &Path, name: &str) -> Result<()> {
+    let stage = staging_dir(out)?;
+    let result = fs::write(
+        stage.join(name),
+        serde_json::to_string_pretty(value)? + "\n",
+    )
+    .map_err(anyhow::Error::from)
+    .and_then(|()| commit_dir(&stage, out));
+    if result.is_err() {
+        fs::remove_dir_all(&stage).ok();
+    }
+    result
+}
+
+fn write_into(o: &Outcome, dir: &Path) -> Result<()> {
+    fs::write(
+        dir.join("summary.json"),
+        serde_json::to_string_pretty(&o.summary)? + "\n",
+    )?;
+    let mut w = csv::Writer::from_path(dir.join("trace.csv"))?;
+    for r in &o.rows {
+        w.serialize(r)?;
+    }
+    w.flush()?;
+    let um = 1e6;
+    let nm = 1e9;
+    let series = |f: fn(&super::Row) -> f64, scale: f64| -> Vec<(f64, f64)> {
+        o.rows.iter().map(|r| (r.t, f(r) * scale)).collect()
+    };
+    let law = &o.summary.law;
+    let fig5 = Panel::new(
+        format!("Fig. 5 — position ({law})"),
+        "t [s]",
+        "position [µm]",
+    )
+    .with("x_d (desired)", series(|r| r.x_d, um))
+    .with("x (actuator)", series(|r| r.x, um));
+    write_png(&dir.join(FIGURES[0]), 1000, 420, &[fig5])?;
+    let sigma_unit = if law == "sampled" {
+        "σ [nm]"
+    } else {
+        "σ [m/s]"
+    };
+    let sigma_scale = if law == "sampled" { nm } else { 1.0 };
+    let fig6 = [
+        Panel::new(
+            format!("Fig. 6 — command voltage ({law})"),
+            "t [s]",
+            "v_in [V]",
+        )
+        .with("v_in", series(|r| r.v_in, 1.0)),
+        Panel::new("switching function", "t [s]", sigma_unit)
+            .with("σ", series(|r| r.sigma, sigma_scale)),
+    ];
+    write_png(&dir.join(FIGURES[1]), 1000, 380, &fig6)?;
+    let fig7 = [
+        Panel::new(format!("Fig. 7 — hysteresis ({law})"), "t [s]", "v_h [V]")
+            .with("v_h", series(|r| r.v_h, 1.0)),
+        Panel::new("position tracking error", "t [s]", "e [nm]")
+            .with("e = x − x_d", series(|r| r.e, nm)),
+    ];
+    write_png(&dir.join(FIGURES[2]), 1000, 380, &fig7)?;
+    let mut fig8 = Panel::new(
+        format!("Fig. 8 — actuator against desired position ({law})"),
+        "x_d [µm]",
+        "x [µm]",
+    )
+    .with(
+        "x against x_d",
+        o.rows.iter().map(|r| (r.x_d * um, r.x * um)).collect(),
+    );
+    fig8.equal_aspect = true;
+    write_png(&dir.join(FIGURES[3]), 700, 700, &[fig8])?;
+    Ok(())
+}

@@ -1,0 +1,131 @@
+//! `--sweep N`: the same run on N plants drawn uniformly inside the bounds (12).
+
+use models::pea::PeaParams;
+use models::scenario::Scenario;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+
+use super::simulate::{LawKind, ReproduceError, RunSettings, run};
+
+/// One plant of a sweep and what it gave.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepCase {
+    /// The plant drawn.
+    pub plant: PeaParamsOut,
+    /// max |e| while moving, m (NaN if the run failed).
+    pub moving_max_abs_error_m: f64,
+    /// max |e| at rest, m.
+    pub rest_max_abs_error_m: f64,
+    /// Lowest and highest v_in, V.
+    pub v_in_range_v: [f64; 2],
+    /// Why the run failed, if it did.
+    pub failure: Option<String>,
+}
+
+/// Serializable copy of a plant.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PeaParamsOut {
+    /// V·s²/m.
+    pub m: f64,
+    /// V·s/m.
+    pub b: f64,
+    /// V/m.
+    pub k: f64,
+}
+
+/// The sweep's result (written as `sweep.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepReport {
+    /// The law swept.
+    pub law: String,
+    /// Plants run.
+    pub plants: usize,
+    /// Seed of the draw.
+    pub seed: u64,
+    /// Runs that failed or diverged.
+    pub failures: usize,
+    /// Worst moving max |e| over the plants that ran, m.
+    pub worst_moving_max_abs_error_m: f64,
+    /// Worst rest max |e|, m.
+    pub worst_rest_max_abs_error_m: f64,
+    /// The plant behind the worst moving error.
+    pub worst_plant: Option<PeaParamsOut>,
+    /// Every case.
+    pub cases: Vec<SweepCase>,
+}
+
+/// Runs `law` on `n` plants drawn inside (12) around the estimates. The scenario's own checks
+/// (including the stability check at its vertices) run first, so a refused configuration
+/// fails the whole sweep before any plant is drawn.
+pub fn sweep(
+    scenario: &Scenario,
+    law: LawKind,
+    settings: RunSettings,
+    n: usize,
+    seed: u64,
+    mut progress: impl FnMut(usize),
+) -> Result<SweepReport, ReproduceError> {
+    // Fails fast (nothing simulated) if the configuration is refused.
+    run(scenario, law, settings)?;
+    let mut rng = StdRng::seed_from_u64(seed);
+    let e = scenario.law.estimate;
+    let b = scenario.law.bounds;
+    let mut draw = |c: f64, d: f64| {
+        if d > 0.0 {
+            rng.random_range(c - d..=c + d)
+        } else {
+            c
+        }
+    };
+    let mut cases = Vec::with_capacity(n);
+    for i in 0..n {
+        let plant = PeaParams {
+            m: draw(e.m, b.dm),
+            b: draw(e.b, b.db).max(0.0),
+            k: draw(e.k, b.dk),
+        };
+        let mut s = scenario.clone();
+        s.plant = plant;
+        let out = PeaParamsOut {
+            m: plant.m,
+            b: plant.b,
+            k: plant.k,
+        };
+        cases.push(match run(&s, law, settings) {
+            Ok(o) => SweepCase {
+                plant: out,
+                moving_max_abs_error_m: o.summary.moving_max_abs_error_m,
+                rest_max_abs_error_m: o.summary.rest_max_abs_error_m,
+                v_in_range_v: [o.summary.v_in_min_v, o.summary.v_in_max_v],
+                failure: (!o.summary.voltage_within_limits)
+                    .then(|| "voltage reached an amplifier limit".into()),
+            },
+            Err(err) => SweepCase {
+                plant: out,
+                moving_max_abs_error_m: f64::NAN,
+                rest_max_abs_error_m: f64::NAN,
+                v_in_range_v: [f64::NAN, f64::NAN],
+                failure: Some(err.to_string()),
+            },
+        });
+        progress(i + 1);
+    }
+    let ok = cases
+        .iter()
+        .filter(|c| c.moving_max_abs_error_m.is_finite());
+    let worst = ok.clone().max_by(|a, b| {
+        a.moving_max_abs_error_m
+            .total_cmp(&b.moving_max_abs_error_m)
+    });
+    Ok(SweepReport {
+        law: law.name().into(),
+        plants: n,
+        seed,
+        failures: cases.iter().filter(|c| c.failure.is_some()).count(),
+        worst_moving_max_abs_error_m: worst.map_or(f64::NAN, |c| c.moving_max_abs_error_m),
+        worst_rest_max_abs_error_m: ok.map(|c| c.rest_max_abs_error_m).fold(0.0, f64::max),
+        worst_plant: worst.map(|c| c.plant),
+        cases,
+    })
+}

@@ -1,0 +1,137 @@
+//! The reproduction against the paper's claims (Section VII) and the sampled law against its
+//! goals at CAN rates.
+
+use manipulator::reproduce::{LawKind, RunSettings, output, run};
+use models::scenario::Scenario;
+
+#[test]
+fn continuous_law_reproduces_the_papers_claims() {
+    let s = Scenario::liaw2005().unwrap();
+    let o = run(&s, LawKind::Continuous, RunSettings::default()).unwrap();
+    let m = &o.summary;
+    // "the position tracking error was confined within 1 µm during motion ... over 50 µm"
+    assert!(
+        m.moving_max_abs_error_m < 1e-6,
+        "moving max {}",
+        m.moving_max_abs_error_m
+    );
+    // "the steady-state error was almost zero": below 2 % of the 1 µm bound.
+    assert!(
+        m.rest_max_abs_error_m < 2e-8,
+        "rest max {}",
+        m.rest_max_abs_error_m
+    );
+    // "v_h fluctuated from approximately −10 V to 6 V"
+    assert!(
+        m.v_h_min_v > -10.0 && m.v_h_min_v < -9.0,
+        "v_h min {}",
+        m.v_h_min_v
+    );
+    assert!(
+        m.v_h_max_v > 5.5 && m.v_h_max_v < 6.5,
+        "v_h max {}",
+        m.v_h_max_v
+    );
+    // "v_in ranged from 0 to 35 V"
+    assert!(
+        m.v_in_min_v > -0.5 && m.v_in_min_v < 0.5,
+        "v_in min {}",
+        m.v_in_min_v
+    );
+    assert!(
+        m.v_in_max_v > 34.0 && m.v_in_max_v < 36.0,
+        "v_in max {}",
+        m.v_in_max_v
+    );
+    // The actuator reaches 50 µm.
+    let top = o.rows.iter().map(|r| r.x).fold(0.0, f64::max);
+    assert!((top - 50e-6).abs() < 1e-6);
+}
+
+#[test]
+fn zoh_at_10_khz_is_refused_before_simulating() {
+    let s = Scenario::liaw2005().unwrap();
+    let err = run(
+        &s,
+        LawKind::Zoh,
+        RunSettings {
+            rate_hz: Some(10_000.0),
+            ..RunSettings::default()
+        },
+    )
+    .unwrap_err();
+    let msg = format!("{:#}", anyhow::Error::from(err));
+    assert!(
+        msg.contains("refused before simulating") && msg.contains("T*(ks + d/Delta)/m_hat < 2"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn sampled_law_meets_its_goals_at_2_and_5_khz() {
+    let s = Scenario::liaw2005().unwrap();
+    for (rate, moving_goal) in [(2000.0, 200e-9), (5000.0, 50e-9)] {
+        let settings = RunSettings {
+            rate_hz: Some(rate),
+            delay_samples: Some(1),
+            noise_m: Some(5e-11),
+        };
+        let o = run(&s, LawKind::Sampled, settings).unwrap();
+        let m = &o.summary;
+        assert!(
+            m.moving_max_abs_error_m <= moving_goal,
+            "{rate} Hz moving max {}",
+            m.moving_max_abs_error_m
+        );
+        assert!(
+            m.rest_max_abs_error_m <= 0.5e-9,
+            "{rate} Hz rest max {}",
+            m.rest_max_abs_error_m
+        );
+        assert!(
+            m.voltage_within_limits,
+            "{rate} Hz voltage {}..{}",
+            m.v_in_min_v, m.v_in_max_v
+        );
+    }
+}
+
+#[test]
+fn run_writes_every_file_and_the_summary_keys() {
+    let s = Scenario::liaw2005().unwrap();
+    let o = run(
+        &s,
+        LawKind::Sampled,
+        RunSettings {
+            rate_hz: Some(2000.0),
+            ..RunSettings::default()
+        },
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("flexstage-reproduce-test-{}", std::process::id()));
+    output::write(&o, &dir).unwrap();
+    for f in ["summary.json", "trace.csv"]
+        .iter()
+        .chain(output::FIGURES.iter())
+    {
+        assert!(dir.join(f).metadata().unwrap().len() > 100, "{f}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "law",
+        "rate_hz",
+        "moving_max_abs_error_m",
+        "moving_rms_error_m",
+        "rest_max_abs_error_m",
+        "v_in_min_v",
+        "v_in_max_v",
+        "v_h_min_v",
+        "v_h_max_v",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}");
+    }
+    let header = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    assert!(header.starts_with("t,x_d,x,e,v_in,v_h,sigma\n"));
+    std::fs::remove_dir_all(&dir).ok();
+}
