@@ -2,24 +2,15 @@
 //! references and plants inside the bounds (12). Independent truth: the plant (8) is written
 //! here from the paper, and u̇ is computed from it, not from the law's code.
 
-use axis_control::paper::{PaperLaw, Switching};
+use axis_control::paper::{PaperLaw, PaperOutput, Switching};
 use axis_control::{LawConfig, Reference};
 use proptest::prelude::*;
 
-/// u̇ = σ (m ẍ − m ẍ_eq) with ẍ from (8) under v_in (23)–(25).
-fn u_dot(
-    m: f64,
-    b: f64,
-    k: f64,
-    v_h: f64,
-    x: f64,
-    x_dot: f64,
-    law_v: f64,
-    sigma: f64,
-    x_eq_ddot: f64,
-) -> f64 {
-    let x_ddot = (law_v - b * x_dot - k * x - v_h) / m;
-    sigma * (m * x_ddot - m * x_eq_ddot)
+/// u̇ = σ (m ẍ − m ẍ_eq) with ẍ from (8) under v_in (23)–(25); `plant` is (m, b, k, v_h).
+fn u_dot(plant: (f64, f64, f64, f64), x: f64, x_dot: f64, o: &PaperOutput) -> f64 {
+    let (m, b, k, v_h) = plant;
+    let x_ddot = (o.law_v - b * x_dot - k * x - v_h) / m;
+    o.sigma * (m * x_ddot - m * o.x_eq_ddot)
 }
 
 proptest! {
@@ -38,13 +29,13 @@ proptest! {
         let r = Reference { x: xd, v: vd, a: ad };
         // (19): everywhere.
         let o = law.output(x, x_dot, xi, &r, Switching::Discontinuous);
-        let ud = u_dot(m, b, k, v_h, x, x_dot, o.law_v, o.sigma, o.x_eq_ddot);
+        let ud = u_dot((m, b, k, v_h), x, x_dot, &o);
         let bound = -cfg.ks * o.sigma * o.sigma - cfg.epsilon_v * o.sigma.abs();
         prop_assert!(ud <= bound + 1e-9 * bound.abs().max(1e-12), "u̇ = {ud} > {bound}");
         // (29): outside the boundary layer it is the same law.
         let o = law.output(x, x_dot, xi, &r, Switching::BoundaryLayer);
         if o.sigma.abs() >= law.gains().delta {
-            let ud = u_dot(m, b, k, v_h, x, x_dot, o.law_v, o.sigma, o.x_eq_ddot);
+            let ud = u_dot((m, b, k, v_h), x, x_dot, &o);
             let bound = -cfg.ks * o.sigma * o.sigma - cfg.epsilon_v * o.sigma.abs();
             prop_assert!(ud <= bound + 1e-9 * bound.abs());
         }

@@ -47,8 +47,10 @@ fn invalid_configurations_are_refused_with_the_field_named() {
         c.validate().unwrap_err().to_string(),
         "bounds.dk = -1 must be > 0"
     );
-    let mut c = LawConfig::default();
-    c.ks = f64::NAN;
+    let c = LawConfig {
+        ks: f64::NAN,
+        ..LawConfig::default()
+    };
     assert_eq!(
         c.validate().unwrap_err().to_string(),
         "ks = NaN is not a finite number"
@@ -62,8 +64,10 @@ fn invalid_configurations_are_refused_with_the_field_named() {
     let mut c = LawConfig::default();
     c.limits.v_min = 200.0;
     assert!(c.validate().is_err());
-    let mut c = LawConfig::default();
-    c.bias_v = 500.0;
+    let c = LawConfig {
+        bias_v: 500.0,
+        ..LawConfig::default()
+    };
     assert!(
         c.validate()
             .unwrap_err()
