@@ -33,6 +33,13 @@ fn lock() -> MutexGuard<'static, ()> {
     BUS.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// Prints a skip notice that the test harness does not capture (libtest captures only
+/// the `print!` family), so it shows in a plain `cargo test` run.
+fn notice(msg: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr().lock(), "{msg}");
+}
+
 fn required() -> bool {
     std::env::var("FLEXSTAGE_REQUIRE_VCAN").is_ok_and(|v| v == "1")
 }
@@ -46,7 +53,7 @@ fn have(iface: &str) -> bool {
         !required(),
         "FLEXSTAGE_REQUIRE_VCAN=1 but {iface} does not exist; {VCAN_HINT}"
     );
-    println!("skipped: no {iface}");
+    notice(&format!("skipped: no {iface}"));
     false
 }
 
@@ -62,7 +69,7 @@ fn tool(name: &str) -> Option<PathBuf> {
             !required(),
             "FLEXSTAGE_REQUIRE_VCAN=1 but {name} is not on PATH (Debian package can-utils)"
         );
-        println!("skipped: no {name} (install can-utils)");
+        notice(&format!("skipped: no {name} (install can-utils)"));
     }
     found
 }
@@ -217,7 +224,7 @@ fn fd_iface() -> Option<&'static str> {
             return Some("vcan1");
         }
     }
-    println!("skipped CAN FD part: no CAN FD capable vcan (ip link set vcan1 mtu 72)");
+    notice("skipped CAN FD part: no CAN FD capable vcan (ip link set vcan1 mtu 72)");
     None
 }
 

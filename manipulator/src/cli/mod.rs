@@ -1,3 +1,4 @@
 //! The `flexstage` command line.
 
+pub mod can;
 pub mod reproduce;

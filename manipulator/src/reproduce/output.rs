@@ -121,8 +121,26 @@ fn write_into(o: &Outcome, dir: &Path) -> Result<()> {
             .with("v_h", series(|r| r.v_h, 1.0)),
         Panel::new("position tracking error", "t [s]", "e [nm]")
             .with("e = x − x_d", series(|r| r.e, nm)),
+        // The start, where the plant leaves zero state out of balance with v_h, dwarfs the
+        // tracking error; this panel starts at the first move.
+        Panel::new(
+            format!(
+                "position tracking error from the first move (t >= {} s)",
+                o.first_move_s
+            ),
+            "t [s]",
+            "e [nm]",
+        )
+        .with(
+            "e = x − x_d",
+            o.rows
+                .iter()
+                .filter(|r| r.t >= o.first_move_s)
+                .map(|r| (r.t, r.e * nm))
+                .collect(),
+        ),
     ];
-    write_png(&dir.join(FIGURES[2]), 1000, 380, &fig7)?;
+    write_png(&dir.join(FIGURES[2]), 1000, 320, &fig7)?;
     let mut fig8 = Panel::new(
         format!("Fig. 8 — actuator against desired position ({law})"),
         "x_d [µm]",

@@ -74,6 +74,8 @@ pub struct Outcome {
     pub rows: Vec<Row>,
     /// The figures.
     pub summary: Summary,
+    /// Start of the first move, s (the end of the initial rest).
+    pub first_move_s: f64,
 }
 
 /// Why a run could not be made.
@@ -208,7 +210,12 @@ pub fn run(
         wall_s,
         rows: rows.len(),
     };
-    Ok(Outcome { rows, summary })
+    let first_move_s = s.reference.moves.first().map_or(0.0, |m| m.start_s);
+    Ok(Outcome {
+        rows,
+        summary,
+        first_move_s,
+    })
 }
 
 /// Largest |x| before a run is declared diverged, m (far beyond any PEA stroke).

@@ -1,0 +1,136 @@
+//! The sampled law's behaviour on a plant simulated independently (fine RK4 of (8), not the
+//! law's own discretization).
+
+use axis_control::{
+    LawConfig, OutputLimits, OutputStage, Reference, SampledConfig, SampledController, SampledLaw,
+};
+
+/// Fine RK4 of m ẍ + b ẋ + k x + w = u over `dt`.
+fn plant_step(p: (f64, f64, f64), w: f64, u: f64, x: &mut [f64; 2], dt: f64) {
+    let (m, b, k) = p;
+    let f = |x: [f64; 2]| [x[1], (u - w - b * x[1] - k * x[0]) / m];
+    let n = 400;
+    let h = dt / n as f64;
+    for _ in 0..n {
+        let k1 = f(*x);
+        let k2 = f([x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1]]);
+        let k3 = f([x[0] + 0.5 * h * k2[0], x[1] + 0.5 * h * k2[1]]);
+        let k4 = f([x[0] + h * k3[0], x[1] + h * k3[1]]);
+        x[0] += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]);
+        x[1] += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]);
+    }
+}
+
+/// Runs the law against plant `p` with constant disturbance `w` (V) and a 1 µm step at sample
+/// `step_at`; returns the true position at each sample.
+fn run(
+    cfg: LawConfig,
+    s: SampledConfig,
+    p: (f64, f64, f64),
+    w: f64,
+    step_at: usize,
+    n: usize,
+) -> Vec<f64> {
+    let mut law = SampledLaw::new(cfg, s).unwrap();
+    let dt = 1.0 / s.rate_hz;
+    let lead = law.reference_lead_samples();
+    let mut x = [0.0; 2];
+    let mut in_flight =
+        std::collections::VecDeque::from(vec![cfg.bias_v; s.transport_delay_samples]);
+    let mut xs = Vec::new();
+    for i in 0..n {
+        xs.push(x[0]);
+        let target = if i + lead >= step_at { 1e-6 } else { 0.0 };
+        let c = law.step(
+            x[0],
+            &Reference {
+                x: target,
+                v: 0.0,
+                a: 0.0,
+            },
+        );
+        in_flight.push_back(c.voltage_v);
+        let applied = in_flight.pop_front().unwrap();
+        plant_step(p, w, applied - cfg.bias_v, &mut x, dt);
+    }
+    xs
+}
+
+#[test]
+fn on_the_design_model_the_error_follows_the_discrete_target_performance() {
+    let cfg = LawConfig::default();
+    let s = SampledConfig::default();
+    let law = SampledLaw::new(cfg, s).unwrap();
+    let k_c = law.centred_stiffness();
+    let (b1, b0) = law.target_coefficients();
+    // Hand values at 2 kHz: k_c = (4e5² − 2e5²)/4e5 = 3e5; p = e^{−1256.64/2000}; β₁ = 2p, β₀ = p².
+    assert!((k_c - 3e5).abs() < 1e-6);
+    let p = (-1256.64f64 / 2000.0).exp();
+    assert!((b1 - 2.0 * p).abs() < 1e-12 && (b0 - p * p).abs() < 1e-12);
+    let xs = run(
+        cfg,
+        s,
+        (cfg.estimate.m, cfg.estimate.b, k_c),
+        -5.0,
+        400,
+        480,
+    );
+    let e: Vec<f64> = xs
+        .iter()
+        .enumerate()
+        .map(|(i, x)| x - if i >= 400 { 1e-6 } else { 0.0 })
+        .collect();
+    // Before the step the disturbance is learnt: at rest to well under a nanometre.
+    assert!(
+        e[300..400].iter().all(|v| v.abs() < 1e-12),
+        "rest before the step: {:e}",
+        e[399]
+    );
+    // After the step the residual of the target polynomial, σ_n = e_n − β₁ e_{n−1} + β₀ e_{n−2},
+    // vanishes: the error decays with the target's poles.
+    for n in 403..480 {
+        let sigma = e[n] - b1 * e[n - 1] + b0 * e[n - 2];
+        assert!(sigma.abs() < 1e-11, "σ_{n} = {sigma:e}");
+    }
+    assert!(e[479].abs() < 1e-12);
+}
+
+#[test]
+fn at_every_vertex_of_the_bounds_a_constant_disturbance_is_rejected() {
+    let cfg = LawConfig::default();
+    let s = SampledConfig::default();
+    let (e, b) = (cfg.estimate, cfg.bounds);
+    for m in [e.m - b.dm, e.m + b.dm] {
+        for k in [e.k - b.dk, e.k + b.dk] {
+            for bb in [e.b - b.db, e.b + b.db] {
+                let xs = run(cfg, s, (m, bb, k), 12.0, 200, 2000);
+                let last = (xs[1999] - 1e-6).abs();
+                assert!(last < 1e-12, "m {m} b {bb} k {k}: error {last:e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn output_stage_clamps_and_slew_limits_by_hand() {
+    let lim = OutputLimits {
+        v_min: -10.0,
+        v_max: 100.0,
+        slew_v_per_s: 1000.0,
+    };
+    let mut o = OutputStage::new(lim, 1e-3, 0.0);
+    // 1000 V/s over 1 ms: at most 1 V per sample.
+    assert_eq!(o.apply(50.0), (1.0, true));
+    assert_eq!(o.apply(1.5), (1.5, false));
+    assert_eq!(o.apply(f64::NAN), (0.5, true));
+    let mut o = OutputStage::new(
+        OutputLimits {
+            slew_v_per_s: 1e9,
+            ..lim
+        },
+        1e-3,
+        0.0,
+    );
+    assert_eq!(o.apply(500.0), (100.0, true));
+    assert_eq!(o.apply(-500.0), (-10.0, true));
+}
