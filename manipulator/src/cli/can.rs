@@ -18,7 +18,7 @@ pub struct MonitorArgs {
     #[arg(long, value_name = "N")]
     pub frames: Option<u64>,
     /// Stop after this many seconds.
-    #[arg(long, value_name = "S", value_parser = positive_secs)]
+    #[arg(long, value_name = "S", value_parser = super::positive_f64)]
     pub seconds: Option<f64>,
 }
 
@@ -37,17 +37,6 @@ pub struct BusLoadArgs {
     /// CAN FD data-phase bit rate, bit/s: selects the packed FD layout.
     #[arg(long = "fd-data-bitrate", value_name = "BPS")]
     pub fd_data_bitrate: Option<f64>,
-}
-
-fn positive_secs(s: &str) -> Result<f64, String> {
-    let v: f64 = s
-        .parse()
-        .map_err(|e| format!("{s:?} is not a number: {e}"))?;
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("{v} must be a finite number > 0"))
-    }
 }
 
 /// Runs `flexstage monitor` until Ctrl-C or a limit.

@@ -18,13 +18,13 @@ pub struct ReproduceArgs {
     #[arg(long, value_enum, default_value = "continuous")]
     pub law: LawKind,
     /// Loop rate for the zoh and sampled laws, Hz (default: the scenario's sampled.rate_hz).
-    #[arg(long, value_name = "HZ", value_parser = positive_f64)]
+    #[arg(long, value_name = "HZ", value_parser = super::positive_f64)]
     pub rate: Option<f64>,
     /// Transport delay, samples (default: the scenario's sampled.transport_delay_samples).
     #[arg(long, value_name = "SAMPLES")]
     pub delay: Option<usize>,
     /// Sensor noise RMS, m (default: the scenario's sensor.noise_rms_m).
-    #[arg(long = "noise-m", value_name = "RMS", value_parser = non_negative_f64)]
+    #[arg(long = "noise-m", value_name = "RMS", value_parser = super::non_negative_f64)]
     pub noise_m: Option<f64>,
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "out/reproduce")]
@@ -35,28 +35,6 @@ pub struct ReproduceArgs {
     /// Seed of the sweep's draw.
     #[arg(long, default_value_t = 2005)]
     pub seed: u64,
-}
-
-fn positive_f64(s: &str) -> Result<f64, String> {
-    let v: f64 = s
-        .parse()
-        .map_err(|e| format!("{s:?} is not a number: {e}"))?;
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("{v} must be a finite number > 0"))
-    }
-}
-
-fn non_negative_f64(s: &str) -> Result<f64, String> {
-    let v: f64 = s
-        .parse()
-        .map_err(|e| format!("{s:?} is not a number: {e}"))?;
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("{v} must be a finite number >= 0"))
-    }
 }
 
 fn fmt_len(m: f64) -> String {
