@@ -201,15 +201,20 @@ impl<L: Linearizable> Loop<L> {
         }
         self.law
             .scales(&mut scale[2 + self.delay + self.sensor_delay..n]);
+        // The rest point: plant, queues and law as at power-up (the law's last output is the
+        // bias, which the preload balances).
+        let mut base = [0.0; N];
+        self.law
+            .read(&mut base[2 + self.delay + self.sensor_delay..n]);
         // Columns of the Jacobian in scaled coordinates, by central differences at rest.
         let mut m: Mat<N> = [[0.0; N]; N];
         let mut plus = [0.0; N];
         let mut minus = [0.0; N];
         for j in 0..n {
-            let mut s = [0.0; N];
-            s[j] = scale[j];
+            let mut s = base;
+            s[j] = base[j] + scale[j];
             self.step(&s[..n], &mut plus[..n]);
-            s[j] = -scale[j];
+            s[j] = base[j] - scale[j];
             self.step(&s[..n], &mut minus[..n]);
             for i in 0..n {
                 m[i][j] = (plus[i] - minus[i]) / (2.0 * scale[j]) * scale[j] / scale[i];

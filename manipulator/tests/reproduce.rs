@@ -135,3 +135,34 @@ fn run_writes_every_file_and_the_summary_keys() {
     assert!(header.starts_with("t,x_d,x,e,v_in,v_h,sigma\n"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn sampled_law_predicts_over_a_sensor_delay_too() {
+    // One sample of sensor delay on top of the transport delay: the law predicts over both.
+    let mut s = Scenario::liaw2005().unwrap();
+    s.sensor.delay_samples = 1;
+    s.sampled.sensor_delay_samples = 1;
+    let settings = RunSettings {
+        rate_hz: Some(5000.0),
+        delay_samples: Some(1),
+        noise_m: Some(5e-11),
+    };
+    let m = run(&s, LawKind::Sampled, settings).unwrap().summary;
+    assert!(
+        m.moving_max_abs_error_m < 100e-9,
+        "moving max {}",
+        m.moving_max_abs_error_m
+    );
+    assert!(
+        m.rest_max_abs_error_m < 0.5e-9,
+        "rest max {}",
+        m.rest_max_abs_error_m
+    );
+    // A law told the wrong sensor delay is refused before anything runs.
+    s.sampled.sensor_delay_samples = 0;
+    let err = run(&s, LawKind::Sampled, settings).unwrap_err().to_string();
+    assert!(
+        err.contains("sampled.sensor_delay_samples = 0 differs from sensor.delay_samples = 1"),
+        "{err}"
+    );
+}

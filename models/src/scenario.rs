@@ -134,6 +134,12 @@ impl Scenario {
             .validate()
             .map_err(|e| format!("sampled.{e}"))?;
         self.sensor.validate()?;
+        if self.sampled.sensor_delay_samples != self.sensor.delay_samples {
+            return Err(format!(
+                "sampled.sensor_delay_samples = {} differs from sensor.delay_samples = {}: the law must be told the sensor's delay",
+                self.sampled.sensor_delay_samples, self.sensor.delay_samples
+            ));
+        }
         self.reference.validate()?;
         if let HysteresisSpec::PrandtlIshlinskii(p) = &self.hysteresis {
             p.validate()?;

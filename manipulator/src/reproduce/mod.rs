@@ -13,5 +13,7 @@ pub mod simulate;
 pub mod sweep;
 
 pub use metrics::Summary;
-pub use simulate::{LawKind, Outcome, ReproduceError, Row, RunSettings, run};
+pub use simulate::{
+    LawKind, Outcome, Prepared, ReproduceError, Row, RunSettings, prepare, run, simulate,
+};
 pub use sweep::{SweepReport, sweep};

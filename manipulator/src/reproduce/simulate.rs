@@ -154,13 +154,29 @@ impl Plant {
     }
 }
 
-/// Runs `law` on `scenario` with `settings`. Sampled laws are checked for stability first and
-/// refused with the failing condition before anything is simulated.
-pub fn run(
+/// A run that has passed every check: the scenario with the overrides applied and validated,
+/// and, for the sampled laws, the stability check. Nothing has been simulated yet.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    scenario: Scenario,
+    law: LawKind,
+    radius: Option<f64>,
+}
+
+impl Prepared {
+    /// The resolved scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+}
+
+/// Applies `settings` to `scenario`, validates it, and runs the stability check for the
+/// sampled laws, which refuses an unstable configuration with the failing condition.
+pub fn prepare(
     scenario: &Scenario,
     law: LawKind,
     settings: RunSettings,
-) -> Result<Outcome, ReproduceError> {
+) -> Result<Prepared, ReproduceError> {
     let mut s = scenario.clone();
     if let Some(n) = settings.noise_m {
         s.sensor.noise_rms_m = n;
@@ -173,19 +189,50 @@ pub fn run(
         s.sampled.transport_delay_samples = d;
     }
     s.validate().map_err(ReproduceError::Model)?;
+    let radius = match law {
+        LawKind::Continuous => None,
+        LawKind::Zoh => Some(
+            check_zoh(&s.law, s.sampled.rate_hz, s.sampled.transport_delay_samples)?.worst_radius,
+        ),
+        LawKind::Sampled => Some(check_sampled(&s.law, &s.sampled)?.worst_radius),
+    };
+    Ok(Prepared {
+        scenario: s,
+        law,
+        radius,
+    })
+}
+
+/// Runs `law` on `scenario` with `settings`: [`prepare`], then [`simulate`].
+pub fn run(
+    scenario: &Scenario,
+    law: LawKind,
+    settings: RunSettings,
+) -> Result<Outcome, ReproduceError> {
+    simulate(&prepare(scenario, law, settings)?, None)
+}
+
+/// Simulates a prepared run, on `plant` instead of the scenario's plant if given (the law and
+/// its check do not depend on the plant).
+pub fn simulate(p: &Prepared, plant: Option<PeaParams>) -> Result<Outcome, ReproduceError> {
+    let owned;
+    let s = match plant {
+        Some(plant) => {
+            owned = Scenario {
+                plant,
+                ..p.scenario.clone()
+            };
+            &owned
+        }
+        None => &p.scenario,
+    };
+    let law = p.law;
+    let radius = p.radius;
     let started = Instant::now();
-    let (rows, radius) = match law {
-        LawKind::Continuous => (run_continuous(&s)?, None),
-        LawKind::Zoh => {
-            let report = check_zoh(&s.law, s.sampled.rate_hz, s.sampled.transport_delay_samples)?;
-            let mut c = ZohLaw::new(s.law, s.sampled.rate_hz)?;
-            (run_sampled(&s, &mut c)?, Some(report.worst_radius))
-        }
-        LawKind::Sampled => {
-            let report = check_sampled(&s.law, &s.sampled)?;
-            let mut c = SampledLaw::new(s.law, s.sampled)?;
-            (run_sampled(&s, &mut c)?, Some(report.worst_radius))
-        }
+    let rows = match law {
+        LawKind::Continuous => run_continuous(s)?,
+        LawKind::Zoh => run_sampled(s, &mut ZohLaw::new(s.law, s.sampled.rate_hz)?)?,
+        LawKind::Sampled => run_sampled(s, &mut SampledLaw::new(s.law, s.sampled)?)?,
     };
     let wall_s = started.elapsed().as_secs_f64();
     let (mmax, mrms, rmax, [vin_lo, vin_hi, vh_lo, vh_hi]) =

@@ -6,7 +6,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
-use super::simulate::{LawKind, ReproduceError, RunSettings, run};
+use super::simulate::{LawKind, ReproduceError, RunSettings, prepare, simulate};
 
 /// One plant of a sweep and what it gave.
 #[derive(Debug, Clone, Serialize)]
@@ -66,8 +66,8 @@ pub fn sweep(
     seed: u64,
     mut progress: impl FnMut(usize),
 ) -> Result<SweepReport, ReproduceError> {
-    // Fails fast (nothing simulated) if the configuration is refused.
-    run(scenario, law, settings)?;
+    // Checks once, before any plant is drawn: a refused configuration fails the whole sweep.
+    let prepared = prepare(scenario, law, settings)?;
     let mut rng = StdRng::seed_from_u64(seed);
     let e = scenario.law.estimate;
     let b = scenario.law.bounds;
@@ -85,14 +85,12 @@ pub fn sweep(
             b: draw(e.b, b.db).max(0.0),
             k: draw(e.k, b.dk),
         };
-        let mut s = scenario.clone();
-        s.plant = plant;
         let out = PeaParamsOut {
             m: plant.m,
             b: plant.b,
             k: plant.k,
         };
-        cases.push(match run(&s, law, settings) {
+        cases.push(match simulate(&prepared, Some(plant)) {
             Ok(o) => SweepCase {
                 plant: out,
                 moving_max_abs_error_m: o.summary.moving_max_abs_error_m,
