@@ -2,5 +2,9 @@
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod kinematics;
+pub mod mechanism;
+pub mod planner;
 pub mod plot;
 pub mod reproduce;
+pub mod stage;

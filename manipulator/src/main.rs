@@ -17,6 +17,8 @@ struct Cli {
 enum Command {
     /// Reproduce the seed paper's one-axis simulation (Liaw et al. 2005, Section VI).
     Reproduce(cli::reproduce::ReproduceArgs),
+    /// Plan a multi-axis tool-space trajectory and map it to checked axis references.
+    Plan(cli::plan::PlanArgs),
     /// Decode live CAN traffic into meaning; flags sequence gaps and error frames.
     Monitor(cli::can::MonitorArgs),
     /// Worst-case bus load of a cycle layout (with bit stuffing), and whether it fits.
@@ -27,6 +29,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Reproduce(a) => cli::reproduce::run_cmd(a),
+        Command::Plan(a) => cli::plan::run(a),
         Command::Monitor(a) => cli::can::monitor(a),
         Command::BusLoad(a) => cli::can::bus_load_cmd(a),
     };

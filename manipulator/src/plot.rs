@@ -87,8 +87,17 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
-/// Data range of all series, padded by 5 % (and widened when flat).
-fn range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
+/// Layout of a panel, pixels.
+const MARGIN: f64 = 12.0;
+const X_LABELS: f64 = 40.0;
+const Y_LABELS: f64 = 80.0;
+/// Height of a 20-pixel caption with its gap.
+const CAPTION: f64 = 30.0;
+
+/// Data range of all series, padded by 5 % (and widened when flat). With `equal_aspect` the
+/// ranges are widened so one data unit spans as many pixels on both axes of a plotting area of
+/// `plot_px` (width, height) pixels.
+fn range(panel: &Panel, plot_px: (f64, f64)) -> ((f64, f64), (f64, f64)) {
     let mut xr = (f64::INFINITY, f64::NEG_INFINITY);
     let mut yr = (f64::INFINITY, f64::NEG_INFINITY);
     for (x, y) in panel.series.iter().flat_map(|s| s.points.iter()) {
@@ -111,10 +120,11 @@ fn range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     };
     let (mut xr, mut yr) = (pad(xr), pad(yr));
     if panel.equal_aspect {
-        let half = 0.5 * (xr.1 - xr.0).max(yr.1 - yr.0);
+        let (w, h) = (plot_px.0.max(1.0), plot_px.1.max(1.0));
+        let per_px = ((xr.1 - xr.0) / w).max((yr.1 - yr.0) / h);
         let (cx, cy) = (0.5 * (xr.0 + xr.1), 0.5 * (yr.0 + yr.1));
-        xr = (cx - half, cx + half);
-        yr = (cy - half, cy + half);
+        xr = (cx - 0.5 * per_px * w, cx + 0.5 * per_px * w);
+        yr = (cy - 0.5 * per_px * h, cy + 0.5 * per_px * h);
     }
     (xr, yr)
 }
@@ -132,12 +142,18 @@ pub fn write_png(
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE).map_err(PlotError::draw)?;
     for (area, panel) in root.split_evenly((rows, 1)).iter().zip(panels) {
-        let ((x0, x1), (y0, y1)) = range(panel);
+        let (aw, ah) = area.dim_in_pixel();
+        // Plotting area: less the margins, the y-label column, the x-label row and the caption.
+        let plot_px = (
+            f64::from(aw) - 2.0 * MARGIN - Y_LABELS,
+            f64::from(ah) - 2.0 * MARGIN - X_LABELS - CAPTION,
+        );
+        let ((x0, x1), (y0, y1)) = range(panel, plot_px);
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(80)
+            .margin(MARGIN as u32)
+            .x_label_area_size(X_LABELS as u32)
+            .y_label_area_size(Y_LABELS as u32)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(PlotError::draw)?;
         chart

@@ -1,6 +1,7 @@
 //! The `flexstage` command line.
 
 pub mod can;
+pub mod plan;
 pub mod reproduce;
 
 /// Parses a finite number > 0 (for clap).

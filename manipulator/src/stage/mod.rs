@@ -1,0 +1,572 @@
+//! Stage descriptions: URDF plus the `flexstage` extension elements.
+//!
+//! A parallel flexure stage has closed kinematic loops, but URDF describes a tree. The stage is
+//! therefore written as a tree in which every loop is cut at one joint, and the cuts and the flexure
+//! data live in namespaced extension elements, which `check_urdf` and `urdf-rs` skip. `urdf-rs` drops
+//! unknown elements, so [`Stage::from_urdf_str`] parses the file twice: once with `urdf-rs` for the
+//! standard part and once with `roxmltree` for the extensions.
+//!
+//! # Extension elements
+//!
+//! Namespace URI: [`FLEXSTAGE_NS`] (declare it on `<robot>`, e.g. `xmlns:flexstage="…"`).
+//!
+//! | element (parent) | attributes | meaning |
+//! |---|---|---|
+//! | `<flexstage:stage/>` (`robot`, exactly one) | `platform`, `tool` | the moving platform link, and the link whose frame is the tool frame |
+//! | `<flexstage:loop_closure>` (`robot`) | `joint`, `link`; child `<origin xyz rpy/>` | the child frame of the cut joint `joint` is welded to `link` at `origin` (pose in the `link` frame) |
+//! | `<flexstage:flexure/>` (`joint`, every movable joint) | `stiffness` (N/m prismatic, N·m/rad revolute), optional `damping` (N·s/m, N·m·s/rad; default 0) | the elastic restoring stiffness of the flexure about/along the joint |
+//! | `<flexstage:actuator/>` (prismatic `joint`) | `rest_extension_m`, `max_acceleration_m_per_s2`, `k_v_per_m`, `b_v_s_per_m`, `m_v_s2_per_m`, `voltage_min_v`, `voltage_max_v` | the PEA drive of this axis; constants of the PEA model, eq. (8) of the seed paper |
+//!
+//! # What the loader uses and ignores
+//!
+//! Used: links (`inertial` mass, centre of mass and inertia), joints (`type`, `origin`, `parent`, `child`,
+//! `axis`, `limit` lower/upper/effort/velocity, `dynamics` damping is ignored in favour of the
+//! flexure element). Ignored: `visual`, `collision`, `material`, `mimic`, `calibration`,
+//! `safety_controller`, `transmission`, `gazebo`, and any element of other namespaces.
+//! Unknown elements *in the flexstage namespace* are an error (they are most likely typos).
+
+mod error;
+mod planar;
+
+pub use error::StageError;
+pub use planar::{ActuatorParams, PlanarLeg, PlanarStage};
+
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use std::collections::HashMap;
+
+/// Namespace URI of the flexstage URDF extension elements.
+pub const FLEXSTAGE_NS: &str = "https://example.invalid/flexstage/urdf/1";
+
+/// The shipped 3-PRR stage (`models/stages/flexstage_3prr.urdf`), embedded so that it is available
+/// from any working directory.
+pub const FLEXSTAGE_3PRR_URDF: &str = include_str!("../../../models/stages/flexstage_3prr.urdf");
+
+/// URDF joint type, as far as the stage solver distinguishes them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// Rotation about `axis` (a flexure hinge).
+    Revolute,
+    /// Translation along `axis` (a PEA-driven, flexure-guided slider).
+    Prismatic,
+    /// Rigid connection.
+    Fixed,
+    /// Any other URDF type (continuous, floating, planar, spherical); not supported by the solver.
+    Other,
+}
+
+impl JointKind {
+    fn name(self) -> &'static str {
+        match self {
+            JointKind::Revolute => "revolute",
+            JointKind::Prismatic => "prismatic",
+            JointKind::Fixed => "fixed",
+            JointKind::Other => "not revolute, prismatic or fixed",
+        }
+    }
+}
+
+/// Flexure stiffness of one joint, from `<flexstage:flexure>`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flexure {
+    /// Restoring stiffness: N/m for a prismatic joint, N·m/rad for a revolute joint.
+    pub stiffness: f64,
+    /// Viscous damping: N·s/m or N·m·s/rad. Default 0.
+    pub damping: f64,
+}
+
+/// Mass properties of a link.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkInfo {
+    /// Link name.
+    pub name: String,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Pose of the inertial frame in the link frame (m).
+    pub inertial_origin: Isometry3<f64>,
+    /// Inertia tensor about the centre of mass in the inertial frame, kg·m².
+    pub inertia: Matrix3<f64>,
+}
+
+/// One URDF joint, with its flexstage extension data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointInfo {
+    /// Joint name.
+    pub name: String,
+    /// Joint type.
+    pub kind: JointKind,
+    /// Parent link name.
+    pub parent: String,
+    /// Child link name.
+    pub child: String,
+    /// Pose of the joint frame in the parent link frame (m, rad).
+    pub origin: Isometry3<f64>,
+    /// Joint axis in the joint frame (unit vector).
+    pub axis: Vector3<f64>,
+    /// Lower position limit (m or rad).
+    pub lower: f64,
+    /// Upper position limit (m or rad).
+    pub upper: f64,
+    /// Effort limit (N or N·m).
+    pub effort: f64,
+    /// Velocity limit (m/s or rad/s).
+    pub velocity: f64,
+    /// Flexure stiffness, if given.
+    pub flexure: Option<Flexure>,
+    /// PEA drive parameters, if this joint is an actuator.
+    pub actuator: Option<ActuatorParams>,
+}
+
+/// A loop cut: the child frame of `joint` is rigidly attached to `link` at `origin`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopClosure {
+    /// The cut joint (its child link is a massless stand-in for `link`).
+    pub joint: String,
+    /// The link the cut frame is welded to.
+    pub link: String,
+    /// Pose of the cut frame in the `link` frame.
+    pub origin: Isometry3<f64>,
+}
+
+/// A stage description: URDF tree plus loop closures and flexure/actuator data.
+///
+/// This is the general, possibly non-planar, description; [`PlanarStage::new`] checks it against
+/// what the planar 3-DOF solver needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stage {
+    /// Robot name.
+    pub name: String,
+    /// Root link of the tree (the fixed base).
+    pub base: String,
+    /// The moving platform link.
+    pub platform: String,
+    /// The link whose frame is the tool frame (rigid on the platform).
+    pub tool: String,
+    /// All links.
+    pub links: Vec<LinkInfo>,
+    /// All joints.
+    pub joints: Vec<JointInfo>,
+    /// Loop closures.
+    pub loop_closures: Vec<LoopClosure>,
+}
+
+/// Pose from URDF `xyz` / `rpy` (fixed-axis roll-pitch-yaw, R = Rz(yaw)·Ry(pitch)·Rx(roll)).
+fn iso_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+impl Stage {
+    /// Loads a stage from a file.
+    pub fn from_urdf_file(path: &std::path::Path) -> Result<Self, StageError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| StageError::Urdf(format!("cannot read {}: {e}", path.display())))?;
+        Self::from_urdf_str(&text)
+    }
+
+    /// The shipped 3-PRR stage ([`FLEXSTAGE_3PRR_URDF`]).
+    pub fn shipped() -> Result<Self, StageError> {
+        Self::from_urdf_str(FLEXSTAGE_3PRR_URDF)
+    }
+
+    /// Parses a stage from URDF text (two passes: `urdf-rs`, then `roxmltree` for the extensions).
+    pub fn from_urdf_str(text: &str) -> Result<Self, StageError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| StageError::Urdf(e.to_string()))?;
+        let doc = roxmltree::Document::parse(text).map_err(|e| StageError::Xml(e.to_string()))?;
+        let ext = extensions::read(&doc)?;
+
+        let links: Vec<LinkInfo> = robot
+            .links
+            .iter()
+            .map(|l| {
+                let i = &l.inertial.inertia;
+                LinkInfo {
+                    name: l.name.clone(),
+                    mass_kg: l.inertial.mass.value,
+                    inertial_origin: iso_from_xyz_rpy(
+                        l.inertial.origin.xyz.0,
+                        l.inertial.origin.rpy.0,
+                    ),
+                    inertia: Matrix3::new(
+                        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+                    ),
+                }
+            })
+            .collect();
+        let link_names: HashMap<&str, ()> = links.iter().map(|l| (l.name.as_str(), ())).collect();
+
+        let mut joints = Vec::with_capacity(robot.joints.len());
+        for j in &robot.joints {
+            for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+                if !link_names.contains_key(link.as_str()) {
+                    return Err(StageError::UnknownLink {
+                        referenced_by: format!("joint `{}` ({role})", j.name),
+                        link: link.clone(),
+                    });
+                }
+            }
+            let kind = match j.joint_type {
+                urdf_rs::JointType::Revolute => JointKind::Revolute,
+                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                urdf_rs::JointType::Fixed => JointKind::Fixed,
+                _ => JointKind::Other,
+            };
+            let axis = Vector3::from(j.axis.xyz.0);
+            let norm = axis.norm();
+            if kind != JointKind::Fixed && !(norm.is_finite() && norm > 0.0) {
+                return Err(StageError::BadAttribute {
+                    element: format!("axis (joint `{}`)", j.name),
+                    attribute: "xyz".into(),
+                    value: format!("{:?}", j.axis.xyz.0),
+                    reason: "axis must be a non-zero vector".into(),
+                });
+            }
+            let je = ext.joints.get(j.name.as_str());
+            let flexure = je.and_then(|e| e.flexure);
+            let actuator = je.and_then(|e| e.actuator.clone());
+            if actuator.is_some() && kind != JointKind::Prismatic {
+                return Err(StageError::ActuatorNotPrismatic {
+                    joint: j.name.clone(),
+                    joint_type: kind.name().into(),
+                });
+            }
+            if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && flexure.is_none() {
+                return Err(StageError::MissingStiffness {
+                    joint: j.name.clone(),
+                });
+            }
+            joints.push(JointInfo {
+                name: j.name.clone(),
+                kind,
+                parent: j.parent.link.clone(),
+                child: j.child.link.clone(),
+                origin: iso_from_xyz_rpy(j.origin.xyz.0, j.origin.rpy.0),
+                axis: if norm > 0.0 { axis / norm } else { axis },
+                lower: j.limit.lower,
+                upper: j.limit.upper,
+                effort: j.limit.effort,
+                velocity: j.limit.velocity,
+                flexure,
+                actuator,
+            });
+        }
+        for name in ext.joints.keys() {
+            if !joints.iter().any(|j| j.name == *name) {
+                return Err(StageError::UnknownJoint {
+                    referenced_by: "a flexstage extension element".into(),
+                    joint: (*name).to_string(),
+                });
+            }
+        }
+
+        let (platform, tool) = ext.stage;
+        for (role, link) in [("platform", &platform), ("tool", &tool)] {
+            if !link_names.contains_key(link.as_str()) {
+                return Err(StageError::UnknownLink {
+                    referenced_by: format!("<flexstage:stage {role}=…>"),
+                    link: link.clone(),
+                });
+            }
+        }
+        for lc in &ext.loops {
+            if !joints.iter().any(|j| j.name == lc.joint) {
+                return Err(StageError::UnknownJoint {
+                    referenced_by: "<flexstage:loop_closure>".into(),
+                    joint: lc.joint.clone(),
+                });
+            }
+            if !link_names.contains_key(lc.link.as_str()) {
+                return Err(StageError::UnknownLink {
+                    referenced_by: format!("<flexstage:loop_closure joint=\"{}\">", lc.joint),
+                    link: lc.link.clone(),
+                });
+            }
+        }
+
+        // Tree check: exactly one root, every other link the child of exactly one joint.
+        let mut parent_count: HashMap<&str, usize> = HashMap::new();
+        for j in &joints {
+            *parent_count.entry(j.child.as_str()).or_default() += 1;
+        }
+        if let Some((link, _)) = parent_count.iter().find(|(_, n)| **n > 1) {
+            return Err(StageError::Topology {
+                reason: format!("link `{link}` is the child of more than one joint"),
+            });
+        }
+        let roots: Vec<&str> = links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !parent_count.contains_key(n))
+            .collect();
+        let base = match roots.as_slice() {
+            [one] => (*one).to_string(),
+            _ => {
+                return Err(StageError::Topology {
+                    reason: format!("expected one root link, found {roots:?}"),
+                });
+            }
+        };
+
+        let stage = Stage {
+            name: robot.name.clone(),
+            base,
+            platform,
+            tool,
+            links,
+            joints,
+            loop_closures: ext.loops,
+        };
+        // Every link must be reachable from the root (rejects cycles among non-root links).
+        stage.zero_configuration_poses()?;
+        Ok(stage)
+    }
+
+    /// Looks up a joint by name.
+    pub fn joint(&self, name: &str) -> Option<&JointInfo> {
+        self.joints.iter().find(|j| j.name == name)
+    }
+
+    /// Looks up a link by name.
+    pub fn link(&self, name: &str) -> Option<&LinkInfo> {
+        self.links.iter().find(|l| l.name == name)
+    }
+
+    /// World (base-frame) pose of every link at the zero joint configuration, m.
+    pub fn zero_configuration_poses(&self) -> Result<HashMap<String, Isometry3<f64>>, StageError> {
+        let mut poses = HashMap::new();
+        poses.insert(self.base.clone(), Isometry3::identity());
+        let mut frontier = vec![self.base.clone()];
+        while let Some(parent) = frontier.pop() {
+            let parent_pose = poses[&parent];
+            for j in self.joints.iter().filter(|j| j.parent == parent) {
+                if poses.contains_key(&j.child) {
+                    return Err(StageError::Topology {
+                        reason: format!("joint `{}` closes a cycle in the URDF tree", j.name),
+                    });
+                }
+                poses.insert(j.child.clone(), parent_pose * j.origin);
+                frontier.push(j.child.clone());
+            }
+        }
+        if let Some(l) = self.links.iter().find(|l| !poses.contains_key(&l.name)) {
+            return Err(StageError::Topology {
+                reason: format!("link `{}` is not connected to the base", l.name),
+            });
+        }
+        Ok(poses)
+    }
+}
+
+mod extensions {
+    //! Second XML pass: the `flexstage` extension elements.
+
+    use super::{ActuatorParams, FLEXSTAGE_NS, Flexure, LoopClosure, StageError, iso_from_xyz_rpy};
+    use std::collections::HashMap;
+
+    #[derive(Default)]
+    pub(super) struct JointExt {
+        pub flexure: Option<Flexure>,
+        pub actuator: Option<ActuatorParams>,
+    }
+
+    pub(super) struct Extensions<'a> {
+        pub stage: (String, String),
+        pub loops: Vec<LoopClosure>,
+        pub joints: HashMap<&'a str, JointExt>,
+    }
+
+    fn is_ext(n: &roxmltree::Node) -> bool {
+        n.is_element() && n.tag_name().namespace() == Some(FLEXSTAGE_NS)
+    }
+
+    fn attr<'a>(n: &roxmltree::Node<'a, '_>, el: &str, a: &str) -> Result<&'a str, StageError> {
+        n.attribute(a).ok_or_else(|| StageError::MissingAttribute {
+            element: el.to_string(),
+            attribute: a.to_string(),
+        })
+    }
+
+    fn num(raw: &str, el: &str, a: &str) -> Result<f64, StageError> {
+        let bad = |reason: &str| StageError::BadAttribute {
+            element: el.to_string(),
+            attribute: a.to_string(),
+            value: raw.to_string(),
+            reason: reason.to_string(),
+        };
+        let v: f64 = raw.trim().parse().map_err(|_| bad("not a number"))?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(bad("not finite"))
+        }
+    }
+
+    fn positive(n: &roxmltree::Node, el: &str, a: &str) -> Result<f64, StageError> {
+        let raw = attr(n, el, a)?;
+        let v = num(raw, el, a)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(StageError::BadAttribute {
+                element: el.into(),
+                attribute: a.into(),
+                value: raw.into(),
+                reason: "must be > 0".into(),
+            })
+        }
+    }
+
+    fn triple(raw: Option<&str>, el: &str, a: &str) -> Result<[f64; 3], StageError> {
+        let Some(raw) = raw else {
+            return Ok([0.0; 3]);
+        };
+        let parts: Vec<&str> = raw.split_whitespace().collect();
+        if parts.len() != 3 {
+            return Err(StageError::BadAttribute {
+                element: el.into(),
+                attribute: a.into(),
+                value: raw.into(),
+                reason: "expected three numbers".into(),
+            });
+        }
+        let mut out = [0.0; 3];
+        for (o, p) in out.iter_mut().zip(parts) {
+            *o = num(p, el, a)?;
+        }
+        Ok(out)
+    }
+
+    pub(super) fn read<'a>(doc: &'a roxmltree::Document) -> Result<Extensions<'a>, StageError> {
+        let robot = doc.root_element();
+        let mut stage = Vec::new();
+        let mut loops = Vec::new();
+        let mut joints: HashMap<&'a str, JointExt> = HashMap::new();
+
+        for n in robot.children().filter(is_ext) {
+            match n.tag_name().name() {
+                "stage" => {
+                    let el = "flexstage:stage";
+                    stage.push((
+                        attr(&n, el, "platform")?.to_string(),
+                        attr(&n, el, "tool")?.to_string(),
+                    ));
+                }
+                "loop_closure" => {
+                    let el = "flexstage:loop_closure";
+                    let joint = attr(&n, el, "joint")?.to_string();
+                    let link = attr(&n, el, "link")?.to_string();
+                    let origin = n
+                        .children()
+                        .find(|c| c.is_element() && c.tag_name().name() == "origin");
+                    let el_o = format!("origin of loop_closure `{joint}`");
+                    let origin = match origin {
+                        Some(o) => iso_from_xyz_rpy(
+                            triple(o.attribute("xyz"), &el_o, "xyz")?,
+                            triple(o.attribute("rpy"), &el_o, "rpy")?,
+                        ),
+                        None => {
+                            return Err(StageError::MissingAttribute {
+                                element: format!("flexstage:loop_closure joint=\"{joint}\""),
+                                attribute: "<origin> child".into(),
+                            });
+                        }
+                    };
+                    loops.push(LoopClosure {
+                        joint,
+                        link,
+                        origin,
+                    });
+                }
+                other => {
+                    return Err(StageError::UnknownExtension {
+                        element: other.to_string(),
+                    });
+                }
+            }
+        }
+
+        for j in robot
+            .children()
+            .filter(|c| c.is_element() && c.tag_name().name() == "joint")
+        {
+            let Some(name) = j.attribute("name") else {
+                continue;
+            };
+            for n in j.children().filter(is_ext) {
+                let entry = joints.entry(name).or_default();
+                match n.tag_name().name() {
+                    "flexure" => {
+                        let el = format!("flexstage:flexure (joint `{name}`)");
+                        let stiffness = positive(&n, &el, "stiffness")?;
+                        let damping = match n.attribute("damping") {
+                            Some(raw) => {
+                                let d = num(raw, &el, "damping")?;
+                                if d < 0.0 {
+                                    return Err(StageError::BadAttribute {
+                                        element: el,
+                                        attribute: "damping".into(),
+                                        value: raw.into(),
+                                        reason: "must be >= 0".into(),
+                                    });
+                                }
+                                d
+                            }
+                            None => 0.0,
+                        };
+                        entry.flexure = Some(Flexure { stiffness, damping });
+                    }
+                    "actuator" => {
+                        let el = format!("flexstage:actuator (joint `{name}`)");
+                        let rest_raw = attr(&n, &el, "rest_extension_m")?;
+                        let p = ActuatorParams {
+                            rest_extension_m: num(rest_raw, &el, "rest_extension_m")?,
+                            max_acceleration_m_per_s2: positive(
+                                &n,
+                                &el,
+                                "max_acceleration_m_per_s2",
+                            )?,
+                            k_v_per_m: positive(&n, &el, "k_v_per_m")?,
+                            b_v_s_per_m: num(attr(&n, &el, "b_v_s_per_m")?, &el, "b_v_s_per_m")?,
+                            m_v_s2_per_m: num(attr(&n, &el, "m_v_s2_per_m")?, &el, "m_v_s2_per_m")?,
+                            voltage_min_v: num(
+                                attr(&n, &el, "voltage_min_v")?,
+                                &el,
+                                "voltage_min_v",
+                            )?,
+                            voltage_max_v: num(
+                                attr(&n, &el, "voltage_max_v")?,
+                                &el,
+                                "voltage_max_v",
+                            )?,
+                        };
+                        if p.voltage_max_v <= p.voltage_min_v {
+                            return Err(StageError::BadAttribute {
+                                element: el,
+                                attribute: "voltage_max_v".into(),
+                                value: p.voltage_max_v.to_string(),
+                                reason: "must exceed voltage_min_v".into(),
+                            });
+                        }
+                        entry.actuator = Some(p);
+                    }
+                    other => {
+                        return Err(StageError::UnknownExtension {
+                            element: other.to_string(),
+                        });
+                    }
+                }
+            }
+        }
+
+        let stage = match stage.len() {
+            1 => stage.remove(0),
+            found => return Err(StageError::StageElement { found }),
+        };
+        Ok(Extensions {
+            stage,
+            loops,
+            joints,
+        })
+    }
+}

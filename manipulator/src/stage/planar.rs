@@ -1,0 +1,321 @@
+//! The planar 3-DOF view of a stage: three P-R-R legs between the base and the platform.
+
+use super::{JointInfo, JointKind, Stage, StageError};
+use nalgebra::{Isometry3, Vector2, Vector3};
+
+/// Tolerance for "in plane" checks on unit vectors (dimensionless).
+const PLANAR_TOL: f64 = 1e-9;
+/// Largest accepted loop-closure gap at the zero configuration, m.
+const LOOP_GAP_TOL_M: f64 = 1e-9;
+
+/// PEA drive constants of one axis (from `<flexstage:actuator>`).
+///
+/// The voltage estimate is the PEA model of the seed paper, eq. (8), without hysteresis:
+/// `v ≈ m·ẍ + b·ẋ + k·x` with `x = rest_extension_m + q` the PEA extension from its 0 V length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuatorParams {
+    /// PEA extension at joint position q = 0 (the stage's home), m.
+    pub rest_extension_m: f64,
+    /// Largest allowed actuator acceleration, m/s².
+    pub max_acceleration_m_per_s2: f64,
+    /// Stiffness constant k of eq. (8), V/m.
+    pub k_v_per_m: f64,
+    /// Damping constant b of eq. (8), V·s/m.
+    pub b_v_s_per_m: f64,
+    /// Mass constant m of eq. (8), V·s²/m.
+    pub m_v_s2_per_m: f64,
+    /// Lowest amplifier output, V.
+    pub voltage_min_v: f64,
+    /// Highest amplifier output, V.
+    pub voltage_max_v: f64,
+}
+
+impl ActuatorParams {
+    /// Estimated drive voltage for joint position `q_m`, velocity `qd` and acceleration `qdd`, V:
+    /// `k·(x₀ + q) + b·q̇ + m·q̈` (eq. (8) without hysteresis or external force).
+    pub fn voltage_estimate_v(&self, q_m: f64, qd_m_per_s: f64, qdd_m_per_s2: f64) -> f64 {
+        self.k_v_per_m * (self.rest_extension_m + q_m)
+            + self.b_v_s_per_m * qd_m_per_s
+            + self.m_v_s2_per_m * qdd_m_per_s2
+    }
+}
+
+/// One leg in the plane of the tool's home frame (all vectors in m, in that frame).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanarLeg {
+    /// Actuator (prismatic) joint name; also the axis name.
+    pub actuator: String,
+    /// Hinge on the slider.
+    pub hinge_a: String,
+    /// Hinge on the platform (a tree joint or a loop cut).
+    pub hinge_b: String,
+    /// Position of hinge A at q = 0, m.
+    pub a0: Vector2<f64>,
+    /// Unit drive direction of the slider.
+    pub u: Vector2<f64>,
+    /// Position of hinge B in the tool frame, m.
+    pub b: Vector2<f64>,
+    /// Hinge-to-hinge link length, m.
+    pub length_m: f64,
+    /// Stroke limits of the actuator joint, m.
+    pub stroke_m: (f64, f64),
+    /// Velocity limit of the actuator joint, m/s.
+    pub velocity_limit_m_per_s: f64,
+    /// Hinge A and hinge B rotation limits, rad, as ((lo, hi), (lo, hi)), measured positive about +z.
+    pub hinge_limits_rad: [(f64, f64); 2],
+    /// Drive constants.
+    pub drive: ActuatorParams,
+}
+
+/// A stage checked against the planar 3-PRR solver's needs, with its legs extracted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanarStage {
+    /// The full description it came from.
+    pub stage: Stage,
+    /// The three legs, in actuator order of the URDF file.
+    pub legs: [PlanarLeg; 3],
+    /// Tool home pose in the base frame.
+    pub tool_home: Isometry3<f64>,
+}
+
+fn yaw_only(iso: &Isometry3<f64>) -> bool {
+    (iso.rotation * Vector3::z() - Vector3::z()).norm() < PLANAR_TOL
+}
+
+fn to_plane(home: &Isometry3<f64>, p: &Vector3<f64>) -> Vector2<f64> {
+    let local = home.inverse_transform_point(&nalgebra::Point3::from(*p));
+    Vector2::new(local.x, local.y)
+}
+
+/// Sign convention: hinge angles are reported about +z; a joint whose axis is −z flips them.
+fn z_limits(j: &JointInfo) -> (f64, f64) {
+    if j.axis.z >= 0.0 {
+        (j.lower, j.upper)
+    } else {
+        (-j.upper, -j.lower)
+    }
+}
+
+impl PlanarStage {
+    /// Loads and checks the shipped stage.
+    pub fn shipped() -> Result<Self, StageError> {
+        Self::new(Stage::shipped()?)
+    }
+
+    /// Parses URDF text and checks it for the planar solver.
+    pub fn from_urdf_str(text: &str) -> Result<Self, StageError> {
+        Self::new(Stage::from_urdf_str(text)?)
+    }
+
+    /// Checks a stage for the planar 3-PRR solver and extracts its legs.
+    ///
+    /// Fails with [`StageError::NotPlanar`] if a joint frame is rotated out of the x-y plane, a
+    /// revolute axis is not along z or a prismatic axis is not in the plane; with
+    /// [`StageError::ActuatorCount`] unless there are three actuators; with
+    /// [`StageError::Topology`] unless each actuator starts a base → slider → hinge A → link →
+    /// hinge B chain that ends on the platform or on a loop cut; and with
+    /// [`StageError::LoopNotClosed`] if a loop closure does not close at the zero configuration.
+    pub fn new(stage: Stage) -> Result<Self, StageError> {
+        let poses = stage.zero_configuration_poses()?;
+        let pose = |link: &str| {
+            poses
+                .get(link)
+                .copied()
+                .ok_or_else(|| StageError::Topology {
+                    reason: format!("link `{link}` has no pose"),
+                })
+        };
+        for j in &stage.joints {
+            if !yaw_only(&j.origin) {
+                return Err(StageError::NotPlanar {
+                    joint: j.name.clone(),
+                    reason: "origin rotates the z axis (rpy roll/pitch not zero)".into(),
+                });
+            }
+            let world_axis = pose(&j.parent)?.rotation * (j.origin.rotation * j.axis);
+            match j.kind {
+                JointKind::Revolute if (world_axis.z.abs() - 1.0).abs() > PLANAR_TOL => {
+                    return Err(StageError::NotPlanar {
+                        joint: j.name.clone(),
+                        reason: format!("revolute axis {world_axis:?} is not along z"),
+                    });
+                }
+                JointKind::Prismatic if world_axis.z.abs() > PLANAR_TOL => {
+                    return Err(StageError::NotPlanar {
+                        joint: j.name.clone(),
+                        reason: format!("prismatic axis {world_axis:?} leaves the x-y plane"),
+                    });
+                }
+                JointKind::Other => {
+                    return Err(StageError::Topology {
+                        reason: format!("joint `{}` must be revolute, prismatic or fixed", j.name),
+                    });
+                }
+                _ => {}
+            }
+        }
+        for lc in &stage.loop_closures {
+            if !yaw_only(&lc.origin) {
+                return Err(StageError::NotPlanar {
+                    joint: lc.joint.clone(),
+                    reason: "loop closure origin rotates the z axis".into(),
+                });
+            }
+        }
+
+        let actuators: Vec<&JointInfo> = stage
+            .joints
+            .iter()
+            .filter(|j| j.actuator.is_some())
+            .collect();
+        if actuators.len() != 3 {
+            return Err(StageError::ActuatorCount {
+                found: actuators.len(),
+            });
+        }
+        let tool_home = pose(&stage.tool)?;
+        let platform_pose = pose(&stage.platform)?;
+        // The tool must be rigid on the platform: only fixed joints between them.
+        {
+            let mut link = stage.tool.as_str();
+            while link != stage.platform {
+                let j = stage
+                    .joints
+                    .iter()
+                    .find(|j| j.child == link)
+                    .ok_or_else(|| StageError::Topology {
+                        reason: format!(
+                            "tool link `{}` is not rigidly attached to platform `{}`",
+                            stage.tool, stage.platform
+                        ),
+                    })?;
+                if j.kind != JointKind::Fixed {
+                    return Err(StageError::Topology {
+                        reason: format!(
+                            "joint `{}` between platform and tool must be fixed",
+                            j.name
+                        ),
+                    });
+                }
+                link = j.parent.as_str();
+            }
+        }
+
+        let single_child = |link: &str, what: &str| -> Result<&JointInfo, StageError> {
+            let children: Vec<&JointInfo> = stage
+                .joints
+                .iter()
+                .filter(|j| j.parent == link && j.kind != JointKind::Fixed)
+                .collect();
+            match children.as_slice() {
+                [one] if one.kind == JointKind::Revolute => Ok(one),
+                _ => Err(StageError::Topology {
+                    reason: format!("link `{link}` must carry exactly one revolute {what}"),
+                }),
+            }
+        };
+
+        let mut legs = Vec::with_capacity(3);
+        for act in actuators {
+            if act.parent != stage.base {
+                return Err(StageError::Topology {
+                    reason: format!(
+                        "actuator `{}` must be attached to the base `{}`",
+                        act.name, stage.base
+                    ),
+                });
+            }
+            let hinge_a = single_child(&act.child, "hinge (hinge A)")?;
+            let hinge_b = single_child(&hinge_a.child, "hinge (hinge B)")?;
+            let hinge_b_child_pose = pose(&hinge_b.child)?;
+            if hinge_b.child != stage.platform {
+                let lc = stage
+                    .loop_closures
+                    .iter()
+                    .find(|lc| lc.joint == hinge_b.name)
+                    .ok_or_else(|| StageError::Topology {
+                        reason: format!(
+                            "hinge `{}` ends the leg of `{}` but is neither attached to the \
+                             platform nor cut by a <flexstage:loop_closure>",
+                            hinge_b.name, act.name
+                        ),
+                    })?;
+                if lc.link != stage.platform {
+                    return Err(StageError::Topology {
+                        reason: format!(
+                            "loop closure at `{}` must weld to the platform `{}`, not `{}`",
+                            lc.joint, stage.platform, lc.link
+                        ),
+                    });
+                }
+                let expected = platform_pose * lc.origin;
+                let d = expected.inverse() * hinge_b_child_pose;
+                let gap_m = d.translation.vector.norm();
+                let angle_rad = d.rotation.angle();
+                if gap_m > LOOP_GAP_TOL_M || angle_rad > PLANAR_TOL {
+                    return Err(StageError::LoopNotClosed {
+                        joint: lc.joint.clone(),
+                        gap_m,
+                        angle_rad,
+                    });
+                }
+            }
+            let a_world = pose(&hinge_a.parent)? * hinge_a.origin;
+            let b_world = pose(&hinge_b.parent)? * hinge_b.origin;
+            let u_world = pose(&act.parent)?.rotation * (act.origin.rotation * act.axis);
+            let a0 = to_plane(&tool_home, &a_world.translation.vector);
+            let b = to_plane(&tool_home, &b_world.translation.vector);
+            let u3 = tool_home.rotation.inverse() * u_world;
+            let u = Vector2::new(u3.x, u3.y).normalize();
+            let length_m = (b - a0).norm();
+            if (b - a0).dot(&u).abs() < 1e-6 * length_m {
+                return Err(StageError::SingularLeg {
+                    joint: act.name.clone(),
+                });
+            }
+            if act.lower.partial_cmp(&act.upper) != Some(std::cmp::Ordering::Less)
+                || act.velocity <= 0.0
+            {
+                return Err(StageError::BadAttribute {
+                    element: format!("limit (joint `{}`)", act.name),
+                    attribute: "lower/upper/velocity".into(),
+                    value: format!("{} {} {}", act.lower, act.upper, act.velocity),
+                    reason: "an actuator needs lower < upper and velocity > 0".into(),
+                });
+            }
+            let drive = act.actuator.clone().ok_or_else(|| StageError::Topology {
+                reason: format!("actuator `{}` lost its drive data", act.name),
+            })?;
+            legs.push(PlanarLeg {
+                actuator: act.name.clone(),
+                hinge_a: hinge_a.name.clone(),
+                hinge_b: hinge_b.name.clone(),
+                a0,
+                u,
+                b,
+                length_m,
+                stroke_m: (act.lower, act.upper),
+                velocity_limit_m_per_s: act.velocity,
+                hinge_limits_rad: [z_limits(hinge_a), z_limits(hinge_b)],
+                drive,
+            });
+        }
+        let legs: [PlanarLeg; 3] = legs
+            .try_into()
+            .map_err(|_| StageError::ActuatorCount { found: 0 })?;
+        Ok(PlanarStage {
+            stage,
+            legs,
+            tool_home,
+        })
+    }
+
+    /// Actuator (axis) names, in leg order.
+    pub fn axis_names(&self) -> [&str; 3] {
+        [
+            self.legs[0].actuator.as_str(),
+            self.legs[1].actuator.as_str(),
+            self.legs[2].actuator.as_str(),
+        ]
+    }
+}
