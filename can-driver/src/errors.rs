@@ -46,6 +46,8 @@ pub enum ErrorKind {
     Closed,
     /// A blocking transport call was made from inside an async runtime.
     InsideAsyncRuntime,
+    /// An async transport was opened outside a tokio runtime.
+    NoAsyncRuntime,
     /// An argument is invalid (for example a zero bit rate).
     InvalidArgument,
 }
@@ -194,9 +196,14 @@ pub enum Error {
     Closed,
     /// A blocking transport call was made from inside an async runtime.
     #[error(
-        "blocking CAN transport call made inside an async runtime; call it from a plain thread or tokio::task::spawn_blocking"
+        "blocking CAN transport call made inside an async runtime (spawn_blocking threads count too); call it from a plain std::thread, or use AsyncSocketCanTransport"
     )]
     InsideAsyncRuntime,
+    /// An async transport was opened outside a tokio runtime.
+    #[error(
+        "the async CAN transport needs a tokio runtime with I/O enabled; open it from async code running on one"
+    )]
+    NoAsyncRuntime,
     /// An invalid argument.
     #[error("invalid argument {name}: {reason}")]
     InvalidArgument {
@@ -231,6 +238,7 @@ impl Error {
             Error::Timeout { .. } => ErrorKind::Timeout,
             Error::Closed => ErrorKind::Closed,
             Error::InsideAsyncRuntime => ErrorKind::InsideAsyncRuntime,
+            Error::NoAsyncRuntime => ErrorKind::NoAsyncRuntime,
             Error::InvalidArgument { .. } => ErrorKind::InvalidArgument,
         }
     }

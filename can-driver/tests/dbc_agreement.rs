@@ -740,7 +740,8 @@ fn dbc_documents_every_message_and_signal() {
 }
 
 /// `candump -L … | cantools decode flexstage.dbc` works on frames the crate encodes
-/// (classical and CAN FD). Skipped when python3 with cantools is not installed.
+/// (classical and CAN FD). Skipped when python3 with cantools is not installed, unless
+/// `FLEXSTAGE_REQUIRE_CANTOOLS=1` (as in CI), where a missing cantools is a failure.
 #[test]
 fn cantools_decodes_candump_lines_of_rust_frames() {
     use std::io::Write as _;
@@ -752,6 +753,10 @@ fn cantools_decodes_candump_lines_of_rust_frames() {
         .status()
         .is_ok_and(|s| s.success());
     if !has_cantools {
+        assert!(
+            std::env::var("FLEXSTAGE_REQUIRE_CANTOOLS").as_deref() != Ok("1"),
+            "FLEXSTAGE_REQUIRE_CANTOOLS=1 but python3 cannot import cantools"
+        );
         println!("skipped: cantools not installed (pip install cantools)");
         return;
     }

@@ -587,3 +587,123 @@ fn monitor_decodes_live_traffic() {
     assert!(text.contains("AXIS_COMMAND node 3 axis 0 seq 0 voltage +2.500000 V"));
     assert!(text.contains("sequence gap: expected 2, got 4 (2 frames missing)"));
 }
+
+#[test]
+fn recv_timeout_waits_its_timeout_and_no_longer() {
+    let _g = lock();
+    need!(IFACE);
+    // A filter that matches nothing on the test bus: only the timeout can end the wait.
+    let rx = open(IFACE, FdMode::Off, vec![]);
+    for wait in [Duration::from_millis(30), Duration::from_millis(120)] {
+        let t0 = Instant::now();
+        assert!(rx.recv_timeout(wait).unwrap().is_none());
+        let took = t0.elapsed();
+        println!("recv_timeout({wait:?}) returned None after {took:?}");
+        assert!(took >= wait, "returned early: {took:?} < {wait:?}");
+        assert!(took < wait + Duration::from_millis(500), "{took:?}");
+    }
+    // A zero timeout never waits.
+    let t0 = Instant::now();
+    assert!(rx.recv_timeout(Duration::ZERO).unwrap().is_none());
+    assert!(rx.try_recv().unwrap().is_none());
+    assert!(t0.elapsed() < Duration::from_millis(100));
+}
+
+#[test]
+fn blocking_calls_inside_an_async_runtime() {
+    let _g = lock();
+    need!(IFACE);
+    let tx = open(IFACE, FdMode::Off, vec![ReceiveFilter::accept_all()]);
+    let rx = open(IFACE, FdMode::Off, node_filters(&[node(4)]));
+    let m = classical_examples(node(4))[4];
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        // recv_timeout would block the runtime's thread: refused with a typed error.
+        let e = rx.recv_timeout(RX_TIMEOUT).unwrap_err();
+        assert_eq!(e.kind(), can_driver::ErrorKind::InsideAsyncRuntime);
+        // send does not wait inside a runtime; with room in the queue it just sends.
+        tx.send_message(&m).unwrap();
+    });
+    let f = next_frame(&rx, RX_TIMEOUT).expect("frame sent from inside the runtime");
+    assert_eq!(f, m.encode().unwrap());
+}
+
+#[test]
+fn async_transport_crosses_with_the_blocking_one() {
+    let _g = lock();
+    need!(IFACE);
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async_crossing());
+}
+
+async fn async_crossing() {
+    use can_driver::AsyncSocketCanTransport;
+    let mut cfg = SocketCanConfig::new(IFACE);
+    cfg.fd = FdMode::Off;
+    cfg.filters = node_filters(&[node(6)]);
+    let a = AsyncSocketCanTransport::open_with(cfg).unwrap();
+    assert!(!a.supports_fd());
+    let b = open(IFACE, FdMode::Off, node_filters(&[node(6)]));
+    let m = Message::AxisCommand(AxisCommand {
+        node: node(6),
+        axis: axis(2),
+        seq: 33,
+        voltage_v: 4.5,
+    });
+    // Blocking → async, with kernel timestamp.
+    let before = SystemTime::now();
+    b.send_message(&m).unwrap();
+    let r = tokio::time::timeout(RX_TIMEOUT, a.recv())
+        .await
+        .expect("async recv timed out")
+        .unwrap();
+    assert_eq!(r.frame().copied(), Some(m.encode().unwrap()));
+    if a.kernel_timestamps() {
+        let k = r.kernel_time.expect("kernel timestamp");
+        assert!(k.duration_since(before).unwrap_or_default() < Duration::from_secs(1));
+    }
+    assert!(r.timestamp <= a.now());
+    assert!(a.try_recv().unwrap().is_none());
+    // Async → blocking. The blocking transport runs on a plain thread: every thread of a
+    // tokio runtime, `spawn_blocking` ones included, counts as async context for it.
+    let reply = Message::AxisReading(AxisReading {
+        node: node(6),
+        axis: axis(2),
+        seq: 33,
+        status: AxisStatus::from_bits(0x01),
+        applied_seq: 33,
+        position_m: 2e-6,
+    });
+    a.send_message(&reply).await.unwrap();
+    let got = std::thread::spawn(move || next_frame(&b, RX_TIMEOUT))
+        .join()
+        .unwrap()
+        .expect("frame from the async transport");
+    assert_eq!(got, reply.encode().unwrap());
+    // Filters at run time, and CAN FD frames refused on a classical socket.
+    a.set_filters(&node_filters(&[node(7)])).unwrap();
+    let e = a.send_message(&fd_examples(node(6))[0]).await.unwrap_err();
+    assert_eq!(e.kind(), can_driver::ErrorKind::FdUnsupported);
+    if let Some(fd_if) = fd_iface() {
+        let a = AsyncSocketCanTransport::open_with({
+            let mut c = SocketCanConfig::new(fd_if);
+            c.fd = FdMode::Require;
+            c
+        })
+        .unwrap();
+        let b = open(fd_if, FdMode::Require, vec![ReceiveFilter::accept_all()]);
+        let m = fd_examples(node(6))[1];
+        b.send_message(&m).unwrap();
+        let r = tokio::time::timeout(RX_TIMEOUT, a.recv())
+            .await
+            .expect("async FD recv timed out")
+            .unwrap();
+        assert_eq!(r.frame().copied(), Some(m.encode().unwrap()));
+    }
+}

@@ -8,8 +8,14 @@
 //!
 //! All methods take `&self`, so one transport can be shared between a sending and a
 //! receiving thread. The calls block the calling thread (at most for the given
-//! timeout); from async code use `tokio::task::spawn_blocking`.
+//! timeout). From async code use the async SocketCAN transport
+//! [`async_socket::AsyncSocketCanTransport`], or run the blocking transport on a thread
+//! of its own (`std::thread::spawn`): [`socket::SocketCanTransport`] refuses to block
+//! any thread of a tokio runtime, `spawn_blocking` threads included, with
+//! [`Error::InsideAsyncRuntime`] (tokio cannot tell them apart), while the in-process
+//! bus also works from `tokio::task::spawn_blocking`.
 
+pub mod async_socket;
 pub mod bus_error;
 pub mod clock;
 pub mod inproc;
@@ -52,8 +58,9 @@ pub struct Received {
     /// in-process bus the (real or simulated) time at which the frame arrived.
     pub timestamp: Duration,
     /// The kernel's socket-layer receive time (`SO_TIMESTAMPNS`, wall clock), when the
-    /// transport has it: SocketCAN `recv_timeout` on a socket with kernel timestamps on.
-    /// `None` for the in-process bus and for SocketCAN `try_recv`.
+    /// transport has it: SocketCAN `recv_timeout` (and the async transport's `recv`) on a
+    /// socket with kernel timestamps on. `None` for the in-process bus and for SocketCAN
+    /// `try_recv`.
     pub kernel_time: Option<SystemTime>,
 }
 
