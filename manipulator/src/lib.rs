@@ -4,6 +4,7 @@
 pub mod cli;
 pub mod kinematics;
 pub mod mechanism;
+pub mod node;
 pub mod planner;
 pub mod plot;
 pub mod reproduce;

@@ -19,6 +19,8 @@ enum Command {
     Reproduce(cli::reproduce::ReproduceArgs),
     /// Plan a multi-axis tool-space trajectory and map it to checked axis references.
     Plan(cli::plan::PlanArgs),
+    /// Run the virtual stage node: a simulated stage that speaks the protocol on IFACE.
+    Sim(cli::sim::SimArgs),
     /// Decode live CAN traffic into meaning; flags sequence gaps and error frames.
     Monitor(cli::can::MonitorArgs),
     /// Worst-case bus load of a cycle layout (with bit stuffing), and whether it fits.
@@ -30,6 +32,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Reproduce(a) => cli::reproduce::run_cmd(a),
         Command::Plan(a) => cli::plan::run(a),
+        Command::Sim(a) => cli::sim::run(a),
         Command::Monitor(a) => cli::can::monitor(a),
         Command::BusLoad(a) => cli::can::bus_load_cmd(a),
     };

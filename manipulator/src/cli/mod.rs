@@ -3,6 +3,7 @@
 pub mod can;
 pub mod plan;
 pub mod reproduce;
+pub mod sim;
 
 /// Parses a finite number > 0 (for clap).
 pub(crate) fn positive_f64(s: &str) -> Result<f64, String> {
