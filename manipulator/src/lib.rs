@@ -8,4 +8,5 @@ pub mod node;
 pub mod planner;
 pub mod plot;
 pub mod reproduce;
+pub mod runtime;
 pub mod stage;

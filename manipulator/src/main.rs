@@ -15,10 +15,14 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The virtual stage and the controller in one process, in simulated time (no hardware).
+    Demo(cli::demo::DemoArgs),
     /// Reproduce the seed paper's one-axis simulation (Liaw et al. 2005, Section VI).
     Reproduce(cli::reproduce::ReproduceArgs),
     /// Plan a multi-axis tool-space trajectory and map it to checked axis references.
     Plan(cli::plan::PlanArgs),
+    /// Run a plan on a stage over CAN: one sliding-mode loop per axis.
+    Run(cli::run::RunArgs),
     /// Run the virtual stage node: a simulated stage that speaks the protocol on IFACE.
     Sim(cli::sim::SimArgs),
     /// Decode live CAN traffic into meaning; flags sequence gaps and error frames.
@@ -30,8 +34,10 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
+        Command::Demo(a) => cli::demo::run(a),
         Command::Reproduce(a) => cli::reproduce::run_cmd(a),
         Command::Plan(a) => cli::plan::run(a),
+        Command::Run(a) => cli::run::run(a),
         Command::Sim(a) => cli::sim::run(a),
         Command::Monitor(a) => cli::can::monitor(a),
         Command::BusLoad(a) => cli::can::bus_load_cmd(a),

@@ -1,8 +1,10 @@
 //! The `flexstage` command line.
 
 pub mod can;
+pub mod demo;
 pub mod plan;
 pub mod reproduce;
+pub mod run;
 pub mod sim;
 
 /// Parses a finite number > 0 (for clap).

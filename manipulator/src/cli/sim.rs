@@ -67,7 +67,8 @@ pub struct SimArgs {
     pub exit_on_nmt_stop: bool,
 }
 
-fn parse_model(s: &str) -> Result<PhysicsModel, String> {
+/// Parses `coupled` or `uncoupled` (for clap).
+pub(crate) fn parse_model(s: &str) -> Result<PhysicsModel, String> {
     match s {
         "coupled" => Ok(PhysicsModel::Coupled),
         "uncoupled" => Ok(PhysicsModel::Uncoupled),

@@ -1,0 +1,131 @@
+//! `flexstage demo`: the virtual stage and the controller in one process, over the in-process
+//! bus, in simulated time.
+//!
+//! Both sides run their production code paths — the same [`StageNode`] that `flexstage sim`
+//! runs and the same [`Controller`] that `flexstage run` runs — and exchange byte-identical
+//! frames through [`InProcessBus`] endpoints. A [`ManualClock`] is the only clock: per cycle k
+//! the loop sets it to k·T, the controller sends SYNC, the node samples and answers, the
+//! controller computes and sends its commands, and the node stores them for SYNC k+1.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use can_driver::{BusConfig, InProcessBus, ManualClock};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::node::{NodeConfig, PhysicsModel, StageNode};
+use crate::planner::Plan;
+use crate::runtime::{Controller, RuntimeConfig, prepare};
+use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
+
+/// The shipped plan the demo runs by default.
+const DEFAULT_PLAN: &str = include_str!("../../../models/plans/quintic_50um.toml");
+
+/// Arguments of `flexstage demo`.
+#[derive(Debug, clap::Args)]
+pub struct DemoArgs {
+    /// Plan file (TOML); default: the embedded models/plans/quintic_50um.toml.
+    #[arg(long, value_name = "PLAN.toml")]
+    pub plan: Option<PathBuf>,
+    /// Stage description (URDF); default: the embedded 3-PRR stage.
+    #[arg(long, value_name = "URDF")]
+    pub stage: Option<PathBuf>,
+    /// Control loop rate, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 2000.0, value_parser = super::positive_f64)]
+    pub rate: f64,
+    /// Stage physics: `coupled` (each PEA on the rapier mechanism) or `uncoupled` (per-axis PEAs).
+    #[arg(long, value_name = "MODEL", default_value = "coupled", value_parser = super::sim::parse_model)]
+    pub physics: PhysicsModel,
+    /// Output directory.
+    #[arg(long, value_name = "DIR", default_value = "out/demo")]
+    pub out: PathBuf,
+}
+
+/// Simulated seconds allowed for the bus bring-up before the demo gives up.
+const STARTUP_LIMIT_S: f64 = 10.0;
+
+/// Runs the demo.
+pub fn run(args: &DemoArgs) -> Result<()> {
+    let urdf = match &args.stage {
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("reading stage {}", p.display()))?
+        }
+        None => FLEXSTAGE_3PRR_URDF.to_string(),
+    };
+    let stage = PlanarStage::from_urdf_str(&urdf).context("loading the stage")?;
+    let plan = match &args.plan {
+        Some(p) => Plan::from_file(p)?,
+        None => Plan::from_toml_str(DEFAULT_PLAN).context("the embedded plan")?,
+    };
+    let config = RuntimeConfig {
+        rate_hz: args.rate,
+        log_iface: "inproc0".into(),
+        ..RuntimeConfig::default()
+    };
+    let prep = prepare(&plan, &stage, &config).context("refused before motion")?;
+
+    let clock = ManualClock::new();
+    let bus = InProcessBus::new(BusConfig::default(), clock.clone())
+        .context("creating the in-process bus")?;
+    let mut node_cfg = NodeConfig {
+        loop_rate_hz: args.rate,
+        ..NodeConfig::default()
+    };
+    node_cfg.physics.model = args.physics;
+    // 8 substeps x 4 PGS iterations: 5x cheaper than the mechanism's 32 x 8 default, with axis
+    // positions within 0.01 nm of it (measured on this stage).
+    node_cfg.physics.solver_substeps = 8;
+    node_cfg.physics.pgs_iterations = 4;
+    let mut node = StageNode::for_stage(bus.endpoint(), &stage, node_cfg)
+        .context("building the virtual stage")?;
+    let mut ctl = Controller::new(prep, bus.endpoint(), &args.out)?;
+    let period = Duration::from_secs_f64(1.0 / args.rate);
+    let started = Instant::now();
+
+    // Bring-up: heartbeat, configuration, NMT start, enable — in simulated time.
+    let mut t = Duration::ZERO;
+    while !ctl.poll_startup()? {
+        node.poll(t)?;
+        t += period;
+        clock.set(t);
+        if t.as_secs_f64() > STARTUP_LIMIT_S {
+            bail!("the virtual stage did not come up within {STARTUP_LIMIT_S} s of simulated time");
+        }
+    }
+
+    let bar = ProgressBar::new(ctl.total_cycles());
+    bar.set_style(
+        ProgressStyle::with_template("demo {bar:40} {pos}/{len} cycles ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let t0 = t;
+    let mut k: u32 = 0;
+    while ctl.is_running() {
+        let now = t0 + period * k;
+        clock.set(now);
+        ctl.begin_cycle()?;
+        node.poll(now)?;
+        ctl.finish_cycle()?;
+        node.poll(now)?;
+        k += 1;
+        if k.is_multiple_of(256) {
+            bar.set_position(ctl.cycle());
+        }
+    }
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    let simulated_s = (t0 + period * k).as_secs_f64();
+    let summary = ctl.finish()?;
+    print!("{}", summary.table());
+    println!(
+        "simulated {simulated_s:.3} s in {wall_s:.3} s of wall time: {:.2}x real time ({} physics)",
+        simulated_s / wall_s,
+        node.physics().name()
+    );
+    println!("wrote {}", args.out.display());
+    if !summary.completed {
+        bail!("the run stopped early: {}", summary.stop_reason);
+    }
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! Configuration of the controller runtime, with documented defaults.
+
+use std::time::Duration;
+
+use axis_control::{
+    Bounds, LawConfig, OutputLimits, PlantEstimate, SampledConfig, TargetPerformance,
+};
+use can_driver::NodeId;
+
+use crate::stage::ActuatorParams;
+
+/// How the cycle's commands and readings are laid out on the bus.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BusLayout {
+    /// Classical CAN: one AXIS_COMMAND and one AXIS_READING frame per axis and cycle.
+    Classical,
+    /// CAN FD: one PACKED_COMMANDS and one PACKED_READINGS frame per node and cycle.
+    Fd {
+        /// CAN FD data-phase bit rate, bit/s.
+        data_bitrate_bps: f64,
+    },
+}
+
+/// How the per-axis law configuration is derived from the stage's actuator constants.
+///
+/// The estimates m̂, b̂, k̂ are the URDF's PEA constants of eq. (8); the bounds (12) are
+/// fractions of them. The defaults are the proportions of the seed paper's Table I
+/// (δm/m̂ = δb/b̂ = δk/k̂ = 0.5, δv_h = 20 V, k_s/m̂ = 1.25e6 1/s, ζ = 1, w_n = 200 Hz).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawDefaults {
+    /// δm / m̂ of (12). Default 0.5 (Table I).
+    pub dm_fraction: f64,
+    /// δb / b̂ of (12). Default 0.5 (Table I).
+    pub db_fraction: f64,
+    /// δk / k̂ of (12). Default 0.5 (Table I).
+    pub dk_fraction: f64,
+    /// δv_h of (12), V. Default 20 (Table I).
+    pub dvh_v: f64,
+    /// Reaching rate k_s / m̂, 1/s (k_s = this × m̂). Default 1.25e6 (Table I: 500 / 4e-4).
+    pub ks_over_m_per_s: f64,
+    /// The target performance (11); default ζ = 1, w_n = 1256.64 rad/s (Table I).
+    pub target: TargetPerformance,
+    /// Amplifier slew limit, V/s. Default 1e5 (the URDF gives only the range).
+    pub slew_v_per_s: f64,
+}
+
+impl Default for LawDefaults {
+    fn default() -> Self {
+        Self {
+            dm_fraction: 0.5,
+            db_fraction: 0.5,
+            dk_fraction: 0.5,
+            dvh_v: 20.0,
+            ks_over_m_per_s: 500.0 / 4e-4,
+            target: TargetPerformance::default(),
+            slew_v_per_s: 1e5,
+        }
+    }
+}
+
+impl LawDefaults {
+    /// The law configuration of one axis: estimates from `drive`, bounds and target from
+    /// `self`, amplifier range from `drive`. The bias is `k̂ · rest_extension_m`, the voltage
+    /// that holds the axis at its home (q = 0), so measured positions are joint positions q.
+    pub fn law_config(&self, drive: &ActuatorParams) -> LawConfig {
+        let estimate = PlantEstimate {
+            m: drive.m_v_s2_per_m,
+            b: drive.b_v_s_per_m,
+            k: drive.k_v_per_m,
+        };
+        LawConfig {
+            estimate,
+            bounds: Bounds {
+                dm: self.dm_fraction * estimate.m,
+                db: self.db_fraction * estimate.b,
+                dk: self.dk_fraction * estimate.k,
+                dvh: self.dvh_v,
+            },
+            target: self.target,
+            ks: self.ks_over_m_per_s * estimate.m,
+            epsilon_v: 1.0,
+            f_e_v: 0.0,
+            bias_v: drive.k_v_per_m * drive.rest_extension_m,
+            limits: OutputLimits {
+                v_min: drive.voltage_min_v,
+                v_max: drive.voltage_max_v,
+                slew_v_per_s: self.slew_v_per_s,
+            },
+        }
+    }
+}
+
+/// Everything the runtime needs besides the plan and the stage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RuntimeConfig {
+    /// Control loop (SYNC) rate, Hz. Default 2000.
+    pub rate_hz: f64,
+    /// Arbitration bit rate of the bus, bit/s. Default 1e6.
+    pub bitrate_bps: f64,
+    /// Frame layout. Default CAN FD packed at a 5 Mbit/s data rate: classical CAN at
+    /// 1 Mbit/s carries three axes only up to about 1.2 kHz.
+    pub layout: BusLayout,
+    /// Node id of the stage. Default [`NodeId::DEFAULT`] (1).
+    pub node: NodeId,
+    /// Per-axis law derivation.
+    pub law: LawDefaults,
+    /// The sampling part of the law; `rate_hz` is overwritten with [`RuntimeConfig::rate_hz`].
+    /// Default [`SampledConfig::default`] (transport delay 1 sample, sensor delay 0,
+    /// disturbance jerk density 50 V²/s³). For the shipped stage that density is stable at
+    /// 1.5–5 kHz but not at 1 kHz (spectral radius 1.12); 1 V²/s³ is stable from 1 to 5 kHz.
+    pub sampled: SampledConfig,
+    /// Consecutive missed readings of an axis that are ridden through (the last command is
+    /// held). One more is sensor silence and stops the run safely. Default 5.
+    pub max_consecutive_missed: u32,
+    /// Largest tolerated |measured − reference| of any axis, m. Default 5e-6.
+    pub max_tracking_error_m: f64,
+    /// Time the final reference is held after the plan's end (a final rest, whose last
+    /// `rest_window_s` count as at rest), s. Default 0.1.
+    pub hold_after_s: f64,
+    /// Length of the "at rest" window at the end of each dwell that follows a motion, s; a
+    /// dwell shorter than twice this counts its second half. Default 0.05.
+    pub rest_window_s: f64,
+    /// Node watchdog written at startup: commands missing for this many periods make the node
+    /// ramp down. Default 10.
+    pub watchdog_periods: u32,
+    /// Longest wait for the stage node's first heartbeat. Default 3 s.
+    pub discover_timeout: Duration,
+    /// Longest wait for each later startup step (config acks, operational, enabled). Default 1 s.
+    pub step_timeout: Duration,
+    /// Period of the controller's own heartbeat (node id 127). Default 100 ms.
+    pub heartbeat_period: Duration,
+    /// Interface name written into `candump.log`. Default `vcan0`.
+    pub log_iface: String,
+    /// Cycles between flushes of the streamed files. Default 2000.
+    pub flush_every_cycles: u64,
+}
+
+impl Default for RuntimeConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 2000.0,
+            bitrate_bps: 1e6,
+            layout: BusLayout::Fd {
+                data_bitrate_bps: 5e6,
+            },
+            node: NodeId::DEFAULT,
+            law: LawDefaults::default(),
+            sampled: SampledConfig::default(),
+            max_consecutive_missed: 5,
+            max_tracking_error_m: 5e-6,
+            hold_after_s: 0.1,
+            rest_window_s: 0.05,
+            watchdog_periods: 10,
+            discover_timeout: Duration::from_secs(3),
+            step_timeout: Duration::from_secs(1),
+            heartbeat_period: Duration::from_millis(100),
+            log_iface: "vcan0".into(),
+            flush_every_cycles: 2000,
+        }
+    }
+}
+
+impl RuntimeConfig {
+    /// The loop period T, s.
+    pub fn period_s(&self) -> f64 {
+        1.0 / self.rate_hz
+    }
+
+    /// The sampled-law configuration at this rate.
+    pub fn sampled_config(&self) -> SampledConfig {
+        SampledConfig {
+            rate_hz: self.rate_hz,
+            ..self.sampled
+        }
+    }
+}

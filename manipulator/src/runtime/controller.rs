@@ -1,0 +1,1135 @@
+//! The controller: startup handshake, the per-cycle loop over one trajectory clock, safe stop.
+//!
+//! # Cycle protocol (what the stage node must do)
+//!
+//! * Cycle k starts with `SYNC{cycle: k}` (k wraps at 2³²). The node samples its sensors at
+//!   SYNC and answers with one reading per axis (AXIS_READING per axis on classical CAN, one
+//!   PACKED_READINGS on CAN FD) whose `seq` advances by one per SYNC. The first reading of
+//!   each stream in the run fixes the offset between its `seq` and `k mod 256` (0 for a node
+//!   that counts from the run's first SYNC; the virtual node counts the SYNCs it answered, so
+//!   a second run against the same node has another offset); a reading of cycle k is one
+//!   whose `seq − offset = k mod 256`. The reading's position is the axis's joint position q
+//!   (m from the stage's home), the coordinate of the planner's axis references.
+//! * The controller answers with one command per axis, `seq = k mod 256` (AXIS_COMMAND, or
+//!   one PACKED_COMMANDS). The node applies it at SYNC k+1 (one sample of transport delay,
+//!   the law's `transport_delay_samples = 1`).
+//! * A reading of cycle k that arrives after cycle k's commands went out is *late*: counted
+//!   and discarded. A reading that has not arrived by then is *missed*: the axis holds its
+//!   last command (its law is not stepped that cycle); more than
+//!   [`RuntimeConfig::max_consecutive_missed`] consecutive misses on an axis is sensor
+//!   silence and stops the run.
+//!
+//! # Driving it
+//!
+//! Simulated time (one thread, bus latency 0), per cycle k with period T:
+//! `clock.set(k·T); ctl.begin_cycle()?; node handles SYNC; ctl.finish_cycle()?; node stores
+//! commands`, while `ctl.is_running()`. Before that, call [`Controller::poll_startup`] (with
+//! the node polled and the clock advanced in between) until it returns `true`. Real time:
+//! [`super::realtime::run_realtime`].
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use axis_control::{SampledController, SampledLaw};
+use can_driver::protocol::{
+    AckStatus, AxisCommand, AxisStatus, Control, ControlRequest, ErrorRegister, FaultCode,
+    Heartbeat, Nmt, NmtCommand, NodeState, PackedCommands, Parameter, Sync,
+};
+use can_driver::{
+    AxisIndex, AxisMask, MAX_AXES, Message, NodeId, Received, RxEvent, SequenceTracker, Transport,
+};
+
+use crate::kinematics::{AxisVector, ToolVector};
+
+use super::config::BusLayout;
+use super::preflight::{Phase, Prepared};
+use super::record::{AxisRecord, CandumpLog, CycleRecord, TraceWriter};
+use super::stats::{Decimator, ErrorStat, LatencyHistogram};
+
+/// Why a run stopped.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum StopReason {
+    /// Every cycle of the plan (and the final hold) ran.
+    Completed,
+    /// A stop was requested (Ctrl-C, or the caller).
+    Interrupted,
+    /// An axis's readings were missing for more cycles in a row than tolerated.
+    SensorSilence {
+        /// The axis.
+        axis: String,
+        /// Consecutive cycles without its reading.
+        cycles: u32,
+    },
+    /// A measured position left the axis's stroke.
+    StrokeLimit {
+        /// The axis.
+        axis: String,
+        /// Measured position, m.
+        position_m: f64,
+        /// Stroke, m.
+        stroke_m: (f64, f64),
+        /// Trajectory time, s.
+        time_s: f64,
+    },
+    /// The tracking error exceeded its bound.
+    TrackingError {
+        /// The axis.
+        axis: String,
+        /// |measured − reference|, m.
+        error_m: f64,
+        /// The bound, m.
+        limit_m: f64,
+        /// Trajectory time, s.
+        time_s: f64,
+    },
+    /// The stage reported a fault (EMCY, fault heartbeat, axis fault or safe-stop status).
+    StageFault {
+        /// What it reported.
+        detail: String,
+    },
+    /// The bus failed (a send was refused).
+    Bus {
+        /// The error.
+        detail: String,
+    },
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::Completed => write!(f, "completed"),
+            StopReason::Interrupted => write!(f, "interrupted (stop requested)"),
+            StopReason::SensorSilence { axis, cycles } => write!(
+                f,
+                "sensor silence: no reading of axis `{axis}` for {cycles} consecutive cycles"
+            ),
+            StopReason::StrokeLimit {
+                axis,
+                position_m,
+                stroke_m,
+                time_s,
+            } => write!(
+                f,
+                "stroke limit: axis `{axis}` measured {position_m:e} m outside [{:e}, {:e}] m at t = {time_s:.6} s",
+                stroke_m.0, stroke_m.1
+            ),
+            StopReason::TrackingError {
+                axis,
+                error_m,
+                limit_m,
+                time_s,
+            } => write!(
+                f,
+                "tracking error: axis `{axis}` |e| = {error_m:e} m > {limit_m:e} m at t = {time_s:.6} s"
+            ),
+            StopReason::StageFault { detail } => write!(f, "stage fault: {detail}"),
+            StopReason::Bus { detail } => write!(f, "bus failure: {detail}"),
+        }
+    }
+}
+
+/// Runtime failures (the run cannot go on, or its record cannot be written).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RuntimeError {
+    /// A transport call failed outside the motion loop.
+    #[error("CAN transport: {0}")]
+    Transport(#[from] can_driver::Error),
+    /// Writing the record failed.
+    #[error("writing the record: {0}")]
+    Io(#[from] std::io::Error),
+    /// The stage node never heartbeated.
+    #[error("no heartbeat from stage node {node} within {waited_s} s")]
+    NoHeartbeat {
+        /// The node id.
+        node: u8,
+        /// How long we waited, s.
+        waited_s: f64,
+    },
+    /// A startup step timed out.
+    #[error("startup: {step} did not happen within {waited_s} s{detail}")]
+    StartupTimeout {
+        /// What was awaited.
+        step: &'static str,
+        /// How long we waited, s.
+        waited_s: f64,
+        /// More detail (what is missing).
+        detail: String,
+    },
+    /// The node refused a configuration value.
+    #[error("stage node refused {parameter} = {value} {unit}: {status}")]
+    ConfigRefused {
+        /// The parameter.
+        parameter: &'static str,
+        /// The value written.
+        value: f64,
+        /// Its unit.
+        unit: &'static str,
+        /// The node's answer.
+        status: &'static str,
+    },
+    /// The node is faulted or refused a request during startup.
+    #[error("stage node fault during startup: {0}")]
+    NodeFault(String),
+    /// An axis's law could not be built (a [`Prepared`] whose configuration was changed
+    /// after [`super::prepare`]).
+    #[error("axis `{axis}`: law configuration: {source}")]
+    Law {
+        /// The axis.
+        axis: String,
+        /// What is wrong.
+        source: axis_control::ConfigError,
+    },
+    /// The call does not fit the controller's state.
+    #[error("controller is {0}")]
+    WrongState(&'static str),
+    /// Plots or the final directory could not be written.
+    #[error("writing the results: {0}")]
+    Output(String),
+}
+
+/// Counters of a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Counters {
+    /// Cycles run (SYNCs sent).
+    pub cycles: u64,
+    /// Cycles in which at least one reading was missing at the deadline.
+    pub missed_cycles: u64,
+    /// Readings missing at their cycle's deadline (summed over axes).
+    pub missed_readings: u64,
+    /// Readings that arrived after their cycle's deadline (discarded).
+    pub late_readings: u64,
+    /// Readings whose status said the sensor value is invalid (treated as missed).
+    pub invalid_readings: u64,
+    /// Frames that did not decode (ignored).
+    pub malformed_frames: u64,
+    /// Frames that decoded but were not for this controller (other nodes, other kinds).
+    pub ignored_frames: u64,
+    /// Sequence gaps on the reading streams.
+    pub sequence_gaps: u64,
+    /// Bus error events reported by the transport.
+    pub bus_errors: u64,
+    /// Frames sent.
+    pub frames_sent: u64,
+    /// Frames received.
+    pub frames_received: u64,
+}
+
+/// The controller's state.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunState {
+    /// The startup handshake is in progress.
+    Starting,
+    /// Cycles are running.
+    Running,
+    /// The run stopped (safe stop sent).
+    Stopped(StopReason),
+}
+
+#[derive(Debug, Clone)]
+enum Startup {
+    Discover {
+        since: Duration,
+    },
+    Configure {
+        since: Duration,
+        pending: Vec<(u8, Parameter)>,
+    },
+    Start {
+        since: Duration,
+    },
+    Enable {
+        since: Duration,
+    },
+    Done,
+}
+
+/// Statistics kept over the run (O(1) memory).
+#[derive(Debug, Clone)]
+pub(crate) struct RunStats {
+    pub axis_moving: [ErrorStat; 3],
+    pub axis_rest: [ErrorStat; 3],
+    pub tool_moving: ErrorStat,
+    pub tool_rest: ErrorStat,
+    pub tool_theta_moving: ErrorStat,
+    pub tool_theta_rest: ErrorStat,
+    pub latency: LatencyHistogram,
+    pub command_range_v: [(f64, f64); 3],
+    pub plot_tool_ref: Decimator,
+    pub plot_tool_meas: Decimator,
+    pub plot_axis_err: [Decimator; 3],
+}
+
+/// Points kept per plotted series.
+pub const PLOT_POINTS: usize = 4000;
+
+impl RunStats {
+    fn new() -> Self {
+        Self {
+            axis_moving: Default::default(),
+            axis_rest: Default::default(),
+            tool_moving: ErrorStat::default(),
+            tool_rest: ErrorStat::default(),
+            tool_theta_moving: ErrorStat::default(),
+            tool_theta_rest: ErrorStat::default(),
+            latency: LatencyHistogram::default(),
+            command_range_v: [(f64::INFINITY, f64::NEG_INFINITY); 3],
+            plot_tool_ref: Decimator::new(PLOT_POINTS),
+            plot_tool_meas: Decimator::new(PLOT_POINTS),
+            plot_axis_err: [
+                Decimator::new(PLOT_POINTS),
+                Decimator::new(PLOT_POINTS),
+                Decimator::new(PLOT_POINTS),
+            ],
+        }
+    }
+}
+
+/// The controller runtime over one transport (see the module docs).
+pub struct Controller<T: Transport> {
+    pub(crate) prep: Prepared,
+    transport: T,
+    node: NodeId,
+    laws: [SampledLaw; 3],
+    lead: u64,
+    trackers: [SequenceTracker; 3],
+    packed_tracker: SequenceTracker,
+    pub(crate) state: RunState,
+    startup: Startup,
+    last_heartbeat: Option<Heartbeat>,
+    startup_error: Option<RuntimeError>,
+    next_token: u8,
+    heartbeat_counter: u8,
+    next_heartbeat_at: Duration,
+    cycle: u64,
+    in_cycle: bool,
+    readings: [Option<(f64, Duration)>; 3],
+    /// Offset of each reading stream's seq against the cycle (axes 0–2, then packed).
+    seq_offset: [Option<u8>; 4],
+    last_command_v: [f64; 3],
+    consecutive_missed: [u32; 3],
+    pub(crate) counters: Counters,
+    pub(crate) stats: RunStats,
+    trace: TraceWriter<File>,
+    candump: CandumpLog<File>,
+    pub(crate) stage_dir: PathBuf,
+    pub(crate) out_dir: PathBuf,
+    stop: Arc<AtomicBool>,
+    axes_mask: AxisMask,
+    pending_stop: Option<StopReason>,
+}
+
+impl<T: Transport> std::fmt::Debug for Controller<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Controller")
+            .field("state", &self.state)
+            .field("cycle", &self.cycle)
+            .field("counters", &self.counters)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The three axes' wire indices.
+const AXES: [AxisIndex; 3] = {
+    const fn at(i: u8) -> AxisIndex {
+        match AxisIndex::new(i) {
+            Some(a) => a,
+            None => panic!("axis index out of range"),
+        }
+    }
+    [at(0), at(1), at(2)]
+};
+
+fn axis(i: usize) -> AxisIndex {
+    AXES[i]
+}
+
+/// Whether a sequence number was accepted: in order, first, resynchronised, or after a gap
+/// (frames lost before it); duplicates and stale numbers are not.
+fn accepted(r: Result<can_driver::SeqStatus, can_driver::Error>) -> bool {
+    match r {
+        Ok(_) => true,
+        Err(e) => e.kind() == can_driver::ErrorKind::SequenceGap,
+    }
+}
+
+/// The staging directory beside `out` (moved into place by [`Controller::finish`]).
+fn staging_dir(out: &Path) -> std::io::Result<PathBuf> {
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent)?;
+    let name = out
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    let stage = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    if stage.exists() {
+        std::fs::remove_dir_all(&stage)?;
+    }
+    std::fs::create_dir_all(&stage)?;
+    Ok(stage)
+}
+
+impl<T: Transport> Controller<T> {
+    /// A controller for a checked run over `transport`, recording into `out` (written in a
+    /// staging directory beside it and moved into place by [`Controller::finish`]).
+    pub fn new(prep: Prepared, transport: T, out: &Path) -> Result<Self, RuntimeError> {
+        let sampled = prep.config.sampled_config();
+        let mk = |i: usize| {
+            SampledLaw::new(prep.laws[i], sampled).map_err(|source| RuntimeError::Law {
+                axis: prep.axis_names[i].clone(),
+                source,
+            })
+        };
+        let laws = [mk(0)?, mk(1)?, mk(2)?];
+        let lead = laws[0].reference_lead_samples() as u64;
+        let stage_dir = staging_dir(out)?;
+        let trace = TraceWriter::new(File::create(stage_dir.join("trace.csv"))?, &prep.axis_names)?;
+        let candump = CandumpLog::new(
+            File::create(stage_dir.join("candump.log"))?,
+            &prep.config.log_iface,
+        );
+        let now = transport.now();
+        let last_command_v = [
+            prep.laws[0].bias_v,
+            prep.laws[1].bias_v,
+            prep.laws[2].bias_v,
+        ];
+        let mut mask = AxisMask::NONE;
+        for i in 0..3 {
+            mask = mask.with(axis(i));
+        }
+        Ok(Self {
+            node: prep.config.node,
+            prep,
+            transport,
+            laws,
+            lead,
+            trackers: Default::default(),
+            packed_tracker: SequenceTracker::new(),
+            state: RunState::Starting,
+            startup: Startup::Discover { since: now },
+            last_heartbeat: None,
+            startup_error: None,
+            next_token: 1,
+            heartbeat_counter: 0,
+            next_heartbeat_at: now,
+            cycle: 0,
+            in_cycle: false,
+            readings: [None; 3],
+            seq_offset: [None; 4],
+            last_command_v,
+            consecutive_missed: [0; 3],
+            counters: Counters::default(),
+            stats: RunStats::new(),
+            trace,
+            candump,
+            stage_dir,
+            out_dir: out.to_path_buf(),
+            stop: Arc::new(AtomicBool::new(false)),
+            axes_mask: mask,
+            pending_stop: None,
+        })
+    }
+
+    /// The checked run.
+    pub fn prepared(&self) -> &Prepared {
+        &self.prep
+    }
+
+    /// The transport.
+    pub fn transport(&self) -> &T {
+        &self.transport
+    }
+
+    /// The state.
+    pub fn state(&self) -> &RunState {
+        &self.state
+    }
+
+    /// Whether cycles are running.
+    pub fn is_running(&self) -> bool {
+        self.state == RunState::Running
+    }
+
+    /// The next cycle number (cycles completed so far).
+    pub fn cycle(&self) -> u64 {
+        self.cycle
+    }
+
+    /// Cycles of the whole run.
+    pub fn total_cycles(&self) -> u64 {
+        self.prep.total_cycles()
+    }
+
+    /// The counters so far.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// A flag that, once set (e.g. from a Ctrl-C handler), stops the run safely at the next
+    /// cycle start.
+    pub fn stop_handle(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.stop)
+    }
+
+    /// Stops the run safely now, with `reason` (no-op when already stopped).
+    pub fn safe_stop(&mut self, reason: StopReason) {
+        if matches!(self.state, RunState::Stopped(_)) {
+            return;
+        }
+        let req = Message::Control(Control {
+            node: self.node,
+            request: ControlRequest::SafeStop,
+            axes: self.axes_mask,
+            token: self.token(),
+        });
+        let reason = match self.send(&req) {
+            Ok(()) => reason,
+            Err(e) => match reason {
+                StopReason::Bus { detail } => StopReason::Bus {
+                    detail: format!("{detail}; the safe-stop request failed too: {e}"),
+                },
+                other => StopReason::Bus {
+                    detail: format!("{other}; then the safe-stop request failed: {e}"),
+                },
+            },
+        };
+        self.in_cycle = false;
+        self.state = RunState::Stopped(reason);
+        let _ = self.trace.flush();
+        let _ = self.candump.flush();
+    }
+
+    fn token(&mut self) -> u8 {
+        let t = self.next_token;
+        self.next_token = self.next_token.wrapping_add(1).max(1);
+        t
+    }
+
+    fn send(&mut self, msg: &Message) -> Result<(), can_driver::Error> {
+        let frame = msg.encode()?;
+        self.transport.send(&frame)?;
+        let at = self.transport.now();
+        self.counters.frames_sent += 1;
+        // The record is best effort here; write errors surface at the next flush.
+        let _ = self.candump.log(at, &frame);
+        Ok(())
+    }
+
+    fn send_heartbeat_if_due(&mut self) -> Result<(), can_driver::Error> {
+        let now = self.transport.now();
+        if now < self.next_heartbeat_at {
+            return Ok(());
+        }
+        self.next_heartbeat_at = now + self.prep.config.heartbeat_period;
+        let state = if matches!(self.state, RunState::Stopped(_)) {
+            NodeState::Stopped
+        } else {
+            NodeState::Operational
+        };
+        let hb = Message::Heartbeat(Heartbeat {
+            node: NodeId::CONTROLLER,
+            state,
+            counter: self.heartbeat_counter,
+            enabled: AxisMask::NONE,
+            error_register: ErrorRegister::default(),
+        });
+        self.heartbeat_counter = self.heartbeat_counter.wrapping_add(1);
+        self.send(&hb)
+    }
+
+    /// Drains everything already received.
+    pub fn poll_rx(&mut self) -> Result<(), RuntimeError> {
+        while let Some(rx) = self.transport.try_recv()? {
+            self.ingest(rx);
+        }
+        Ok(())
+    }
+
+    /// Handles one received item (frame, bus error or remote frame).
+    pub fn ingest(&mut self, rx: Received) {
+        self.counters.frames_received += 1;
+        let frame = match rx.event {
+            RxEvent::Frame(f) => f,
+            RxEvent::BusError(_) => {
+                self.counters.bus_errors += 1;
+                return;
+            }
+            RxEvent::Remote { .. } => {
+                self.counters.ignored_frames += 1;
+                return;
+            }
+        };
+        let _ = self.candump.log(rx.timestamp, &frame);
+        let msg = match Message::decode(&frame) {
+            Ok(m) => m,
+            Err(_) => {
+                self.counters.malformed_frames += 1;
+                return;
+            }
+        };
+        if msg.node() != Some(self.node) {
+            self.counters.ignored_frames += 1;
+            return;
+        }
+        match msg {
+            Message::AxisReading(r) => {
+                let i = usize::from(r.axis.get());
+                if i >= 3 {
+                    self.counters.ignored_frames += 1;
+                    return;
+                }
+                if !accepted(self.trackers[i].observe(r.seq)) {
+                    self.counters.late_readings += 1;
+                    return;
+                }
+                self.sequence_gaps_update();
+                let rel = self.cycle_of(i, r.seq);
+                self.accept_reading(i, rel, r.status, r.position_m, rx.timestamp);
+            }
+            Message::PackedReadings(p) => {
+                if !accepted(self.packed_tracker.observe(p.seq)) {
+                    self.counters.late_readings += 1;
+                    return;
+                }
+                self.sequence_gaps_update();
+                let rel = self.cycle_of(3, p.seq);
+                for (i, s) in p.samples.iter().enumerate().take(3) {
+                    if let Some(s) = s {
+                        self.accept_reading(i, rel, s.status, s.position_m, rx.timestamp);
+                    }
+                }
+            }
+            Message::Emergency(e) => {
+                if e.code != FaultCode::NO_FAULT {
+                    let axis = e
+                        .axis
+                        .and_then(|a| self.prep.axis_names.get(usize::from(a.get())).cloned())
+                        .map_or_else(|| "node".to_string(), |a| format!("axis `{a}`"));
+                    let detail = format!(
+                        "EMCY {} on {axis} (data 0x{:08X}, error register 0x{:02X})",
+                        e.code,
+                        e.data,
+                        e.error_register.bits()
+                    );
+                    self.fault(detail);
+                }
+            }
+            Message::Heartbeat(h) => {
+                self.last_heartbeat = Some(h);
+                if self.state == RunState::Running {
+                    if h.state == NodeState::Fault {
+                        self.fault(format!(
+                            "heartbeat state fault (error register 0x{:02X})",
+                            h.error_register.bits()
+                        ));
+                    } else if h.state != NodeState::Operational {
+                        self.fault(format!("node left operational: state {}", h.state.name()));
+                    }
+                }
+            }
+            Message::ConfigAck(a) => {
+                if let Startup::Configure { pending, .. } = &mut self.startup {
+                    if let Some(pos) = pending.iter().position(|(t, _)| *t == a.token) {
+                        let (_, p) = pending.remove(pos);
+                        if a.status != AckStatus::Accepted && self.startup_error.is_none() {
+                            self.startup_error = Some(RuntimeError::ConfigRefused {
+                                parameter: p.name(),
+                                value: p.value(),
+                                unit: p.unit(),
+                                status: a.status.name(),
+                            });
+                        }
+                    }
+                } else {
+                    self.counters.ignored_frames += 1;
+                }
+            }
+            _ => self.counters.ignored_frames += 1,
+        }
+    }
+
+    fn sequence_gaps_update(&mut self) {
+        self.counters.sequence_gaps = self.trackers.iter().map(|t| t.stats().gaps).sum::<u64>()
+            + self.packed_tracker.stats().gaps;
+    }
+
+    fn fault(&mut self, detail: String) {
+        match self.state {
+            RunState::Running => self.pending_stop = Some(StopReason::StageFault { detail }),
+            RunState::Starting => {
+                if self.startup_error.is_none() {
+                    self.startup_error = Some(RuntimeError::NodeFault(detail));
+                }
+            }
+            RunState::Stopped(_) => {}
+        }
+    }
+
+    /// The cycle (mod 256) a reading of stream `slot` belongs to; `None` outside a cycle.
+    fn cycle_of(&mut self, slot: usize, seq: u8) -> Option<u8> {
+        if !self.in_cycle {
+            return None;
+        }
+        let now = self.cycle as u8;
+        let offset = *self.seq_offset[slot].get_or_insert(seq.wrapping_sub(now));
+        Some(seq.wrapping_sub(offset))
+    }
+
+    fn accept_reading(
+        &mut self,
+        i: usize,
+        cycle: Option<u8>,
+        status: AxisStatus,
+        position_m: f64,
+        at: Duration,
+    ) {
+        if status.contains(AxisStatus::AXIS_FAULT) {
+            self.fault(format!(
+                "axis `{}` reports an axis fault",
+                self.prep.axis_names[i]
+            ));
+            return;
+        }
+        if self.state == RunState::Running
+            && (status.contains(AxisStatus::WATCHDOG_EXPIRED)
+                || status.contains(AxisStatus::SAFE_STOP))
+        {
+            self.fault(format!(
+                "axis `{}` is in safe stop (watchdog expired: {})",
+                self.prep.axis_names[i],
+                status.contains(AxisStatus::WATCHDOG_EXPIRED)
+            ));
+            return;
+        }
+        if cycle != Some(self.cycle as u8) {
+            self.counters.late_readings += 1;
+            return;
+        }
+        if !status.contains(AxisStatus::SENSOR_VALID) || !position_m.is_finite() {
+            self.counters.invalid_readings += 1;
+            return;
+        }
+        self.readings[i] = Some((position_m, at));
+    }
+
+    /// One step of the startup handshake: handles what was received and sends what is due.
+    /// Returns `Ok(true)` once the stage is operational with all axes enabled (the state is
+    /// then [`RunState::Running`]).
+    ///
+    /// Steps: wait for the node's heartbeat ([`super::RuntimeConfig::discover_timeout`]);
+    /// CONFIG_WRITE loop rate, command watchdog and each axis's voltage range, and wait for
+    /// every CONFIG_ACK; NMT start and wait for an operational heartbeat; CONTROL enable and
+    /// wait for a heartbeat with all axes enabled (each within
+    /// [`super::RuntimeConfig::step_timeout`]).
+    pub fn poll_startup(&mut self) -> Result<bool, RuntimeError> {
+        match self.state {
+            RunState::Starting => {}
+            RunState::Running => return Ok(true),
+            RunState::Stopped(_) => return Err(RuntimeError::WrongState("stopped")),
+        }
+        self.poll_rx()?;
+        self.send_heartbeat_if_due()?;
+        if let Some(e) = self.startup_error.take() {
+            return Err(e);
+        }
+        let now = self.transport.now();
+        let step_timeout = self.prep.config.step_timeout;
+        let discover_timeout = self.prep.config.discover_timeout;
+        let waited = |since: Duration| now.saturating_sub(since);
+        match self.startup.clone() {
+            Startup::Discover { since } => {
+                if let Some(h) = self.last_heartbeat.take() {
+                    if h.state == NodeState::Fault {
+                        return Err(RuntimeError::NodeFault(format!(
+                            "node {} heartbeats in state fault (error register 0x{:02X})",
+                            self.node,
+                            h.error_register.bits()
+                        )));
+                    }
+                    let pending = self.send_config()?;
+                    self.startup = Startup::Configure {
+                        since: now,
+                        pending,
+                    };
+                } else if waited(since) > discover_timeout {
+                    return Err(RuntimeError::NoHeartbeat {
+                        node: self.node.get(),
+                        waited_s: discover_timeout.as_secs_f64(),
+                    });
+                }
+            }
+            Startup::Configure { since, pending } => {
+                if pending.is_empty() {
+                    self.send(&Message::Nmt(Nmt {
+                        command: NmtCommand::Start,
+                        target: Some(self.node),
+                    }))?;
+                    self.last_heartbeat = None;
+                    self.startup = Startup::Start { since: now };
+                } else if waited(since) > step_timeout {
+                    let missing: Vec<&str> = pending.iter().map(|(_, p)| p.name()).collect();
+                    return Err(RuntimeError::StartupTimeout {
+                        step: "the configuration acknowledgements",
+                        waited_s: step_timeout.as_secs_f64(),
+                        detail: format!(" (missing: {})", missing.join(", ")),
+                    });
+                }
+            }
+            Startup::Start { since } => {
+                if self
+                    .last_heartbeat
+                    .is_some_and(|h| h.state == NodeState::Operational)
+                {
+                    let token = self.token();
+                    self.send(&Message::Control(Control {
+                        node: self.node,
+                        request: ControlRequest::Enable,
+                        axes: self.axes_mask,
+                        token,
+                    }))?;
+                    self.last_heartbeat = None;
+                    self.startup = Startup::Enable { since: now };
+                } else if waited(since) > step_timeout {
+                    return Err(RuntimeError::StartupTimeout {
+                        step: "an operational heartbeat after NMT start",
+                        waited_s: step_timeout.as_secs_f64(),
+                        detail: self.last_state_detail(),
+                    });
+                }
+            }
+            Startup::Enable { since } => {
+                let mask = self.axes_mask.bits();
+                if self
+                    .last_heartbeat
+                    .is_some_and(|h| h.enabled.bits() & mask == mask)
+                {
+                    self.startup = Startup::Done;
+                    self.state = RunState::Running;
+                    return Ok(true);
+                } else if waited(since) > step_timeout {
+                    return Err(RuntimeError::StartupTimeout {
+                        step: "a heartbeat with all axes enabled",
+                        waited_s: step_timeout.as_secs_f64(),
+                        detail: self.last_state_detail(),
+                    });
+                }
+            }
+            Startup::Done => return Ok(true),
+        }
+        Ok(false)
+    }
+
+    fn last_state_detail(&self) -> String {
+        self.last_heartbeat.map_or_else(
+            || " (no heartbeat since the request)".into(),
+            |h| {
+                format!(
+                    " (last heartbeat: state {}, enabled 0x{:02X})",
+                    h.state.name(),
+                    h.enabled.bits()
+                )
+            },
+        )
+    }
+
+    fn send_config(&mut self) -> Result<Vec<(u8, Parameter)>, RuntimeError> {
+        let cfg = &self.prep.config;
+        let period = cfg.period_s();
+        let mut params = vec![
+            Parameter::LoopRate {
+                rate_hz: cfg.rate_hz.round(),
+            },
+            Parameter::CommandWatchdog {
+                timeout_s: (period * f64::from(cfg.watchdog_periods)).clamp(1e-4, 10.0),
+            },
+        ];
+        for (i, law) in self.prep.laws.iter().enumerate() {
+            params.push(Parameter::VoltageMin {
+                axis: axis(i),
+                voltage_v: law.limits.v_min,
+            });
+            params.push(Parameter::VoltageMax {
+                axis: axis(i),
+                voltage_v: law.limits.v_max,
+            });
+        }
+        let mut pending = Vec::with_capacity(params.len());
+        for parameter in params {
+            let token = self.token();
+            self.send(&Message::ConfigWrite(can_driver::protocol::ConfigWrite {
+                node: self.node,
+                token,
+                parameter,
+            }))?;
+            pending.push((token, parameter));
+        }
+        Ok(pending)
+    }
+
+    /// Runs [`Controller::poll_startup`] until the stage is enabled, waiting on the transport
+    /// between steps (for real-time transports).
+    pub fn startup_blocking(&mut self) -> Result<(), RuntimeError> {
+        while !self.poll_startup()? {
+            if let Some(rx) = self.transport.recv_timeout(Duration::from_millis(5))? {
+                self.ingest(rx);
+            }
+        }
+        Ok(())
+    }
+
+    /// Starts cycle k: checks the stop flag, handles what was received, sends SYNC(k).
+    /// A no-op when not running.
+    pub fn begin_cycle(&mut self) -> Result<(), RuntimeError> {
+        if self.state != RunState::Running {
+            return Ok(());
+        }
+        self.poll_rx()?;
+        if self.stop.load(Ordering::Relaxed) {
+            self.safe_stop(StopReason::Interrupted);
+            return Ok(());
+        }
+        if let Some(reason) = self.pending_stop.take() {
+            self.safe_stop(reason);
+            return Ok(());
+        }
+        if let Err(e) = self.send_heartbeat_if_due() {
+            self.safe_stop(StopReason::Bus {
+                detail: e.to_string(),
+            });
+            return Ok(());
+        }
+        self.readings = [None; 3];
+        self.in_cycle = true;
+        let sync = Message::Sync(Sync {
+            cycle: self.cycle as u32,
+        });
+        if let Err(e) = self.send(&sync) {
+            self.safe_stop(StopReason::Bus {
+                detail: e.to_string(),
+            });
+        }
+        self.counters.cycles += 1;
+        Ok(())
+    }
+
+    /// Whether every axis's reading of the current cycle has arrived.
+    pub fn readings_complete(&self) -> bool {
+        self.readings.iter().all(Option::is_some)
+    }
+
+    /// Ends cycle k: handles what was received, steps each axis's law with its reading and
+    /// the reference `lead` samples ahead (or holds the last command for a missed reading),
+    /// checks the limits, sends the commands and records the cycle. A no-op when not running.
+    pub fn finish_cycle(&mut self) -> Result<(), RuntimeError> {
+        if self.state != RunState::Running || !self.in_cycle {
+            return Ok(());
+        }
+        self.poll_rx()?;
+        if let Some(reason) = self.pending_stop.take() {
+            self.safe_stop(reason);
+            return Ok(());
+        }
+        let k = self.cycle;
+        let cfg = &self.prep.config;
+        let t_s = k as f64 * cfg.period_s();
+        let mut axes = [AxisRecord::default(); 3];
+        let mut missed_any = false;
+        let mut last_rx = Duration::ZERO;
+        let mut stop = None;
+        for (i, rec) in axes.iter_mut().enumerate() {
+            let r_now = self.prep.axis_reference(i, k);
+            rec.reference_m = r_now.x;
+            match self.readings[i] {
+                Some((pos, at)) => {
+                    self.consecutive_missed[i] = 0;
+                    last_rx = last_rx.max(at);
+                    rec.measured_m = Some(pos);
+                    let stroke = self.prep.strokes_m[i];
+                    let err = (pos - r_now.x).abs();
+                    if pos < stroke.0 || pos > stroke.1 {
+                        stop.get_or_insert(StopReason::StrokeLimit {
+                            axis: self.prep.axis_names[i].clone(),
+                            position_m: pos,
+                            stroke_m: stroke,
+                            time_s: t_s,
+                        });
+                    } else if err > cfg.max_tracking_error_m {
+                        stop.get_or_insert(StopReason::TrackingError {
+                            axis: self.prep.axis_names[i].clone(),
+                            error_m: err,
+                            limit_m: cfg.max_tracking_error_m,
+                            time_s: t_s,
+                        });
+                    }
+                }
+                None => {
+                    missed_any = true;
+                    self.counters.missed_readings += 1;
+                    self.consecutive_missed[i] += 1;
+                    if self.consecutive_missed[i] > cfg.max_consecutive_missed {
+                        stop.get_or_insert(StopReason::SensorSilence {
+                            axis: self.prep.axis_names[i].clone(),
+                            cycles: self.consecutive_missed[i],
+                        });
+                    }
+                }
+            }
+        }
+        if missed_any {
+            self.counters.missed_cycles += 1;
+        }
+        if let Some(reason) = stop {
+            self.record(k, t_s, axes, None)?;
+            self.safe_stop(reason);
+            return Ok(());
+        }
+        for (i, rec) in axes.iter_mut().enumerate() {
+            let v = match rec.measured_m {
+                Some(pos) => {
+                    let r = self.prep.axis_reference(i, k + self.lead);
+                    let c = self.laws[i].step(pos, &r);
+                    rec.sigma_m = c.sigma;
+                    c.voltage_v
+                }
+                None => self.last_command_v[i],
+            };
+            // The law clamps already; this guards the wire against any path that did not.
+            let v = self.prep.laws[i].limits.clamp(v);
+            self.last_command_v[i] = v;
+            rec.command_v = v;
+            let range = &mut self.stats.command_range_v[i];
+            *range = (range.0.min(v), range.1.max(v));
+        }
+        let sent = self.send_commands(k);
+        if let Err(e) = sent {
+            self.record(k, t_s, axes, None)?;
+            self.safe_stop(StopReason::Bus {
+                detail: e.to_string(),
+            });
+            return Ok(());
+        }
+        let latency = (!missed_any).then(|| self.transport.now().saturating_sub(last_rx));
+        if let Some(l) = latency {
+            self.stats.latency.add(l);
+        }
+        self.in_cycle = false;
+        self.record(k, t_s, axes, latency.map(|l| l.as_secs_f64()))?;
+        self.cycle += 1;
+        if self.cycle >= self.prep.total_cycles() {
+            self.safe_stop(StopReason::Completed);
+        }
+        Ok(())
+    }
+
+    fn send_commands(&mut self, k: u64) -> Result<(), can_driver::Error> {
+        let seq = k as u8;
+        match self.prep.config.layout {
+            BusLayout::Classical => {
+                for i in 0..3 {
+                    self.send(&Message::AxisCommand(AxisCommand {
+                        node: self.node,
+                        axis: axis(i),
+                        seq,
+                        voltage_v: self.last_command_v[i],
+                    }))?;
+                }
+                Ok(())
+            }
+            BusLayout::Fd { .. } => {
+                let mut voltages_v = [None; MAX_AXES];
+                for (slot, v) in voltages_v.iter_mut().zip(self.last_command_v) {
+                    *slot = Some(v);
+                }
+                self.send(&Message::PackedCommands(PackedCommands {
+                    node: self.node,
+                    seq,
+                    voltages_v,
+                }))
+            }
+        }
+    }
+
+    fn record(
+        &mut self,
+        k: u64,
+        t_s: f64,
+        axes: [AxisRecord; 3],
+        latency_s: Option<f64>,
+    ) -> Result<(), RuntimeError> {
+        let phase = self.prep.phase(k);
+        let tool_ref = self.prep.tool_reference(k);
+        let tool_measured = match (axes[0].measured_m, axes[1].measured_m, axes[2].measured_m) {
+            (Some(a), Some(b), Some(c)) => self
+                .prep
+                .kinematics
+                .forward_from(
+                    &AxisVector::new(a, b, c),
+                    &ToolVector::new(tool_ref[0], tool_ref[1], tool_ref[2]),
+                )
+                .ok()
+                .map(|p| [p.x, p.y, p.z]),
+            _ => None,
+        };
+        let st = &mut self.stats;
+        for (i, a) in axes.iter().enumerate() {
+            if let Some(m) = a.measured_m {
+                let e = m - a.reference_m;
+                match phase {
+                    Phase::Moving => st.axis_moving[i].add(e),
+                    Phase::Rest => st.axis_rest[i].add(e),
+                    Phase::Settling => {}
+                }
+                st.plot_axis_err[i].push(t_s, e);
+            }
+        }
+        st.plot_tool_ref.push(tool_ref[0], tool_ref[1]);
+        if let Some(p) = tool_measured {
+            let e = (p[0] - tool_ref[0]).hypot(p[1] - tool_ref[1]);
+            let et = p[2] - tool_ref[2];
+            match phase {
+                Phase::Moving => {
+                    st.tool_moving.add(e);
+                    st.tool_theta_moving.add(et);
+                }
+                Phase::Rest => {
+                    st.tool_rest.add(e);
+                    st.tool_theta_rest.add(et);
+                }
+                Phase::Settling => {}
+            }
+            st.plot_tool_meas.push(p[0], p[1]);
+        }
+        self.trace.write(&CycleRecord {
+            cycle: k,
+            t_s,
+            phase: phase.name(),
+            axes,
+            tool_ref,
+            tool_measured,
+            latency_s,
+        })?;
+        if self
+            .trace
+            .rows()
+            .is_multiple_of(self.prep.config.flush_every_cycles.max(1))
+        {
+            self.trace.flush()?;
+            self.candump.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Flushes the streamed files and hands them (with the transport) to the summary step.
+    pub(crate) fn close_streams(&mut self) -> Result<(), RuntimeError> {
+        self.trace.flush()?;
+        self.candump.flush()?;
+        Ok(())
+    }
+}

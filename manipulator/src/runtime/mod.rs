@@ -1,0 +1,37 @@
+//! The controller runtime (`flexstage run`, and the controller half of `flexstage demo`).
+//!
+//! * [`prepare`]: the checks before motion, touching no bus: the plan and its limits
+//!   (planner), the bus load at the bit rate, and each axis's sampled law at the rate
+//!   ([`axis_control::stability::check_sampled`]), the laws built from the stage's PEA
+//!   constants ([`LawDefaults`]).
+//! * [`Controller`]: the startup handshake ([`Controller::poll_startup`]), then one
+//!   [`axis_control::SampledLaw`] per axis on one trajectory clock, cycle by cycle
+//!   ([`Controller::begin_cycle`] sends SYNC, [`Controller::finish_cycle`] consumes the
+//!   readings and sends the commands), safe stops with a reason ([`StopReason`]), and
+//!   [`Controller::finish`], which writes `summary.json`, `trace.csv`, `candump.log` and the
+//!   plots.
+//! * [`run_realtime`]: the same calls paced in real time over SocketCAN.
+//!
+//! "Moving" is every sample whose reference velocity (of any axis, or of the tool) is
+//! non-zero; "at rest" is the last [`RuntimeConfig::rest_window_s`] (default 50 ms, but at
+//! most the second half) of each stationary stretch that follows a motion, so the settling
+//! right after a move is not counted as rest; the stretches include the final hold
+//! ([`RuntimeConfig::hold_after_s`], default 100 ms) after the plan's end.
+//!
+//! Memory: the planned references are held (the planner returns them whole, about 150 bytes a
+//! sample); everything recorded per cycle is streamed to disk, and the statistics and plot
+//! series have fixed size.
+
+mod config;
+mod controller;
+mod preflight;
+mod realtime;
+pub mod record;
+pub mod stats;
+mod summary;
+
+pub use config::{BusLayout, LawDefaults, RuntimeConfig};
+pub use controller::{Controller, Counters, PLOT_POINTS, RunState, RuntimeError, StopReason};
+pub use preflight::{Phase, PreflightError, Prepared, prepare};
+pub use realtime::{PacingReport, RealtimeConfig, run_realtime};
+pub use summary::RunSummary;

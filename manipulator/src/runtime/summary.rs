@@ -1,0 +1,236 @@
+//! The end of a run: `summary.json`, the summary table and the plots.
+//!
+//! Plots are drawn from decimated series ([`super::stats::Decimator`], at most
+//! [`super::controller::PLOT_POINTS`] points each), so they are written for runs of any length.
+
+use std::fmt::Write as _;
+
+use can_driver::Transport;
+use serde::Serialize;
+
+use crate::plot::{Panel, write_png};
+use crate::reproduce::output::commit_dir;
+
+use super::controller::{Controller, Counters, RunState, RuntimeError, StopReason};
+
+/// What a run achieved; written as `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// Why the run stopped (`"completed"` for a full run).
+    pub stop_reason: String,
+    /// Whether every cycle ran.
+    pub completed: bool,
+    /// Plan name.
+    pub plan: String,
+    /// Axis names, in leg order.
+    pub axes: [String; 3],
+    /// Loop rate, Hz.
+    pub rate_hz: f64,
+    /// Cycles of the whole run (plan plus final hold).
+    pub planned_cycles: u64,
+    /// Worst-case bus load of the cycle layout (1 = 100 %).
+    pub bus_load: f64,
+    /// Worst closed-loop spectral radius of each axis's law (stability check).
+    pub stability_radius: [f64; 3],
+    /// Tool translation error |(x, y) − (x_d, y_d)| while moving: max, m.
+    pub tool_moving_max_abs_error_m: f64,
+    /// … RMS, m.
+    pub tool_moving_rms_error_m: f64,
+    /// Tool translation error at rest: max, m.
+    pub tool_rest_max_abs_error_m: f64,
+    /// … RMS, m.
+    pub tool_rest_rms_error_m: f64,
+    /// Tool rotation error while moving: max |θ − θ_d|, rad.
+    pub tool_theta_moving_max_abs_error_rad: f64,
+    /// Tool rotation error at rest: max, rad.
+    pub tool_theta_rest_max_abs_error_rad: f64,
+    /// Per-axis |x − x_d| while moving: max, m.
+    pub axis_moving_max_abs_error_m: Vec<f64>,
+    /// … RMS, m.
+    pub axis_moving_rms_error_m: Vec<f64>,
+    /// Per-axis |x − x_d| at rest: max, m.
+    pub axis_rest_max_abs_error_m: Vec<f64>,
+    /// … RMS, m.
+    pub axis_rest_rms_error_m: Vec<f64>,
+    /// Samples counted as moving and at rest.
+    pub moving_samples: u64,
+    /// Samples counted at rest.
+    pub rest_samples: u64,
+    /// Cycles with a reading missing at the deadline.
+    pub missed_cycles: u64,
+    /// Readings that arrived after their deadline.
+    pub late_readings: u64,
+    /// Latency (last reading received → last command sent), median, s.
+    pub latency_p50_s: f64,
+    /// … 99th percentile, s.
+    pub latency_p99_s: f64,
+    /// … maximum, s.
+    pub latency_max_s: f64,
+    /// Lowest and highest voltage commanded per axis, V.
+    pub command_range_v: Vec<(f64, f64)>,
+    /// All counters.
+    pub counters: Counters,
+}
+
+fn nan_to_zero(v: f64) -> f64 {
+    if v.is_finite() { v } else { 0.0 }
+}
+
+impl RunSummary {
+    /// The summary table printed at the end of a run.
+    pub fn table(&self) -> String {
+        let nm = 1e9;
+        let mut s = String::new();
+        let _ = writeln!(s, "run of {:?}: {}", self.plan, self.stop_reason);
+        let _ = writeln!(
+            s,
+            "{:<18} {:>14} {:>14} {:>14} {:>14}",
+            "error [nm]", "moving max", "moving RMS", "rest max", "rest RMS"
+        );
+        for (i, a) in self.axes.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "{:<18} {:>14.3} {:>14.3} {:>14.3} {:>14.3}",
+                a,
+                self.axis_moving_max_abs_error_m[i] * nm,
+                self.axis_moving_rms_error_m[i] * nm,
+                self.axis_rest_max_abs_error_m[i] * nm,
+                self.axis_rest_rms_error_m[i] * nm
+            );
+        }
+        let _ = writeln!(
+            s,
+            "{:<18} {:>14.3} {:>14.3} {:>14.3} {:>14.3}",
+            "tool (x, y)",
+            self.tool_moving_max_abs_error_m * nm,
+            self.tool_moving_rms_error_m * nm,
+            self.tool_rest_max_abs_error_m * nm,
+            self.tool_rest_rms_error_m * nm
+        );
+        let _ = writeln!(
+            s,
+            "tool θz max error: moving {:.3e} rad, rest {:.3e} rad",
+            self.tool_theta_moving_max_abs_error_rad, self.tool_theta_rest_max_abs_error_rad
+        );
+        let c = &self.counters;
+        let _ = writeln!(
+            s,
+            "cycles {} of {} at {} Hz; missed cycles {} (readings {}), late readings {}, \
+             malformed frames {}, sequence gaps {}",
+            c.cycles,
+            self.planned_cycles,
+            self.rate_hz,
+            self.missed_cycles,
+            c.missed_readings,
+            self.late_readings,
+            c.malformed_frames,
+            c.sequence_gaps
+        );
+        let _ = writeln!(
+            s,
+            "latency (reading in → command out): p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+            self.latency_p50_s * 1e6,
+            self.latency_p99_s * 1e6,
+            self.latency_max_s * 1e6
+        );
+        s
+    }
+}
+
+impl<T: Transport> Controller<T> {
+    /// The summary of the run so far.
+    pub fn summary(&self) -> RunSummary {
+        let st = &self.stats;
+        let stop_reason = match &self.state {
+            RunState::Stopped(r) => r.to_string(),
+            RunState::Running => "running".into(),
+            RunState::Starting => "starting".into(),
+        };
+        RunSummary {
+            completed: self.state == RunState::Stopped(StopReason::Completed),
+            stop_reason,
+            plan: self.prep.plan_name.clone(),
+            axes: self.prep.axis_names.clone(),
+            rate_hz: self.prep.config.rate_hz,
+            planned_cycles: self.prep.total_cycles(),
+            bus_load: self.prep.bus.load,
+            stability_radius: self.prep.stability_radius,
+            tool_moving_max_abs_error_m: st.tool_moving.max_abs,
+            tool_moving_rms_error_m: st.tool_moving.rms(),
+            tool_rest_max_abs_error_m: st.tool_rest.max_abs,
+            tool_rest_rms_error_m: st.tool_rest.rms(),
+            tool_theta_moving_max_abs_error_rad: st.tool_theta_moving.max_abs,
+            tool_theta_rest_max_abs_error_rad: st.tool_theta_rest.max_abs,
+            axis_moving_max_abs_error_m: st.axis_moving.iter().map(|e| e.max_abs).collect(),
+            axis_moving_rms_error_m: st.axis_moving.iter().map(|e| e.rms()).collect(),
+            axis_rest_max_abs_error_m: st.axis_rest.iter().map(|e| e.max_abs).collect(),
+            axis_rest_rms_error_m: st.axis_rest.iter().map(|e| e.rms()).collect(),
+            moving_samples: st.tool_moving.count,
+            rest_samples: st.tool_rest.count,
+            missed_cycles: self.counters.missed_cycles,
+            late_readings: self.counters.late_readings,
+            latency_p50_s: st.latency.quantile_s(0.5),
+            latency_p99_s: st.latency.quantile_s(0.99),
+            latency_max_s: st.latency.max_s(),
+            command_range_v: st
+                .command_range_v
+                .iter()
+                .map(|&(a, b)| (nan_to_zero(a), nan_to_zero(b)))
+                .collect(),
+            counters: self.counters,
+        }
+    }
+
+    /// Ends the run: stops safely if still running (reason: interrupted), flushes
+    /// `trace.csv` and `candump.log`, writes `summary.json`, `tool_path.png` and
+    /// `axis_error.png`, and moves everything into the output directory.
+    pub fn finish(mut self) -> Result<RunSummary, RuntimeError> {
+        if !matches!(self.state, RunState::Stopped(_)) {
+            self.safe_stop(StopReason::Interrupted);
+        }
+        self.close_streams()?;
+        let summary = self.summary();
+        let dir = self.stage_dir.clone();
+        let json = serde_json::to_string_pretty(&summary)
+            .map_err(|e| RuntimeError::Output(e.to_string()))?;
+        std::fs::write(dir.join("summary.json"), json + "\n")?;
+        self.write_plots(&dir)?;
+        commit_dir(&dir, &self.out_dir).map_err(|e| RuntimeError::Output(format!("{e:#}")))?;
+        Ok(summary)
+    }
+
+    fn write_plots(&self, dir: &std::path::Path) -> Result<(), RuntimeError> {
+        let um = |pts: &[(f64, f64)]| -> Vec<(f64, f64)> {
+            pts.iter().map(|&(x, y)| (x * 1e6, y * 1e6)).collect()
+        };
+        let st = &self.stats;
+        let mut path = Panel::new(
+            format!("tool path: {}", self.prep.plan_name),
+            "x [µm]",
+            "y [µm]",
+        )
+        .with("planned", um(st.plot_tool_ref.points()))
+        .with(
+            "measured (forward kinematics)",
+            um(st.plot_tool_meas.points()),
+        );
+        path.equal_aspect = true;
+        write_png(&dir.join("tool_path.png"), 800, 800, &[path])
+            .map_err(|e| RuntimeError::Output(e.to_string()))?;
+        let panels: Vec<Panel> = self
+            .prep
+            .axis_names
+            .iter()
+            .zip(&st.plot_axis_err)
+            .map(|(name, d)| {
+                Panel::new(format!("axis {name}: tracking error"), "t [s]", "e [nm]").with(
+                    "x − x_d",
+                    d.points().iter().map(|&(t, e)| (t, e * 1e9)).collect(),
+                )
+            })
+            .collect();
+        write_png(&dir.join("axis_error.png"), 1000, 300, &panels)
+            .map_err(|e| RuntimeError::Output(e.to_string()))?;
+        Ok(())
+    }
+}

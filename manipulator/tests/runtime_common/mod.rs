@@ -1,0 +1,390 @@
+//! A test-double stage node for the runtime tests, and the simulated-time loop that drives a
+//! controller against it. The plant is static: each axis reads x = (v − bias)/k for the
+//! voltage v in effect over the previous period, commands apply at the SYNC after they
+//! arrive (one sample of delay). Faults are injected by the fields of [`Faults`].
+// The double indexes parallel per-axis arrays, which reads clearest with an index.
+#![allow(
+    dead_code,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::needless_range_loop
+)]
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Duration;
+
+use can_driver::protocol::{
+    AckStatus, AxisReading, AxisSample, AxisStatus, ConfigAck, ControlRequest, Emergency,
+    ErrorRegister, FaultCode, Heartbeat, NmtCommand, NodeState, PackedReadings,
+};
+use can_driver::{
+    AxisIndex, AxisMask, BusConfig, BusEndpoint, CanId, Clock, Frame, InProcessBus, MAX_AXES,
+    ManualClock, Message, NodeId, Transport,
+};
+use manipulator::planner::Plan;
+use manipulator::runtime::{Controller, RunSummary, RuntimeConfig, RuntimeError, prepare};
+use manipulator::stage::PlanarStage;
+
+/// Faults the double injects.
+#[derive(Debug, Clone, Default)]
+pub struct Faults {
+    /// (axis, cycle) pairs whose reading is not sent.
+    pub drop: BTreeSet<(usize, u32)>,
+    /// From this cycle on, no readings at all.
+    pub silent_from: Option<u32>,
+    /// Send one malformed frame (AXIS_READING id, 3 bytes) every cycle.
+    pub malformed_every_cycle: bool,
+    /// Send EMCY (sensor fault) at this cycle.
+    pub emcy_at: Option<u32>,
+    /// Heartbeat state fault from this cycle on.
+    pub fault_heartbeat_from: Option<u32>,
+    /// Added to every reported position, m.
+    pub offset_m: f64,
+    /// True stiffness = estimate × this (1 = exact).
+    pub k_factor: f64,
+    /// Never answer heartbeats (a missing node).
+    pub absent: bool,
+    /// Refuse config writes.
+    pub refuse_config: bool,
+    /// Never enable the axes.
+    pub never_enable: bool,
+    /// Readings of cycle k sent only during the next cycle (late).
+    pub late_from: Option<u32>,
+    /// Reading seq = (k + this) mod 256 (a node that answered SYNCs before this run).
+    pub seq_offset: u8,
+}
+
+/// A test-double stage node on the in-process bus.
+pub struct TestStage {
+    pub ep: BusEndpoint,
+    pub node: NodeId,
+    pub faults: Faults,
+    bias_v: [f64; 3],
+    k_true: [f64; 3],
+    pending_v: [f64; 3],
+    applied_v: [f64; 3],
+    pub state: NodeState,
+    pub enabled: AxisMask,
+    counter: u8,
+    next_hb: Duration,
+    pub hb_period: Duration,
+    /// Every command voltage received, per axis.
+    pub commands: [Vec<f64>; 3],
+    /// Every true position reported (before the offset), per axis, with its cycle.
+    pub positions: [Vec<(u32, f64)>; 3],
+    pub safe_stop_received: bool,
+    pub rx_frames: Vec<Frame>,
+    pub tx_frames: Vec<Frame>,
+    pub fd: bool,
+    delayed: Vec<Message>,
+    pub last_sync: Option<u32>,
+}
+
+impl TestStage {
+    pub fn new(ep: BusEndpoint, stage: &PlanarStage, faults: Faults, fd: bool) -> Self {
+        let kf = if faults.k_factor == 0.0 {
+            1.0
+        } else {
+            faults.k_factor
+        };
+        let d = |i: usize| &stage.legs[i].drive;
+        let bias_v = [0, 1, 2].map(|i| d(i).k_v_per_m * d(i).rest_extension_m);
+        Self {
+            ep,
+            node: NodeId::DEFAULT,
+            faults,
+            bias_v,
+            k_true: [0, 1, 2].map(|i| d(i).k_v_per_m * kf),
+            pending_v: bias_v,
+            applied_v: bias_v,
+            state: NodeState::PreOperational,
+            enabled: AxisMask::NONE,
+            counter: 0,
+            next_hb: Duration::ZERO,
+            hb_period: Duration::from_millis(10),
+            commands: Default::default(),
+            positions: Default::default(),
+            safe_stop_received: false,
+            rx_frames: Vec::new(),
+            tx_frames: Vec::new(),
+            fd,
+            delayed: Vec::new(),
+            last_sync: None,
+        }
+    }
+
+    fn send(&mut self, m: &Message) {
+        let f = m.encode().unwrap();
+        self.ep.send(&f).unwrap();
+        self.tx_frames.push(f);
+    }
+
+    fn send_frame(&mut self, f: Frame) {
+        self.ep.send(&f).unwrap();
+        self.tx_frames.push(f);
+    }
+
+    fn heartbeat(&mut self) {
+        let hb = Message::Heartbeat(Heartbeat {
+            node: self.node,
+            state: self.state,
+            counter: self.counter,
+            enabled: self.enabled,
+            error_register: ErrorRegister::default(),
+        });
+        self.counter = self.counter.wrapping_add(1);
+        self.send(&hb);
+    }
+
+    /// Handles everything received, then sends a heartbeat if due.
+    pub fn poll(&mut self) {
+        while let Some(rx) = self.ep.try_recv().unwrap() {
+            let Some(frame) = rx.frame().copied() else {
+                continue;
+            };
+            self.rx_frames.push(frame);
+            let Ok(msg) = Message::decode(&frame) else {
+                continue;
+            };
+            self.handle(msg);
+        }
+        if self.faults.absent {
+            return;
+        }
+        let now = self.ep.now();
+        if now >= self.next_hb {
+            self.next_hb = now + self.hb_period;
+            self.heartbeat();
+        }
+    }
+
+    fn handle(&mut self, msg: Message) {
+        if self.faults.absent {
+            return;
+        }
+        match msg {
+            Message::ConfigWrite(w) if w.node == self.node => {
+                let status = if self.faults.refuse_config {
+                    AckStatus::OutOfRange
+                } else {
+                    AckStatus::Accepted
+                };
+                self.send(&Message::ConfigAck(ConfigAck {
+                    node: self.node,
+                    token: w.token,
+                    status,
+                    parameter: w.parameter,
+                }));
+            }
+            Message::Nmt(n)
+                if n.target.is_none_or(|t| t == self.node) && n.command == NmtCommand::Start =>
+            {
+                self.state = NodeState::Operational;
+                self.heartbeat();
+            }
+            Message::Control(c) if c.node == self.node => match c.request {
+                ControlRequest::Enable if !self.faults.never_enable => {
+                    self.enabled = c.axes;
+                    self.heartbeat();
+                }
+                ControlRequest::SafeStop => self.safe_stop_received = true,
+                _ => {}
+            },
+            Message::AxisCommand(c) if c.node == self.node => {
+                let i = usize::from(c.axis.get());
+                if i < 3 && !self.safe_stop_received {
+                    self.commands[i].push(c.voltage_v);
+                    self.pending_v[i] = c.voltage_v;
+                }
+            }
+            Message::PackedCommands(p) if p.node == self.node => {
+                for i in 0..3 {
+                    if let Some(v) = p.voltages_v[i]
+                        && !self.safe_stop_received
+                    {
+                        self.commands[i].push(v);
+                        self.pending_v[i] = v;
+                    }
+                }
+            }
+            Message::Sync(s) => self.on_sync(s.cycle),
+            _ => {}
+        }
+    }
+
+    fn on_sync(&mut self, k: u32) {
+        self.last_sync = Some(k);
+        for m in std::mem::take(&mut self.delayed) {
+            self.send(&m);
+        }
+        let f = self.faults.clone();
+        if f.emcy_at == Some(k) {
+            self.send(&Message::Emergency(Emergency {
+                node: self.node,
+                code: FaultCode::SENSOR_FAULT,
+                error_register: ErrorRegister::new(ErrorRegister::GENERIC).unwrap(),
+                axis: AxisIndex::new(1),
+                data: 7,
+            }));
+        }
+        if f.fault_heartbeat_from.is_some_and(|c| k >= c) && self.state != NodeState::Fault {
+            self.state = NodeState::Fault;
+            self.heartbeat();
+        }
+        if self.faults.malformed_every_cycle {
+            let id = CanId::standard(0x181).unwrap();
+            self.send_frame(Frame::new(id, &[0, 1, 2]).unwrap());
+        }
+        // Sample at SYNC (the voltage in effect over the last period), then apply the command
+        // received during the last cycle.
+        let mut pos = [0.0; 3];
+        for i in 0..3 {
+            pos[i] = (self.applied_v[i] - self.bias_v[i]) / self.k_true[i];
+            self.positions[i].push((k, pos[i]));
+            self.applied_v[i] = self.pending_v[i];
+        }
+        if self.faults.silent_from.is_some_and(|c| k >= c) {
+            return;
+        }
+        let late = self.faults.late_from.is_some_and(|c| k >= c);
+        let status = AxisStatus::from_bits(AxisStatus::SENSOR_VALID | AxisStatus::OUTPUT_ENABLED);
+        let seq = (k as u8).wrapping_add(self.faults.seq_offset);
+        if self.fd {
+            let mut samples = [None; MAX_AXES];
+            for i in 0..3 {
+                if !self.faults.drop.contains(&(i, k)) {
+                    samples[i] = Some(AxisSample {
+                        status,
+                        position_m: pos[i] + self.faults.offset_m,
+                    });
+                }
+            }
+            let m = Message::PackedReadings(PackedReadings {
+                node: self.node,
+                seq,
+                applied_seq: seq.wrapping_sub(1),
+                samples,
+            });
+            if late {
+                self.delayed.push(m)
+            } else {
+                self.send(&m)
+            }
+            return;
+        }
+        for i in 0..3 {
+            if self.faults.drop.contains(&(i, k)) {
+                continue;
+            }
+            let m = Message::AxisReading(AxisReading {
+                node: self.node,
+                axis: AxisIndex::new(i as u8).unwrap(),
+                seq,
+                status,
+                applied_seq: seq.wrapping_sub(1),
+                position_m: pos[i] + self.faults.offset_m,
+            });
+            if late {
+                self.delayed.push(m)
+            } else {
+                self.send(&m)
+            }
+        }
+    }
+}
+
+/// A short plan: 5 µm quintic along x in 20 ms, dwell 100 ms, back in 20 ms.
+pub const SHORT_PLAN: &str = r#"
+name = "short"
+[[segment]]
+type = "quintic"
+to = { x_m = 5e-6 }
+duration_s = 0.02
+[[segment]]
+type = "dwell"
+duration_s = 0.1
+[[segment]]
+type = "quintic"
+to = { x_m = 0.0 }
+duration_s = 0.02
+"#;
+
+pub struct Rig {
+    pub ctl: Controller<BusEndpoint>,
+    pub stage: TestStage,
+    pub clock: Arc<ManualClock>,
+    pub bus: InProcessBus,
+}
+
+pub fn rig(plan: &str, cfg: &RuntimeConfig, faults: Faults, out: &Path) -> Rig {
+    let stage_desc = PlanarStage::shipped().unwrap();
+    let plan = Plan::from_toml_str(plan).unwrap();
+    let prep = prepare(&plan, &stage_desc, cfg).unwrap();
+    let clock = ManualClock::new();
+    let fd = matches!(cfg.layout, manipulator::runtime::BusLayout::Fd { .. });
+    let bus = InProcessBus::new(
+        BusConfig {
+            fd,
+            ..BusConfig::default()
+        },
+        clock.clone(),
+    )
+    .unwrap();
+    let ctl = Controller::new(prep, bus.endpoint(), out).unwrap();
+    let stage = TestStage::new(bus.endpoint(), &stage_desc, faults, fd);
+    Rig {
+        ctl,
+        stage,
+        clock,
+        bus,
+    }
+}
+
+impl Rig {
+    /// Startup in simulated time: 1 ms steps.
+    pub fn startup(&mut self) -> Result<(), RuntimeError> {
+        for _ in 0..100_000 {
+            self.stage.poll();
+            if self.ctl.poll_startup()? {
+                return Ok(());
+            }
+            self.stage.poll();
+            self.clock.advance(Duration::from_millis(1));
+        }
+        panic!("startup neither finished nor failed");
+    }
+
+    /// The demo loop: per cycle set the clock, SYNC, node, commands, node.
+    /// `each_cycle` runs before each cycle with the cycle number.
+    pub fn cycles(&mut self, mut each_cycle: impl FnMut(&mut Self, u64)) {
+        let t0 = self.clock.now();
+        let period = Duration::from_secs_f64(self.ctl.prepared().config.period_s());
+        while self.ctl.is_running() {
+            let k = self.ctl.cycle();
+            each_cycle(self, k);
+            self.clock.set(t0 + period * u32::try_from(k).unwrap());
+            self.ctl.begin_cycle().unwrap();
+            self.stage.poll();
+            self.ctl.finish_cycle().unwrap();
+            self.stage.poll();
+            assert!(k < 10_000_000, "runaway loop");
+        }
+    }
+
+    pub fn run(mut self) -> (RunSummary, TestStage) {
+        self.startup().unwrap();
+        self.cycles(|_, _| {});
+        let summary = self.ctl.finish().unwrap();
+        (summary, self.stage)
+    }
+}
+
+pub fn out_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir()
+        .join(format!("flexstage-runtime-tests-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}

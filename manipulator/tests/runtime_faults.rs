@@ -1,0 +1,252 @@
+//! Faults: sensor silence, dropped and late readings, malformed frames, stage faults, limit
+//! violations, Ctrl-C, and the commanded voltage's range across fault cases.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod runtime_common;
+
+use std::sync::atomic::Ordering;
+
+use manipulator::runtime::{BusLayout, RunState, RuntimeConfig, StopReason};
+use manipulator::stage::PlanarStage;
+use proptest::prelude::*;
+use runtime_common::{Faults, SHORT_PLAN, out_dir, rig};
+
+fn cfg() -> RuntimeConfig {
+    RuntimeConfig {
+        rate_hz: 1000.0,
+        layout: BusLayout::Classical,
+        // The default jerk density (50) is unstable at 1 kHz; 1 is stable there.
+        sampled: axis_control::SampledConfig {
+            disturbance_jerk_psd: 1.0,
+            ..axis_control::SampledConfig::default()
+        },
+        ..RuntimeConfig::default()
+    }
+}
+
+#[test]
+fn sensor_silence_stops_within_the_stated_cycles_and_keeps_the_record() {
+    let out = out_dir("silence");
+    let c = cfg();
+    let silent_from = 30;
+    let faults = Faults {
+        silent_from: Some(silent_from),
+        ..Faults::default()
+    };
+    let mut r = rig(SHORT_PLAN, &c, faults, &out);
+    r.startup().unwrap();
+    r.cycles(|_, _| {});
+    // Cycles silent_from ..= silent_from + bound are missed; the one past the bound stops.
+    let n = c.max_consecutive_missed + 1;
+    match r.ctl.state() {
+        RunState::Stopped(StopReason::SensorSilence { cycles, .. }) => assert_eq!(*cycles, n),
+        other => panic!("expected sensor silence, got {other:?}"),
+    }
+    assert_eq!(r.ctl.counters().cycles, u64::from(silent_from + n));
+    let s = r.ctl.finish().unwrap();
+    assert!(
+        s.stop_reason.contains("sensor silence"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(s.stop_reason.contains(&format!("{n} consecutive cycles")));
+    assert!(r.stage.safe_stop_received);
+    assert!(out.join("summary.json").is_file() && out.join("trace.csv").is_file());
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert_eq!(trace.lines().count() as u32, silent_from + n + 1);
+}
+
+#[test]
+fn drops_up_to_the_bound_are_ridden_through_with_the_command_held() {
+    let out = out_dir("drops");
+    let c = cfg();
+    let bound = c.max_consecutive_missed;
+    let mut faults = Faults::default();
+    for k in 40..40 + bound {
+        faults.drop.insert((1, k));
+    }
+    let (s, stage) = rig(SHORT_PLAN, &c, faults, &out).run();
+    assert!(s.completed, "{}", s.stop_reason);
+    assert_eq!(s.counters.missed_readings, u64::from(bound));
+    assert_eq!(s.missed_cycles, u64::from(bound));
+    assert!(s.counters.sequence_gaps >= 1);
+    // The commands of axis 1 during the drops equal the one before them.
+    let held = &stage.commands[1][39..40 + bound as usize];
+    assert!(held.iter().all(|v| *v == held[0]), "{held:?}");
+}
+
+#[test]
+fn drops_past_the_bound_stop_safely() {
+    let out = out_dir("drops-past");
+    let c = cfg();
+    let mut faults = Faults::default();
+    for k in 40..40 + c.max_consecutive_missed + 1 {
+        faults.drop.insert((2, k));
+    }
+    let (s, stage) = rig(SHORT_PLAN, &c, faults, &out).run();
+    assert!(!s.completed);
+    assert!(
+        s.stop_reason.contains("sensor silence"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(s.stop_reason.contains("slider") || s.stop_reason.contains('`'));
+    assert!(stage.safe_stop_received);
+}
+
+#[test]
+fn malformed_frames_are_ignored_and_counted() {
+    let out = out_dir("malformed");
+    let faults = Faults {
+        malformed_every_cycle: true,
+        ..Faults::default()
+    };
+    let (s, _) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+    assert!(s.completed, "{}", s.stop_reason);
+    assert_eq!(s.missed_cycles, 0);
+    assert_eq!(s.counters.malformed_frames, s.planned_cycles);
+}
+
+#[test]
+fn late_readings_are_counted_and_missed() {
+    let out = out_dir("late");
+    let faults = Faults {
+        late_from: Some(20),
+        ..Faults::default()
+    };
+    let (s, _) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+    assert!(
+        s.stop_reason.contains("sensor silence"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(s.late_readings >= 3, "{}", s.late_readings);
+}
+
+#[test]
+fn emcy_from_the_stage_stops_safely() {
+    let out = out_dir("emcy");
+    let faults = Faults {
+        emcy_at: Some(25),
+        ..Faults::default()
+    };
+    let (s, stage) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+    assert!(
+        s.stop_reason.starts_with("stage fault: EMCY 0x7300"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(stage.safe_stop_received);
+    assert!(s.counters.cycles <= 27);
+}
+
+#[test]
+fn fault_heartbeat_stops_safely() {
+    let out = out_dir("fault-hb");
+    let faults = Faults {
+        fault_heartbeat_from: Some(25),
+        ..Faults::default()
+    };
+    let (s, stage) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+    assert!(
+        s.stop_reason.contains("heartbeat state fault"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(stage.safe_stop_received);
+}
+
+#[test]
+fn tracking_error_beyond_the_bound_stops() {
+    let out = out_dir("tracking");
+    let c = cfg();
+    let faults = Faults {
+        offset_m: 2.0 * c.max_tracking_error_m,
+        ..Faults::default()
+    };
+    let (s, _) = rig(SHORT_PLAN, &c, faults, &out).run();
+    assert!(
+        s.stop_reason.starts_with("tracking error"),
+        "{}",
+        s.stop_reason
+    );
+    assert_eq!(s.counters.cycles, 1);
+}
+
+#[test]
+fn position_outside_the_stroke_stops() {
+    let out = out_dir("stroke");
+    let stage = PlanarStage::shipped().unwrap();
+    let c = RuntimeConfig {
+        max_tracking_error_m: 1.0,
+        ..cfg()
+    };
+    let faults = Faults {
+        offset_m: stage.legs[0].stroke_m.1 + 1e-6,
+        ..Faults::default()
+    };
+    let (s, _) = rig(SHORT_PLAN, &c, faults, &out).run();
+    assert!(
+        s.stop_reason.starts_with("stroke limit"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(
+        s.stop_reason.contains(&stage.legs[0].actuator),
+        "{}",
+        s.stop_reason
+    );
+}
+
+#[test]
+fn stop_flag_stops_safely() {
+    let out = out_dir("ctrlc");
+    let mut r = rig(SHORT_PLAN, &cfg(), Faults::default(), &out);
+    r.startup().unwrap();
+    let flag = r.ctl.stop_handle();
+    r.cycles(|_, k| {
+        if k == 10 {
+            flag.store(true, Ordering::Relaxed);
+        }
+    });
+    assert_eq!(r.ctl.state(), &RunState::Stopped(StopReason::Interrupted));
+    assert_eq!(r.ctl.counters().cycles, 10);
+    let s = r.ctl.finish().unwrap();
+    assert!(s.stop_reason.starts_with("interrupted"));
+    assert!(r.stage.safe_stop_received);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// Across plant mismatch, offsets, drops, silence and late readings, no command leaves
+    /// the amplifier range.
+    #[test]
+    fn commanded_voltage_never_leaves_its_range(
+        k_factor in 0.3f64..3.0,
+        offset_um in -3.0f64..3.0,
+        drops in proptest::collection::btree_set((0usize..3, 0u32..80), 0..30),
+        silent in proptest::option::of(5u32..80),
+        late in proptest::option::of(5u32..80),
+    ) {
+        let out = out_dir("prop");
+        let faults = Faults {
+            k_factor,
+            offset_m: offset_um * 1e-6,
+            drop: drops,
+            silent_from: silent,
+            late_from: late,
+            ..Faults::default()
+        };
+        let (s, stage) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+        let desc = PlanarStage::shipped().unwrap();
+        for (i, leg) in desc.legs.iter().enumerate() {
+            let (lo, hi) = (leg.drive.voltage_min_v, leg.drive.voltage_max_v);
+            for v in &stage.commands[i] {
+                prop_assert!((lo..=hi).contains(v), "axis {i}: {v} V outside [{lo}, {hi}]");
+            }
+            let (a, b) = s.command_range_v[i];
+            prop_assert!(a >= lo && b <= hi);
+        }
+    }
+}

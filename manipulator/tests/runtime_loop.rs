@@ -1,0 +1,218 @@
+//! The closed loop over the in-process bus in simulated time, against a test-double stage.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod runtime_common;
+
+use can_driver::{Frame, MessageKind};
+use manipulator::kinematics::PlanarKinematics;
+use manipulator::planner::{Plan, plan_motion};
+use manipulator::runtime::record::parse_candump_line;
+use manipulator::runtime::{BusLayout, RuntimeConfig};
+use manipulator::stage::PlanarStage;
+use runtime_common::{Faults, SHORT_PLAN, out_dir, rig};
+
+/// Stated bounds for the short plan (5 µm in 20 ms) on the static test plant with the URDF's
+/// constants. At 1 kHz (classical CAN, jerk density 1): 200 nm moving (measured 138 nm).
+const MOVING_BOUND_1KHZ_M: f64 = 200e-9;
+/// At 2 kHz (CAN FD, default jerk density 50): 75 nm moving (measured 49 nm).
+const MOVING_BOUND_2KHZ_M: f64 = 75e-9;
+/// At rest (last 50 ms of a dwell), both rates: 1 nm (measured 3 pm, the 1 pm wire step).
+const REST_BOUND_M: f64 = 1e-9;
+
+fn slow_cfg() -> RuntimeConfig {
+    // Classical CAN fits 3 axes only up to ~1.2 kHz at 1 Mbit/s.
+    RuntimeConfig {
+        rate_hz: 1000.0,
+        layout: BusLayout::Classical,
+        // The default jerk density (50) is unstable at 1 kHz; 1 is stable there.
+        sampled: axis_control::SampledConfig {
+            disturbance_jerk_psd: 1.0,
+            ..axis_control::SampledConfig::default()
+        },
+        ..RuntimeConfig::default()
+    }
+}
+
+#[test]
+fn short_plan_tracks_within_bound_with_no_missed_cycles() {
+    let out = out_dir("track");
+    let r = rig(SHORT_PLAN, &slow_cfg(), Faults::default(), &out);
+    let (s, stage) = r.run();
+    assert!(s.completed, "{}", s.stop_reason);
+    assert_eq!(s.missed_cycles, 0);
+    assert_eq!(s.counters.missed_readings, 0);
+    assert_eq!(s.counters.late_readings, 0);
+    assert!(s.moving_samples > 0 && s.rest_samples > 0);
+    assert!(
+        s.tool_moving_max_abs_error_m < MOVING_BOUND_1KHZ_M,
+        "{}",
+        s.table()
+    );
+    assert!(s.tool_rest_max_abs_error_m < REST_BOUND_M, "{}", s.table());
+
+    // Independent truth: the double's own positions against the planner's references.
+    let stage_desc = PlanarStage::shipped().unwrap();
+    let kin = PlanarKinematics::new(&stage_desc);
+    let plan = Plan::from_toml_str(SHORT_PLAN).unwrap();
+    let motion = plan_motion(&plan, &stage_desc, &kin, 1000.0).unwrap();
+    let mut worst = 0.0f64;
+    for (i, pos) in stage.positions.iter().enumerate() {
+        assert_eq!(pos.len() as u64, s.planned_cycles);
+        for &(k, x) in pos {
+            let q = motion.axes.q[(k as usize).min(motion.axes.q.len() - 1)][i];
+            worst = worst.max((x - q).abs());
+        }
+    }
+    let reported = s
+        .axis_moving_max_abs_error_m
+        .iter()
+        .chain(&s.axis_rest_max_abs_error_m)
+        .fold(0.0f64, |a, b| a.max(*b));
+    assert!(
+        worst < MOVING_BOUND_1KHZ_M,
+        "true worst axis error {worst:e} m"
+    );
+    assert!(
+        reported <= worst * (1.0 + 1e-6) + 1e-12,
+        "reported {reported:e} > true {worst:e}"
+    );
+    // Every command the stage saw is inside the amplifier range.
+    for (i, leg) in stage_desc.legs.iter().enumerate() {
+        assert_eq!(stage.commands[i].len() as u64, s.planned_cycles);
+        for v in &stage.commands[i] {
+            assert!((leg.drive.voltage_min_v..=leg.drive.voltage_max_v).contains(v));
+        }
+    }
+    assert!(
+        stage.safe_stop_received,
+        "the end of a run hands the stage to safe stop"
+    );
+}
+
+#[test]
+fn fd_layout_runs_at_2khz() {
+    let out = out_dir("fd");
+    let cfg = RuntimeConfig {
+        rate_hz: 2000.0,
+        layout: BusLayout::Fd {
+            data_bitrate_bps: 5e6,
+        },
+        ..RuntimeConfig::default()
+    };
+    let (s, stage) = rig(SHORT_PLAN, &cfg, Faults::default(), &out).run();
+    assert!(s.completed, "{}", s.stop_reason);
+    assert_eq!(s.missed_cycles, 0);
+    assert!(
+        s.tool_moving_max_abs_error_m < MOVING_BOUND_2KHZ_M,
+        "{}",
+        s.table()
+    );
+    assert!(s.tool_rest_max_abs_error_m < REST_BOUND_M, "{}", s.table());
+    assert_eq!(stage.commands[0].len() as u64, s.planned_cycles);
+}
+
+#[test]
+fn files_are_written_and_summary_has_the_keys() {
+    let out = out_dir("files");
+    let (s, _) = rig(SHORT_PLAN, &slow_cfg(), Faults::default(), &out).run();
+    for f in [
+        "summary.json",
+        "trace.csv",
+        "candump.log",
+        "tool_path.png",
+        "axis_error.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "tool_moving_max_abs_error_m",
+        "tool_rest_max_abs_error_m",
+        "axis_moving_max_abs_error_m",
+        "missed_cycles",
+        "latency_p50_s",
+        "latency_p99_s",
+        "stop_reason",
+    ] {
+        assert!(json.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(
+        json["axis_moving_max_abs_error_m"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+    assert_eq!(json["stop_reason"], "completed");
+    // One trace row per cycle plus the header.
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert_eq!(trace.lines().count() as u64, s.planned_cycles + 1);
+    let header: Vec<&str> = trace.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = trace.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(header.len(), row.len());
+    // Latency in simulated time with bus latency 0 is 0.
+    assert_eq!(s.latency_p50_s, 0.0);
+}
+
+#[test]
+fn candump_log_parses_back_to_the_frames_on_the_bus() {
+    let out = out_dir("candump");
+    let (_, stage) = rig(SHORT_PLAN, &slow_cfg(), Faults::default(), &out).run();
+    let text = std::fs::read_to_string(out.join("candump.log")).unwrap();
+    let mut logged: Vec<Frame> = Vec::new();
+    let mut last = std::time::Duration::ZERO;
+    for line in text.lines() {
+        let (at, iface, frame) = parse_candump_line(line).expect(line);
+        assert_eq!(iface, "vcan0");
+        assert!(
+            at >= last,
+            "timestamps must not go back (canplayer replays in order)"
+        );
+        last = at;
+        logged.push(frame);
+    }
+    // The controller's frames, in order, are exactly what the stage received; the stage's
+    // frames, in order, are exactly what it sent.
+    let from_controller = |f: &Frame| {
+        let raw = f.id().raw();
+        raw == 0x000
+            || raw == 0x080
+            || raw == 0x77F
+            || (0x200..0x280).contains(&raw)
+            || (0x300..0x380).contains(&raw)
+            || (0x400..0x480).contains(&raw)
+            || (0x600..0x680).contains(&raw)
+    };
+    let sent: Vec<Frame> = logged
+        .iter()
+        .copied()
+        .filter(|f| from_controller(f))
+        .collect();
+    let received: Vec<Frame> = logged
+        .iter()
+        .copied()
+        .filter(|f| !from_controller(f))
+        .collect();
+    assert_eq!(sent, stage.rx_frames);
+    // The stage may heartbeat once more after the controller closed its record.
+    assert_eq!(&stage.tx_frames[..received.len()], &received[..]);
+    assert!(stage.tx_frames.len() - received.len() <= 1);
+    assert!(
+        sent.iter()
+            .any(|f| f.id() == MessageKind::Sync.can_id(can_driver::NodeId::DEFAULT))
+    );
+}
+
+#[test]
+fn a_node_whose_reading_seq_is_offset_from_the_cycle_is_followed() {
+    let out = out_dir("seq-offset");
+    let faults = Faults {
+        seq_offset: 77,
+        ..Faults::default()
+    };
+    let (s, _) = rig(SHORT_PLAN, &slow_cfg(), faults, &out).run();
+    assert!(s.completed, "{}", s.stop_reason);
+    assert_eq!(s.missed_cycles, 0);
+    assert_eq!(s.late_readings, 0);
+}

@@ -1,0 +1,63 @@
+//! The real-time loop over the in-process bus on the monotonic clock, with the test-double
+//! stage in its own thread: the same controller calls as the simulated-time loop.
+#![allow(clippy::unwrap_used)]
+
+mod runtime_common;
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use can_driver::{BusConfig, InProcessBus, MonotonicClock};
+use manipulator::planner::Plan;
+use manipulator::runtime::{
+    BusLayout, Controller, RealtimeConfig, RunState, RuntimeConfig, StopReason, prepare,
+    run_realtime,
+};
+use manipulator::stage::PlanarStage;
+use runtime_common::{Faults, SHORT_PLAN, TestStage, out_dir};
+
+#[test]
+fn the_realtime_loop_runs_the_plan_to_the_end() {
+    let stage_desc = PlanarStage::shipped().unwrap();
+    let plan = Plan::from_toml_str(SHORT_PLAN).unwrap();
+    let cfg = RuntimeConfig {
+        rate_hz: 1000.0,
+        layout: BusLayout::Classical,
+        sampled: axis_control::SampledConfig {
+            disturbance_jerk_psd: 1.0,
+            ..axis_control::SampledConfig::default()
+        },
+        // Scheduling on a loaded test machine is not what this test is about.
+        max_consecutive_missed: 100,
+        ..RuntimeConfig::default()
+    };
+    let prep = prepare(&plan, &stage_desc, &cfg).unwrap();
+    let bus = InProcessBus::new(BusConfig::default(), Arc::new(MonotonicClock::new())).unwrap();
+    let out = out_dir("realtime");
+    let mut ctl = Controller::new(prep, bus.endpoint(), &out).unwrap();
+    let mut stage = TestStage::new(bus.endpoint(), &stage_desc, Faults::default(), false);
+    let stop = Arc::new(AtomicBool::new(false));
+    let node_stop = Arc::clone(&stop);
+    let node = std::thread::spawn(move || {
+        while !node_stop.load(Ordering::Relaxed) {
+            stage.poll();
+            std::thread::sleep(Duration::from_micros(50));
+        }
+        stage
+    });
+    let mut progress = 0;
+    let report = run_realtime(&mut ctl, &RealtimeConfig::default(), |k| progress = k);
+    stop.store(true, Ordering::Relaxed);
+    let stage = node.join().unwrap();
+    report.unwrap();
+    assert_eq!(ctl.state(), &RunState::Stopped(StopReason::Completed));
+    assert_eq!(progress, ctl.total_cycles());
+    let s = ctl.finish().unwrap();
+    println!("{}", s.table());
+    assert!(s.completed, "{}", s.stop_reason);
+    assert!(stage.safe_stop_received);
+    // Real time: reading in → command out takes some time, and less than a period.
+    assert!(s.latency_max_s > 0.0 || s.missed_cycles == s.planned_cycles);
+    assert!(s.latency_p50_s < 1e-3, "{}", s.latency_p50_s);
+}
