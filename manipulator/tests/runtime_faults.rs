@@ -6,28 +6,15 @@ mod runtime_common;
 
 use std::sync::atomic::Ordering;
 
-use manipulator::runtime::{BusLayout, RunState, RuntimeConfig, StopReason};
+use manipulator::runtime::{RunState, RuntimeConfig, StopReason};
 use manipulator::stage::PlanarStage;
 use proptest::prelude::*;
-use runtime_common::{Faults, SHORT_PLAN, out_dir, rig};
-
-fn cfg() -> RuntimeConfig {
-    RuntimeConfig {
-        rate_hz: 1000.0,
-        layout: BusLayout::Classical,
-        // The default jerk density (50) is unstable at 1 kHz; 1 is stable there.
-        sampled: axis_control::SampledConfig {
-            disturbance_jerk_psd: 1.0,
-            ..axis_control::SampledConfig::default()
-        },
-        ..RuntimeConfig::default()
-    }
-}
+use runtime_common::{Faults, SHORT_PLAN, classical_1khz, out_dir, rig};
 
 #[test]
 fn sensor_silence_stops_within_the_stated_cycles_and_keeps_the_record() {
     let out = out_dir("silence");
-    let c = cfg();
+    let c = classical_1khz();
     let silent_from = 30;
     let faults = Faults {
         silent_from: Some(silent_from),
@@ -59,7 +46,7 @@ fn sensor_silence_stops_within_the_stated_cycles_and_keeps_the_record() {
 #[test]
 fn drops_up_to_the_bound_are_ridden_through_with_the_command_held() {
     let out = out_dir("drops");
-    let c = cfg();
+    let c = classical_1khz();
     let bound = c.max_consecutive_missed;
     let mut faults = Faults::default();
     for k in 40..40 + bound {
@@ -78,7 +65,7 @@ fn drops_up_to_the_bound_are_ridden_through_with_the_command_held() {
 #[test]
 fn drops_past_the_bound_stop_safely() {
     let out = out_dir("drops-past");
-    let c = cfg();
+    let c = classical_1khz();
     let mut faults = Faults::default();
     for k in 40..40 + c.max_consecutive_missed + 1 {
         faults.drop.insert((2, k));
@@ -101,7 +88,7 @@ fn malformed_frames_are_ignored_and_counted() {
         malformed_every_cycle: true,
         ..Faults::default()
     };
-    let (s, _) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), faults, &out).run();
     assert!(s.completed, "{}", s.stop_reason);
     assert_eq!(s.missed_cycles, 0);
     assert_eq!(s.counters.malformed_frames, s.planned_cycles);
@@ -114,7 +101,7 @@ fn late_readings_are_counted_and_missed() {
         late_from: Some(20),
         ..Faults::default()
     };
-    let (s, _) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), faults, &out).run();
     assert!(
         s.stop_reason.contains("sensor silence"),
         "{}",
@@ -130,7 +117,7 @@ fn emcy_from_the_stage_stops_safely() {
         emcy_at: Some(25),
         ..Faults::default()
     };
-    let (s, stage) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+    let (s, stage) = rig(SHORT_PLAN, &classical_1khz(), faults, &out).run();
     assert!(
         s.stop_reason.starts_with("stage fault: EMCY 0x7300"),
         "{}",
@@ -147,7 +134,7 @@ fn fault_heartbeat_stops_safely() {
         fault_heartbeat_from: Some(25),
         ..Faults::default()
     };
-    let (s, stage) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+    let (s, stage) = rig(SHORT_PLAN, &classical_1khz(), faults, &out).run();
     assert!(
         s.stop_reason.contains("heartbeat state fault"),
         "{}",
@@ -159,7 +146,7 @@ fn fault_heartbeat_stops_safely() {
 #[test]
 fn tracking_error_beyond_the_bound_stops() {
     let out = out_dir("tracking");
-    let c = cfg();
+    let c = classical_1khz();
     let faults = Faults {
         offset_m: 2.0 * c.max_tracking_error_m,
         ..Faults::default()
@@ -179,7 +166,7 @@ fn position_outside_the_stroke_stops() {
     let stage = PlanarStage::shipped().unwrap();
     let c = RuntimeConfig {
         max_tracking_error_m: 1.0,
-        ..cfg()
+        ..classical_1khz()
     };
     let faults = Faults {
         offset_m: stage.legs[0].stroke_m.1 + 1e-6,
@@ -201,7 +188,7 @@ fn position_outside_the_stroke_stops() {
 #[test]
 fn stop_flag_stops_safely() {
     let out = out_dir("ctrlc");
-    let mut r = rig(SHORT_PLAN, &cfg(), Faults::default(), &out);
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
     r.startup().unwrap();
     let flag = r.ctl.stop_handle();
     r.cycles(|_, k| {
@@ -238,7 +225,7 @@ proptest! {
             late_from: late,
             ..Faults::default()
         };
-        let (s, stage) = rig(SHORT_PLAN, &cfg(), faults, &out).run();
+        let (s, stage) = rig(SHORT_PLAN, &classical_1khz(), faults, &out).run();
         let desc = PlanarStage::shipped().unwrap();
         for (i, leg) in desc.legs.iter().enumerate() {
             let (lo, hi) = (leg.drive.voltage_min_v, leg.drive.voltage_max_v);

@@ -9,7 +9,7 @@ use manipulator::planner::{Plan, plan_motion};
 use manipulator::runtime::record::parse_candump_line;
 use manipulator::runtime::{BusLayout, RuntimeConfig};
 use manipulator::stage::PlanarStage;
-use runtime_common::{Faults, SHORT_PLAN, out_dir, rig};
+use runtime_common::{Faults, SHORT_PLAN, classical_1khz, out_dir, rig};
 
 /// Stated bounds for the short plan (5 µm in 20 ms) on the static test plant with the URDF's
 /// constants. At 1 kHz (classical CAN, jerk density 1): 200 nm moving (measured 138 nm).
@@ -19,24 +19,10 @@ const MOVING_BOUND_2KHZ_M: f64 = 75e-9;
 /// At rest (last 50 ms of a dwell), both rates: 1 nm (measured 3 pm, the 1 pm wire step).
 const REST_BOUND_M: f64 = 1e-9;
 
-fn slow_cfg() -> RuntimeConfig {
-    // Classical CAN fits 3 axes only up to ~1.2 kHz at 1 Mbit/s.
-    RuntimeConfig {
-        rate_hz: 1000.0,
-        layout: BusLayout::Classical,
-        // The default jerk density (50) is unstable at 1 kHz; 1 is stable there.
-        sampled: axis_control::SampledConfig {
-            disturbance_jerk_psd: 1.0,
-            ..axis_control::SampledConfig::default()
-        },
-        ..RuntimeConfig::default()
-    }
-}
-
 #[test]
 fn short_plan_tracks_within_bound_with_no_missed_cycles() {
     let out = out_dir("track");
-    let r = rig(SHORT_PLAN, &slow_cfg(), Faults::default(), &out);
+    let r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
     let (s, stage) = r.run();
     assert!(s.completed, "{}", s.stop_reason);
     assert_eq!(s.missed_cycles, 0);
@@ -114,7 +100,7 @@ fn fd_layout_runs_at_2khz() {
 #[test]
 fn files_are_written_and_summary_has_the_keys() {
     let out = out_dir("files");
-    let (s, _) = rig(SHORT_PLAN, &slow_cfg(), Faults::default(), &out).run();
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
     for f in [
         "summary.json",
         "trace.csv",
@@ -158,7 +144,7 @@ fn files_are_written_and_summary_has_the_keys() {
 #[test]
 fn candump_log_parses_back_to_the_frames_on_the_bus() {
     let out = out_dir("candump");
-    let (_, stage) = rig(SHORT_PLAN, &slow_cfg(), Faults::default(), &out).run();
+    let (_, stage) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
     let text = std::fs::read_to_string(out.join("candump.log")).unwrap();
     let mut logged: Vec<Frame> = Vec::new();
     let mut last = std::time::Duration::ZERO;
@@ -211,7 +197,7 @@ fn a_node_whose_reading_seq_is_offset_from_the_cycle_is_followed() {
         seq_offset: 77,
         ..Faults::default()
     };
-    let (s, _) = rig(SHORT_PLAN, &slow_cfg(), faults, &out).run();
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), faults, &out).run();
     assert!(s.completed, "{}", s.stop_reason);
     assert_eq!(s.missed_cycles, 0);
     assert_eq!(s.late_readings, 0);

@@ -4,26 +4,13 @@
 mod runtime_common;
 
 use can_driver::{Clock, Message};
-use manipulator::runtime::{BusLayout, RunState, RuntimeConfig, RuntimeError};
-use runtime_common::{Faults, SHORT_PLAN, out_dir, rig};
-
-fn cfg() -> RuntimeConfig {
-    RuntimeConfig {
-        rate_hz: 1000.0,
-        layout: BusLayout::Classical,
-        // The default jerk density (50) is unstable at 1 kHz; 1 is stable there.
-        sampled: axis_control::SampledConfig {
-            disturbance_jerk_psd: 1.0,
-            ..axis_control::SampledConfig::default()
-        },
-        ..RuntimeConfig::default()
-    }
-}
+use manipulator::runtime::{RunState, RuntimeError};
+use runtime_common::{Faults, SHORT_PLAN, classical_1khz, out_dir, rig};
 
 #[test]
 fn handshake_configures_starts_and_enables_in_order() {
     let out = out_dir("startup-ok");
-    let mut r = rig(SHORT_PLAN, &cfg(), Faults::default(), &out);
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
     r.startup().unwrap();
     assert_eq!(r.ctl.state(), &RunState::Running);
     let kinds: Vec<&'static str> = r
@@ -51,7 +38,7 @@ fn a_missing_node_is_reported_after_the_discovery_timeout() {
         absent: true,
         ..Faults::default()
     };
-    let mut r = rig(SHORT_PLAN, &cfg(), faults, &out);
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), faults, &out);
     let err = r.startup().unwrap_err();
     assert!(
         matches!(err, RuntimeError::NoHeartbeat { node: 1, .. }),
@@ -73,7 +60,7 @@ fn a_refused_configuration_names_the_parameter() {
         refuse_config: true,
         ..Faults::default()
     };
-    let mut r = rig(SHORT_PLAN, &cfg(), faults, &out);
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), faults, &out);
     let err = r.startup().unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("LoopRate = 1000 Hz"), "{msg}");
@@ -87,7 +74,7 @@ fn a_node_that_never_enables_times_out_with_its_state() {
         never_enable: true,
         ..Faults::default()
     };
-    let mut r = rig(SHORT_PLAN, &cfg(), faults, &out);
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), faults, &out);
     let err = r.startup().unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("all axes enabled"), "{msg}");

@@ -24,7 +24,9 @@ use can_driver::{
     ManualClock, Message, NodeId, Transport,
 };
 use manipulator::planner::Plan;
-use manipulator::runtime::{Controller, RunSummary, RuntimeConfig, RuntimeError, prepare};
+use manipulator::runtime::{
+    BusLayout, Controller, RunSummary, RuntimeConfig, RuntimeError, prepare,
+};
 use manipulator::stage::PlanarStage;
 
 /// Faults the double injects.
@@ -296,6 +298,20 @@ impl TestStage {
 }
 
 /// A short plan: 5 µm quintic along x in 20 ms, dwell 100 ms, back in 20 ms.
+/// 1 kHz on classical CAN (three axes fit up to ~1.2 kHz at 1 Mbit/s), with the observer
+/// density the law needs at that rate (the default 50 is unstable at 1 kHz; 1 is stable).
+pub fn classical_1khz() -> RuntimeConfig {
+    RuntimeConfig {
+        rate_hz: 1000.0,
+        layout: BusLayout::Classical,
+        sampled: axis_control::SampledConfig {
+            disturbance_jerk_psd: 1.0,
+            ..axis_control::SampledConfig::default()
+        },
+        ..RuntimeConfig::default()
+    }
+}
+
 pub const SHORT_PLAN: &str = r#"
 name = "short"
 [[segment]]
