@@ -26,6 +26,7 @@ use crate::kinematics::{AxisVector, PlanarKinematics};
 use crate::mechanism::{RapierMapper, SolverConfig};
 use crate::planner::{AxisTrajectory, Plan, PlanStats, plan_motion};
 use crate::plot::{Panel, write_png};
+use crate::reproduce::output::write_staged;
 use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
 
 /// Which mapping produces the written axis references.
@@ -142,10 +143,6 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         }
     };
 
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    write_axes(&args.out.join("axes.csv"), &axes)?;
-    write_tool(&args.out.join("tool.csv"), &motion.tool)?;
     let names = kin.axis_names();
     let PlanStats {
         duration_s,
@@ -179,9 +176,16 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         planning_seconds,
     };
     let json = serde_json::to_string_pretty(&summary)?;
-    std::fs::write(args.out.join("summary.json"), format!("{json}\n"))
-        .context("writing summary.json")?;
-    plots(&args.out, &motion.tool, &axes)?;
+    // Every file is written into a staging directory and moved into place only when all are
+    // complete, so a failure never leaves half a result in --out.
+    write_staged(&args.out, |dir| {
+        write_axes(&dir.join("axes.csv"), &axes)?;
+        write_tool(&dir.join("tool.csv"), &motion.tool)?;
+        std::fs::write(dir.join("summary.json"), format!("{json}\n"))
+            .context("writing summary.json")?;
+        plots(dir, &motion.tool, &axes)
+    })
+    .with_context(|| format!("writing results to {}", args.out.display()))?;
     println!(
         "{}: {} samples, {:.4} s; max axis speed {:.3e} m/s; stroke usage {:.1} %; \
          analytic vs rapier {:.2e} m; wrote {}",

@@ -50,29 +50,28 @@ pub fn commit_dir(stage: &Path, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Writes the run's files into `out`.
-pub fn write(outcome: &Outcome, out: &Path) -> Result<()> {
+/// Runs `fill` on a fresh staging directory beside `out`, then moves everything it wrote into
+/// `out`; on any error the staging directory is removed and `out` is left as it was.
+pub fn write_staged(out: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let stage = staging_dir(out)?;
-    let result = write_into(outcome, &stage).and_then(|()| commit_dir(&stage, out));
+    let result = fill(&stage).and_then(|()| commit_dir(&stage, out));
     if result.is_err() {
         fs::remove_dir_all(&stage).ok();
     }
     result
 }
 
+/// Writes the run's files into `out`.
+pub fn write(outcome: &Outcome, out: &Path) -> Result<()> {
+    write_staged(out, |dir| write_into(outcome, dir))
+}
+
 /// Writes an extra JSON document (e.g. the sweep) atomically into `out`.
 pub fn write_json(value: &impl serde::Serialize, out: &Path, name: &str) -> Result<()> {
-    let stage = staging_dir(out)?;
-    let result = fs::write(
-        stage.join(name),
-        serde_json::to_string_pretty(value)? + "\n",
-    )
-    .map_err(anyhow::Error::from)
-    .and_then(|()| commit_dir(&stage, out));
-    if result.is_err() {
-        fs::remove_dir_all(&stage).ok();
-    }
-    result
+    write_staged(out, |dir| {
+        fs::write(dir.join(name), serde_json::to_string_pretty(value)? + "\n")?;
+        Ok(())
+    })
 }
 
 fn write_into(o: &Outcome, dir: &Path) -> Result<()> {
