@@ -10,3 +10,4 @@ pub mod plot;
 pub mod reproduce;
 pub mod runtime;
 pub mod stage;
+pub mod staged;

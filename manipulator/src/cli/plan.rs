@@ -26,8 +26,8 @@ use crate::kinematics::{AxisVector, PlanarKinematics};
 use crate::mechanism::{RapierMapper, SolverConfig};
 use crate::planner::{AxisTrajectory, Plan, PlanStats, plan_motion};
 use crate::plot::{Panel, write_png};
-use crate::reproduce::output::write_staged;
 use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
+use crate::staged::write_staged;
 
 /// Which mapping produces the written axis references.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]

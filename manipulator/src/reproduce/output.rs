@@ -1,14 +1,15 @@
 //! Files of a reproduce run: `summary.json`, `trace.csv` and the four figures of the paper.
 //!
-//! Everything is first written into a hidden staging directory beside `DIR` and moved into
-//! place only when every file is complete, so an interrupted run never leaves half a result.
+//! Everything goes through [`crate::staged::write_staged`], so an interrupted run never leaves
+//! half a result.
 
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
 use crate::plot::{Panel, write_png};
+use crate::staged::write_staged;
 
 use super::simulate::Outcome;
 
@@ -19,47 +20,6 @@ pub const FIGURES: [&str; 4] = [
     "fig7_hysteresis_error.png",
     "fig8_actuator_vs_desired.png",
 ];
-
-fn staging_dir(out: &Path) -> Result<PathBuf> {
-    let parent = out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    let name = out
-        .file_name()
-        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-    let stage = parent.join(format!(".{name}.partial-{}", std::process::id()));
-    if stage.exists() {
-        fs::remove_dir_all(&stage)?;
-    }
-    fs::create_dir_all(&stage).with_context(|| format!("creating {}", stage.display()))?;
-    Ok(stage)
-}
-
-/// Moves every file of `stage` into `out` (created if needed), then removes `stage`.
-pub fn commit_dir(stage: &Path, out: &Path) -> Result<()> {
-    fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    for entry in fs::read_dir(stage)? {
-        let entry = entry?;
-        let dest = out.join(entry.file_name());
-        fs::rename(entry.path(), &dest)
-            .with_context(|| format!("moving result to {}", dest.display()))?;
-    }
-    fs::remove_dir(stage).ok();
-    Ok(())
-}
-
-/// Runs `fill` on a fresh staging directory beside `out`, then moves everything it wrote into
-/// `out`; on any error the staging directory is removed and `out` is left as it was.
-pub fn write_staged(out: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let stage = staging_dir(out)?;
-    let result = fill(&stage).and_then(|()| commit_dir(&stage, out));
-    if result.is_err() {
-        fs::remove_dir_all(&stage).ok();
-    }
-    result
-}
 
 /// Writes the run's files into `out`.
 pub fn write(outcome: &Outcome, out: &Path) -> Result<()> {

@@ -43,6 +43,7 @@ use can_driver::{
 };
 
 use crate::kinematics::{AxisVector, ToolVector};
+use crate::staged::staging_dir;
 
 use super::config::BusLayout;
 use super::preflight::{Phase, Prepared};
@@ -355,24 +356,6 @@ fn accepted(r: Result<can_driver::SeqStatus, can_driver::Error>) -> bool {
         Ok(_) => true,
         Err(e) => e.kind() == can_driver::ErrorKind::SequenceGap,
     }
-}
-
-/// The staging directory beside `out` (moved into place by [`Controller::finish`]).
-fn staging_dir(out: &Path) -> std::io::Result<PathBuf> {
-    let parent = out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent)?;
-    let name = out
-        .file_name()
-        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-    let stage = parent.join(format!(".{name}.partial-{}", std::process::id()));
-    if stage.exists() {
-        std::fs::remove_dir_all(&stage)?;
-    }
-    std::fs::create_dir_all(&stage)?;
-    Ok(stage)
 }
 
 impl<T: Transport> Controller<T> {

@@ -9,7 +9,7 @@ use can_driver::Transport;
 use serde::Serialize;
 
 use crate::plot::{Panel, write_png};
-use crate::reproduce::output::commit_dir;
+use crate::staged::commit_dir;
 
 use super::controller::{Controller, Counters, RunState, RuntimeError, StopReason};
 
