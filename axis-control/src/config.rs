@@ -32,7 +32,13 @@ impl Default for PlantEstimate {
     }
 }
 
-/// Uncertainty bounds (12): |m − m̂| ≤ δm, |b − b̂| ≤ δb, |k − k̂| ≤ δk, |v_h| ≤ δv_h.
+/// Uncertainty bounds (12): |m − m̂| ≤ δm, |b − b̂| ≤ δb, |k − k̂| ≤ δk, |v_h| ≤ δv_h, and
+/// (beyond the paper) 0 ≤ dv_h/dx ≤ δv_h′ along the motion.
+///
+/// The slope bound matters to sampled loops: while the stage moves one way, hysteresis acts as
+/// an extra stiffness dv_h/dx, so the incremental stiffness the loop sees lies in
+/// [k̂ − δk, k̂ + δk + δv_h′]. A Bouc-Wen loop ḣ = aẋ − β|ẋ|h − γẋ|h| (β ≥ γ) has slopes from
+/// 0 on the saturated branch to a + (β − γ)·a/(β + γ) just after a reversal.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(
     feature = "serde",
@@ -48,6 +54,17 @@ pub struct Bounds {
     pub dk: f64,
     /// δv_h, V (hysteresis and other unmodelled disturbance). Default 20.
     pub dvh: f64,
+    /// δv_h′, V/m: the largest slope dv_h/dx of the hysteresis (≥ 0). Default 0, the paper's
+    /// (12), which bounds only the magnitude; optional in files.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub dvh_slope: f64,
+}
+
+impl Bounds {
+    /// The range of incremental stiffness the bounds admit, [k̂ − δk, k̂ + δk + δv_h′], V/m.
+    pub fn stiffness_range(&self, k_hat: f64) -> (f64, f64) {
+        (k_hat - self.dk, k_hat + self.dk + self.dvh_slope)
+    }
 }
 
 impl Default for Bounds {
@@ -57,6 +74,7 @@ impl Default for Bounds {
             db: 8.0,
             dk: 2e5,
             dvh: 20.0,
+            dvh_slope: 0.0,
         }
     }
 }
@@ -163,6 +181,7 @@ impl LawConfig {
         positive("bounds.db", self.bounds.db)?;
         positive("bounds.dk", self.bounds.dk)?;
         positive("bounds.dvh", self.bounds.dvh)?;
+        in_range("bounds.dvh_slope", self.bounds.dvh_slope, 0.0, f64::MAX)?;
         if self.bounds.dm >= self.estimate.m {
             return Err(ConfigError::Inconsistent {
                 what: "bounds.dm must be < estimate.m: the bounds (12) would admit a plant with no mass",

@@ -13,11 +13,14 @@
 //! the reading that arrives at n is x((n−S)T) (S = sensor delay).
 //!
 //! 1. **Model.** The exact ZOH discretization of (8) with the estimates m̂, b̂ and a
-//!    *gain-centred* stiffness k_c = (k̂² − δk²)/k̂. With the bounds (12), the true static gain
-//!    1/k over the nominal 1/k_c lies in [k_c/(k̂+δk), k_c/(k̂−δk)], whose ends sum to 2: the
-//!    widest interval a one-step (dead-beat) reaching law tolerates symmetrically. Everything
-//!    the model does not hold — hysteresis v_h, f_e and the model error (k − k_c)x + Δb ẋ + Δm ẍ —
-//!    is one lumped disturbance w (V), modelled as a ramp (w, ẇ) within each period.
+//!    *gain-centred* stiffness k_c = 2 k_lo k_hi / (k_lo + k_hi), the harmonic mean of the ends
+//!    of the incremental-stiffness range [k_lo, k_hi] = [k̂ − δk, k̂ + δk + δv_h′] the bounds
+//!    admit ([`crate::Bounds::stiffness_range`]; with δv_h′ = 0 this is (k̂² − δk²)/k̂). The true
+//!    static gain 1/k over the nominal 1/k_c then lies in [k_c/k_hi, k_c/k_lo], whose ends sum
+//!    to 2: the widest interval a one-step (dead-beat) reaching law tolerates symmetrically.
+//!    Everything the model does not hold — hysteresis v_h, f_e and the model error
+//!    (k − k_c)x + Δb ẋ + Δm ẍ — is one lumped disturbance w (V), modelled as a ramp (w, ẇ)
+//!    within each period.
 //! 2. **Estimation (how velocity is obtained).** A steady-state Kalman filter on that model
 //!    estimates x, ẋ, w and ẇ from position alone. Velocity is therefore a model-based estimate
 //!    (not a finite difference): the filter weighs the measurement noise `sensor_noise_m`
@@ -35,7 +38,7 @@
 //!    error band is O(T²) for a smooth disturbance (Su, Drakunov & Özgüner 2000).
 //! 5. **Robust term from the bounds (12).** The disturbance estimate used by the command is
 //!    confined to what (12) allows: |ŵ − f_e| ≤ δv_h + δk_c|x̂| + δb|ẋ̂| + δm|ẍ_d|, with
-//!    δk_c = max|k − k_c| over the box; a transient estimate beyond the bound cannot drive the
+//!    δk_c = max|k − k_c| over [k_lo, k_hi]; a transient estimate beyond the bound cannot drive the
 //!    stage harder than the physics can.
 //! 6. **Output.** The voltage is clamped to the amplifier range and slew-limited; the filter is
 //!    fed the voltage actually sent.
@@ -166,8 +169,8 @@ impl Design {
     fn new(law: &LawConfig, cfg: &SampledConfig) -> Result<Self, ConfigError> {
         let dt = 1.0 / cfg.rate_hz;
         let est = law.estimate;
-        let dk = law.bounds.dk;
-        let k_c = (est.k * est.k - dk * dk) / est.k;
+        let (k_lo, k_hi) = law.bounds.stiffness_range(est.k);
+        let k_c = 2.0 * k_lo * k_hi / (k_lo + k_hi);
         let omega_c = libm::sqrt(k_c / est.m);
         let (phi, gamma) = zoh_second_order(est.m, est.b, k_c, dt);
         if gamma[0].is_nan() || gamma[0] <= 0.0 {
@@ -206,7 +209,7 @@ impl Design {
         let kalman = steady_state_gain(&f, r_meas, q_rate)?;
         let (beta1, beta0) = target_poly(law.target.zeta, law.target.omega_n_rad_s, dt);
         let lambda = libm::exp(-law.ks * dt / est.m);
-        let dk_c = (est.k + dk - k_c).max(k_c - (est.k - dk));
+        let dk_c = (k_hi - k_c).max(k_c - k_lo);
         Ok(Self {
             dt,
             f,
@@ -309,7 +312,7 @@ impl SampledLaw {
         &self.cfg
     }
 
-    /// The gain-centred stiffness k_c = (k̂² − δk²)/k̂ used by the model, V/m.
+    /// The gain-centred stiffness k_c = 2 k_lo k_hi / (k_lo + k_hi) used by the model, V/m.
     pub fn centred_stiffness(&self) -> f64 {
         self.d.k_c
     }

@@ -89,10 +89,12 @@ pub struct StabilityReport {
     pub nominal_radius: f64,
 }
 
-/// The nominal plant and the eight vertices of the box (12).
+/// The nominal plant and the eight vertices of the box (12), whose stiffness ends are those of
+/// [`crate::Bounds::stiffness_range`] (the hysteresis slope bound widens the upper end).
 pub fn plants_to_check(cfg: &LawConfig) -> [(PlantEstimate, &'static str); 9] {
     let e = cfg.estimate;
     let b = cfg.bounds;
+    let (k_lo, k_hi) = b.stiffness_range(e.k);
     let mut out = [(e, "nominal"); 9];
     let mut i = 1;
     for sm in [-1.0, 1.0] {
@@ -102,7 +104,7 @@ pub fn plants_to_check(cfg: &LawConfig) -> [(PlantEstimate, &'static str); 9] {
                     PlantEstimate {
                         m: e.m + sm * b.dm,
                         b: (e.b + sb * b.db).max(0.0),
-                        k: e.k + sk * b.dk,
+                        k: if sk < 0.0 { k_lo } else { k_hi },
                     },
                     "vertex of the bounds (12)",
                 );

@@ -134,3 +134,42 @@ fn output_stage_clamps_and_slew_limits_by_hand() {
     assert_eq!(o.apply(500.0), (100.0, true));
     assert_eq!(o.apply(-500.0), (-10.0, true));
 }
+
+#[test]
+fn the_hysteresis_slope_bound_widens_the_centred_and_checked_stiffness() {
+    use axis_control::stability::plants_to_check;
+    let s = SampledConfig::default();
+    // Table I: k̂ = 4e5, δk = 2e5. Without a slope bound, k_c = (k̂² − δk²)/k̂ = 3e5 V/m.
+    let cfg0 = LawConfig::default();
+    let law0 = SampledLaw::new(cfg0, s).unwrap();
+    assert!((law0.centred_stiffness() - 3.0e5).abs() < 1e-6);
+    // δv_h′ = 3.6e5 V/m: the range is [2e5, 9.6e5] and k_c its harmonic mean,
+    // 2 · 2e5 · 9.6e5 / 1.16e6 = 331,034.48 V/m.
+    let mut cfg = cfg0;
+    cfg.bounds.dvh_slope = 3.6e5;
+    assert_eq!(cfg.bounds.stiffness_range(cfg.estimate.k), (2.0e5, 9.6e5));
+    let law = SampledLaw::new(cfg, s).unwrap();
+    assert!((law.centred_stiffness() - 331_034.482_758_6).abs() < 1e-3);
+    let ks: Vec<f64> = plants_to_check(&cfg)
+        .iter()
+        .skip(1)
+        .map(|(p, _)| p.k)
+        .collect();
+    assert!(ks.iter().all(|k| *k == 2.0e5 || *k == 9.6e5), "{ks:?}");
+    assert_eq!(ks.iter().filter(|k| **k == 9.6e5).count(), 4);
+    // A negative slope bound is refused, naming the field.
+    cfg.bounds.dvh_slope = -1.0;
+    let err = SampledLaw::new(cfg, s).unwrap_err().to_string();
+    assert!(err.contains("bounds.dvh_slope"), "{err}");
+    // On the stiffest plant the bounds admit, the widened law still rejects a constant
+    // disturbance (plant simulated independently).
+    cfg.bounds.dvh_slope = 3.6e5;
+    for m in [
+        cfg.estimate.m - cfg.bounds.dm,
+        cfg.estimate.m + cfg.bounds.dm,
+    ] {
+        let xs = run(cfg, s, (m, cfg.estimate.b, 9.6e5), 12.0, 200, 2000);
+        let last = (xs[1999] - 1e-6).abs();
+        assert!(last < 1e-12, "m {m}: error {last:e}");
+    }
+}

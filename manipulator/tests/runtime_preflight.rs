@@ -3,7 +3,9 @@
 
 use axis_control::SampledConfig;
 use manipulator::planner::{Plan, PlanError};
-use manipulator::runtime::{BusLayout, LawDefaults, PreflightError, RuntimeConfig, prepare};
+use manipulator::runtime::{
+    BusLayout, DEFAULT_JERK_PSD, LawDefaults, PreflightError, RuntimeConfig, prepare,
+};
 use manipulator::stage::PlanarStage;
 
 const SHORT: &str = r#"
@@ -76,14 +78,14 @@ fn bus_load_is_refused_with_the_numbers() {
 fn an_unstable_rate_is_refused_naming_the_condition_and_the_axis() {
     let stage = PlanarStage::shipped().unwrap();
     let plan = Plan::from_toml_str(SHORT).unwrap();
-    // The default jerk density (50 V²/s³) is stable at 2 kHz but not at 1 kHz, where
-    // classical CAN fits.
+    // The default law (jerk density 20 V²/s³, 300 Hz target) is stable at 2 kHz but not at
+    // 1 kHz, where classical CAN fits.
     let cfg = RuntimeConfig {
         rate_hz: 1000.0,
         layout: BusLayout::Classical,
         ..RuntimeConfig::default()
     };
-    assert_eq!(cfg.sampled, SampledConfig::default());
+    assert_eq!(cfg.sampled.disturbance_jerk_psd, DEFAULT_JERK_PSD);
     let err = prepare(&plan, &stage, &cfg).unwrap_err();
     let msg = err.to_string();
     assert!(matches!(err, PreflightError::Unstable { .. }), "{msg}");
@@ -96,7 +98,7 @@ fn an_unstable_rate_is_refused_naming_the_condition_and_the_axis() {
 }
 
 #[test]
-fn the_law_comes_from_the_urdf_constants_with_table_one_proportions() {
+fn the_law_comes_from_the_urdf_constants_with_the_documented_proportions() {
     let stage = PlanarStage::shipped().unwrap();
     let plan = Plan::from_toml_str(SHORT).unwrap();
     let cfg = RuntimeConfig {
@@ -113,15 +115,18 @@ fn the_law_comes_from_the_urdf_constants_with_table_one_proportions() {
         assert_eq!(law.estimate.k, 5.0e5);
         assert_eq!(law.estimate.b, 20.0);
         assert_eq!(law.estimate.m, 5.0e-4);
-        assert_eq!(law.bounds.dk, 2.5e5);
-        assert_eq!(law.bounds.db, 10.0);
-        assert_eq!(law.bounds.dm, 2.5e-4);
+        // ±30 % on the constants, Table I's δv_h, a hysteresis slope of 0.9 k̂.
+        assert!((law.bounds.dk - 1.5e5).abs() < 1e-6);
+        assert!((law.bounds.db - 6.0).abs() < 1e-12);
+        assert!((law.bounds.dm - 1.5e-4).abs() < 1e-15);
         assert_eq!(law.bounds.dvh, 20.0);
+        assert!((law.bounds.dvh_slope - 4.5e5).abs() < 1e-6);
+        assert!((law.target.omega_n_rad_s - 2.0 * std::f64::consts::PI * 300.0).abs() < 1e-9);
         assert!((law.bias_v - 25.0).abs() < 1e-9);
         assert_eq!((law.limits.v_min, law.limits.v_max), (-20.0, 120.0));
         assert!((law.ks - 500.0 / 4e-4 * 5e-4).abs() < 1e-9);
     }
-    assert_eq!(LawDefaults::default().dk_fraction, 0.5);
+    assert_eq!(LawDefaults::default().dk_fraction, 0.3);
     assert!(prep.stability_radius.iter().all(|r| *r < 1.0));
 }
 
@@ -149,7 +154,7 @@ fn moving_and_rest_follow_the_reference() {
          [[segment]]\ntype = \"quintic\"\nto = { x_m = 0.0 }\nduration_s = 0.02\n",
     )
     .unwrap();
-    let cfg = RuntimeConfig {
+    let mut cfg = RuntimeConfig {
         rate_hz: 1000.0,
         layout: BusLayout::Classical,
         sampled: SampledConfig {
@@ -158,6 +163,7 @@ fn moving_and_rest_follow_the_reference() {
         },
         ..RuntimeConfig::default()
     };
+    cfg.law.target.omega_n_rad_s = 2.0 * std::f64::consts::PI * 250.0;
     let prep = prepare(&plan, &stage, &cfg).unwrap();
     assert_eq!(prep.total_cycles(), 61 + 100);
     let count = |p: Phase, r: std::ops::Range<u64>| r.filter(|&k| prep.phase(k) == p).count();

@@ -34,9 +34,17 @@ pub struct DemoArgs {
     /// Control loop rate, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 2000.0, value_parser = super::positive_f64)]
     pub rate: f64,
-    /// Stage physics: `coupled` (each PEA on the rapier mechanism) or `uncoupled` (per-axis PEAs).
-    #[arg(long, value_name = "MODEL", default_value = "coupled", value_parser = super::sim::parse_model)]
-    pub physics: PhysicsModel,
+    /// Stage physics: `coupled` (each PEA on the rapier mechanism) or `uncoupled` (per-axis
+    /// PEAs); default coupled, or the `--stage-config` file's model.
+    #[arg(long, value_name = "MODEL", value_parser = super::sim::parse_model)]
+    pub physics: Option<PhysicsModel>,
+    /// Virtual stage configuration (the TOML of `flexstage sim --config`: sensor, hysteresis,
+    /// physics, faults). Default: the node defaults with an 8 × 4 rapier solver.
+    #[arg(long, value_name = "FILE")]
+    pub stage_config: Option<PathBuf>,
+    /// Law tuning.
+    #[command(flatten)]
+    pub law: super::law::LawArgs,
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "out/demo")]
     pub out: PathBuf,
@@ -58,25 +66,32 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         Some(p) => Plan::from_file(p)?,
         None => Plan::from_toml_str(DEFAULT_PLAN).context("the embedded plan")?,
     };
-    let config = RuntimeConfig {
+    let mut config = RuntimeConfig {
         rate_hz: args.rate,
         log_iface: "inproc0".into(),
         ..RuntimeConfig::default()
     };
+    args.law.apply(&mut config);
     let prep = prepare(&plan, &stage, &config).context("refused before motion")?;
 
     let clock = ManualClock::new();
     let bus = InProcessBus::new(BusConfig::default(), clock.clone())
         .context("creating the in-process bus")?;
-    let mut node_cfg = NodeConfig {
-        loop_rate_hz: args.rate,
-        ..NodeConfig::default()
+    let mut node_cfg = match &args.stage_config {
+        Some(path) => super::sim::read_node_config(path)?,
+        None => {
+            let mut c = NodeConfig::default();
+            // 8 substeps x 4 PGS iterations: 5x cheaper than the mechanism's 32 x 8 default,
+            // with axis positions within 0.01 nm of it (measured on this stage).
+            c.physics.solver_substeps = 8;
+            c.physics.pgs_iterations = 4;
+            c
+        }
     };
-    node_cfg.physics.model = args.physics;
-    // 8 substeps x 4 PGS iterations: 5x cheaper than the mechanism's 32 x 8 default, with axis
-    // positions within 0.01 nm of it (measured on this stage).
-    node_cfg.physics.solver_substeps = 8;
-    node_cfg.physics.pgs_iterations = 4;
+    node_cfg.loop_rate_hz = args.rate;
+    if let Some(model) = args.physics {
+        node_cfg.physics.model = model;
+    }
     let mut node = StageNode::for_stage(bus.endpoint(), &stage, node_cfg)
         .context("building the virtual stage")?;
     let mut ctl = Controller::new(prep, bus.endpoint(), &args.out)?;

@@ -2,6 +2,7 @@
 
 pub mod can;
 pub mod demo;
+pub mod law;
 pub mod plan;
 pub mod reproduce;
 pub mod run;

@@ -12,7 +12,6 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
 use anyhow::{Context, Result, bail};
-use axis_control::SampledConfig;
 use can_driver::{NodeId, SocketCanTransport, Transport};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -48,13 +47,12 @@ pub struct RunArgs {
     #[arg(long, value_name = "BPS", default_value_t = 5e6, value_parser = positive_f64)]
     pub fd_data_bitrate: f64,
     /// Classical CAN: one frame per axis and direction. At 1 Mbit/s this carries three axes
-    /// up to about 1.2 kHz; pair it with `--rate 1000 --jerk-psd 1`.
+    /// up to about 1.2 kHz; pair it with `--rate 1000 --jerk-psd 1 --target-hz 250`.
     #[arg(long)]
     pub classical: bool,
-    /// Disturbance jerk density of the law's observer, V²/s³ (axis-control's default 50 is
-    /// stable for the shipped stage at 1.5–5 kHz; 1 from 1 to 5 kHz).
-    #[arg(long, value_name = "V2_PER_S3", default_value_t = 50.0, value_parser = positive_f64)]
-    pub jerk_psd: f64,
+    /// Law tuning.
+    #[command(flatten)]
+    pub law: super::law::LawArgs,
     /// Node id of the stage.
     #[arg(long, default_value_t = 1)]
     pub node: u8,
@@ -81,7 +79,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let plan = Plan::from_file(&args.plan)?;
     let node = NodeId::new(args.node)
         .with_context(|| format!("node id {} is outside 1..=127", args.node))?;
-    let config = RuntimeConfig {
+    let mut config = RuntimeConfig {
         rate_hz: args.rate,
         bitrate_bps: args.bitrate,
         layout: if args.classical {
@@ -91,16 +89,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 data_bitrate_bps: args.fd_data_bitrate,
             }
         },
-        sampled: SampledConfig {
-            disturbance_jerk_psd: args.jerk_psd,
-            ..SampledConfig::default()
-        },
         node,
         max_consecutive_missed: args.max_missed,
         max_tracking_error_m: args.max_error_um * 1e-6,
         log_iface: args.iface.clone(),
         ..RuntimeConfig::default()
     };
+    args.law.apply(&mut config);
     let prep = prepare(&plan, &stage, &config)
         .with_context(|| format!("refused before motion: {}", args.plan.display()))?;
     println!(
@@ -115,7 +110,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if !args.classical && !transport.supports_fd() {
         bail!(
             "{} is classical CAN; the packed layout needs CAN FD (`ip link set {} mtu 72`), \
-             or run with --classical --rate 1000 --jerk-psd 1",
+             or run with --classical --rate 1000 --jerk-psd 1 --target-hz 250",
             args.iface,
             args.iface
         );

@@ -92,15 +92,17 @@ fn parse_stuck(s: &str) -> Result<StuckSensor, String> {
     })
 }
 
+/// Reads a node config file (TOML), naming the file in errors.
+pub(crate) fn read_node_config(path: &std::path::Path) -> Result<NodeConfig> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading node config {}", path.display()))?;
+    NodeConfig::from_toml_str(&text).with_context(|| format!("node config {}", path.display()))
+}
+
 /// The node config: the file (or the defaults), then the command-line overrides, validated.
 pub fn load_config(args: &SimArgs) -> Result<NodeConfig> {
     let mut config = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading node config {}", path.display()))?;
-            NodeConfig::from_toml_str(&text)
-                .with_context(|| format!("node config {}", path.display()))?
-        }
+        Some(path) => read_node_config(path)?,
         None => NodeConfig::default(),
     };
     if let Some(id) = args.node_id {

@@ -24,35 +24,61 @@ pub enum BusLayout {
 /// How the per-axis law configuration is derived from the stage's actuator constants.
 ///
 /// The estimates m̂, b̂, k̂ are the URDF's PEA constants of eq. (8); the bounds (12) are
-/// fractions of them. The defaults are the proportions of the seed paper's Table I
-/// (δm/m̂ = δb/b̂ = δk/k̂ = 0.5, δv_h = 20 V, k_s/m̂ = 1.25e6 1/s, ζ = 1, w_n = 200 Hz).
+/// fractions of them. The defaults differ from the seed paper's Table I proportions
+/// (δ/m̂ = 0.5, w_n = 200 Hz) on purpose, for a 2 kHz loop over CAN:
+///
+/// - **±30 % on m, b, k.** PEA data sheets give stiffness to ±20 %; 30 % keeps margin. The
+///   paper's ±50 % together with the hysteresis slope below leaves no stable observer at
+///   2 kHz fast enough for sub-µm tracking (`flexstage demo` measures 574 nm at the best
+///   stable setting against 264 nm with these defaults).
+/// - **Hysteresis slope 0.9 k̂** ([`axis_control::Bounds::dvh_slope`]). While an axis moves one
+///   way, hysteresis adds up to a + (β − γ)·a/(β + γ) of stiffness (4.5e5 V/m = 0.9 k̂ for the
+///   default Bouc-Wen PEA of the virtual stage). Without it the stability check accepts
+///   settings that the virtual stage shows to diverge (e.g. 1.6 kHz with the paper's box).
+/// - **Target w_n = 300 Hz.** The residual of the sliding variable reaches the error through
+///   1/(1 − β₁ + β₀), which falls from 4.6 at 200 Hz to 2.5 at 300 Hz (ζ = 1, 2 kHz).
+///
+/// δv_h = 20 V and k_s/m̂ are Table I's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LawDefaults {
-    /// δm / m̂ of (12). Default 0.5 (Table I).
+    /// δm / m̂ of (12). Default 0.3.
     pub dm_fraction: f64,
-    /// δb / b̂ of (12). Default 0.5 (Table I).
+    /// δb / b̂ of (12). Default 0.3.
     pub db_fraction: f64,
-    /// δk / k̂ of (12). Default 0.5 (Table I).
+    /// δk / k̂ of (12). Default 0.3.
     pub dk_fraction: f64,
     /// δv_h of (12), V. Default 20 (Table I).
     pub dvh_v: f64,
+    /// δv_h′ / k̂: the hysteresis slope bound of [`axis_control::Bounds`] as a fraction of k̂.
+    /// Default 0.9.
+    pub dvh_slope_fraction: f64,
     /// Reaching rate k_s / m̂, 1/s (k_s = this × m̂). Default 1.25e6 (Table I: 500 / 4e-4).
     pub ks_over_m_per_s: f64,
-    /// The target performance (11); default ζ = 1, w_n = 1256.64 rad/s (Table I).
+    /// The target performance (11); default ζ = 1, w_n = 2π · 300 Hz, α and e_pss of Table I.
     pub target: TargetPerformance,
     /// Amplifier slew limit, V/s. Default 1e5 (the URDF gives only the range).
     pub slew_v_per_s: f64,
 }
 
+/// Default disturbance jerk density of the runtime's observers, V²/s³.
+pub const DEFAULT_JERK_PSD: f64 = 20.0;
+
+/// Default target natural frequency w_n / 2π of the runtime's laws, Hz.
+pub const DEFAULT_TARGET_HZ: f64 = 300.0;
+
 impl Default for LawDefaults {
     fn default() -> Self {
         Self {
-            dm_fraction: 0.5,
-            db_fraction: 0.5,
-            dk_fraction: 0.5,
+            dm_fraction: 0.3,
+            db_fraction: 0.3,
+            dk_fraction: 0.3,
             dvh_v: 20.0,
+            dvh_slope_fraction: 0.9,
             ks_over_m_per_s: 500.0 / 4e-4,
-            target: TargetPerformance::default(),
+            target: TargetPerformance {
+                omega_n_rad_s: 2.0 * std::f64::consts::PI * DEFAULT_TARGET_HZ,
+                ..TargetPerformance::default()
+            },
             slew_v_per_s: 1e5,
         }
     }
@@ -75,6 +101,7 @@ impl LawDefaults {
                 db: self.db_fraction * estimate.b,
                 dk: self.dk_fraction * estimate.k,
                 dvh: self.dvh_v,
+                dvh_slope: self.dvh_slope_fraction * estimate.k,
             },
             target: self.target,
             ks: self.ks_over_m_per_s * estimate.m,
@@ -105,9 +132,9 @@ pub struct RuntimeConfig {
     /// Per-axis law derivation.
     pub law: LawDefaults,
     /// The sampling part of the law; `rate_hz` is overwritten with [`RuntimeConfig::rate_hz`].
-    /// Default [`SampledConfig::default`] (transport delay 1 sample, sensor delay 0,
-    /// disturbance jerk density 50 V²/s³). For the shipped stage that density is stable at
-    /// 1.5–5 kHz but not at 1 kHz (spectral radius 1.12); 1 V²/s³ is stable from 1 to 5 kHz.
+    /// Default: transport delay 1 sample, sensor delay 0, 0.05 nm noise and a disturbance jerk
+    /// density of [`DEFAULT_JERK_PSD`] (the check accepts it with the default law from 2 to
+    /// 3 kHz; at 1 kHz use 1 with a 250 Hz target).
     pub sampled: SampledConfig,
     /// Consecutive missed readings of an axis that are ridden through (the last command is
     /// held). One more is sensor silence and stops the run safely. Default 5.
@@ -145,7 +172,10 @@ impl Default for RuntimeConfig {
             },
             node: NodeId::DEFAULT,
             law: LawDefaults::default(),
-            sampled: SampledConfig::default(),
+            sampled: SampledConfig {
+                disturbance_jerk_psd: DEFAULT_JERK_PSD,
+                ..SampledConfig::default()
+            },
             max_consecutive_missed: 5,
             max_tracking_error_m: 5e-6,
             hold_after_s: 0.1,

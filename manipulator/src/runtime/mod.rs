@@ -30,7 +30,7 @@ pub mod record;
 pub mod stats;
 mod summary;
 
-pub use config::{BusLayout, LawDefaults, RuntimeConfig};
+pub use config::{BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig};
 pub use controller::{Controller, Counters, PLOT_POINTS, RunState, RuntimeError, StopReason};
 pub use preflight::{Phase, PreflightError, Prepared, prepare};
 pub use realtime::{PacingReport, RealtimeConfig, run_realtime};

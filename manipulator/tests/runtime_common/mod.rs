@@ -299,9 +299,10 @@ impl TestStage {
 
 /// A short plan: 5 µm quintic along x in 20 ms, dwell 100 ms, back in 20 ms.
 /// 1 kHz on classical CAN (three axes fit up to ~1.2 kHz at 1 Mbit/s), with the observer
-/// density the law needs at that rate (the default 50 is unstable at 1 kHz; 1 is stable).
+/// density and target the law needs at that rate (the 2 kHz defaults are unstable at 1 kHz;
+/// 1 V²/s³ with a 250 Hz target is stable).
 pub fn classical_1khz() -> RuntimeConfig {
-    RuntimeConfig {
+    let mut cfg = RuntimeConfig {
         rate_hz: 1000.0,
         layout: BusLayout::Classical,
         sampled: axis_control::SampledConfig {
@@ -309,7 +310,9 @@ pub fn classical_1khz() -> RuntimeConfig {
             ..axis_control::SampledConfig::default()
         },
         ..RuntimeConfig::default()
-    }
+    };
+    cfg.law.target.omega_n_rad_s = 2.0 * std::f64::consts::PI * 250.0;
+    cfg
 }
 
 pub const SHORT_PLAN: &str = r#"
