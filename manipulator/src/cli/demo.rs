@@ -38,6 +38,10 @@ pub struct DemoArgs {
     /// PEAs); default coupled, or the `--stage-config` file's model.
     #[arg(long, value_name = "MODEL", value_parser = super::sim::parse_model)]
     pub physics: Option<PhysicsModel>,
+    /// The stage the virtual node simulates, when it differs from the description the
+    /// controller plans and tunes with (`--stage`): a robustness test against model error.
+    #[arg(long, value_name = "URDF")]
+    pub sim_stage: Option<PathBuf>,
     /// Virtual stage configuration (the TOML of `flexstage sim --config`: sensor, hysteresis,
     /// physics, faults). Default: the node defaults with an 8 × 4 rapier solver.
     #[arg(long, value_name = "FILE")]
@@ -53,15 +57,24 @@ pub struct DemoArgs {
 /// Simulated seconds allowed for the bus bring-up before the demo gives up.
 const STARTUP_LIMIT_S: f64 = 10.0;
 
-/// Runs the demo.
-pub fn run(args: &DemoArgs) -> Result<()> {
-    let urdf = match &args.stage {
+/// The stage description at `path`, or the embedded 3-PRR stage.
+fn load_stage(path: Option<&std::path::Path>) -> Result<PlanarStage> {
+    let urdf = match path {
         Some(p) => {
             std::fs::read_to_string(p).with_context(|| format!("reading stage {}", p.display()))?
         }
         None => FLEXSTAGE_3PRR_URDF.to_string(),
     };
-    let stage = PlanarStage::from_urdf_str(&urdf).context("loading the stage")?;
+    PlanarStage::from_urdf_str(&urdf).context("loading the stage")
+}
+
+/// Runs the demo.
+pub fn run(args: &DemoArgs) -> Result<()> {
+    let stage = load_stage(args.stage.as_deref())?;
+    let sim_stage = match &args.sim_stage {
+        Some(p) => load_stage(Some(p))?,
+        None => stage.clone(),
+    };
     let plan = match &args.plan {
         Some(p) => Plan::from_file(p)?,
         None => Plan::from_toml_str(DEFAULT_PLAN).context("the embedded plan")?,
@@ -92,7 +105,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     if let Some(model) = args.physics {
         node_cfg.physics.model = model;
     }
-    let mut node = StageNode::for_stage(bus.endpoint(), &stage, node_cfg)
+    let mut node = StageNode::for_stage(bus.endpoint(), &sim_stage, node_cfg)
         .context("building the virtual stage")?;
     let mut ctl = Controller::new(prep, bus.endpoint(), &args.out)?;
     let period = Duration::from_secs_f64(1.0 / args.rate);
