@@ -302,6 +302,23 @@ impl SampledLaw {
         })
     }
 
+    /// Starts from a held state instead of power-up: the axis rests at `position_m` under the
+    /// voltage `voltage_v` (including the bias), as a stage does when a loop takes it over.
+    /// The observer starts at that equilibrium of its model, x̂ = y₀, ẋ̂ = 0,
+    /// ŵ = (u₀ − bias) − k_c y₀ (the static balance of (8) with the lumped disturbance), the
+    /// command history at u₀ and the reference history at y₀, so a first step with the
+    /// reference at y₀ commands u₀ again: the takeover is bumpless however far the model's
+    /// k_c·y₀ is from the voltage that really holds the axis there.
+    pub fn start_from_hold(&mut self, position_m: f64, voltage_v: f64) {
+        let u0 = voltage_v - self.law.bias_v;
+        let x0 = self.d.k_c * position_m;
+        self.q_prior = [x0, 0.0, u0 - x0, 0.0];
+        self.u_hist = [u0; HIST];
+        self.xd_hist = [position_m; HIST];
+        self.e_past = [0.0; 2];
+        self.out = OutputStage::new(self.law.limits, self.d.dt, voltage_v);
+    }
+
     /// The paper's part of the configuration.
     pub fn law_config(&self) -> &LawConfig {
         &self.law

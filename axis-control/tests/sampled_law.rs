@@ -173,3 +173,49 @@ fn the_hysteresis_slope_bound_widens_the_centred_and_checked_stiffness() {
         assert!(last < 1e-12, "m {m}: error {last:e}");
     }
 }
+
+#[test]
+fn a_loop_started_from_a_held_axis_takes_over_without_a_bump() {
+    let cfg = LawConfig::default();
+    let s = SampledConfig::default();
+    let dt = 1.0 / s.rate_hz;
+    // The true plant is 30 % stiffer than k̂ and holds y0 = 10 µm under u0 = k·y0 above the bias.
+    let p = (cfg.estimate.m, cfg.estimate.b, 1.3 * cfg.estimate.k);
+    let y0 = 10e-6;
+    let u0 = cfg.bias_v + p.2 * y0;
+    let hold = |law: &mut SampledLaw, x: &mut [f64; 2], target: f64, n: usize| {
+        let mut in_flight = std::collections::VecDeque::from(vec![u0; s.transport_delay_samples]);
+        let mut worst = (0.0f64, 0.0f64);
+        for _ in 0..n {
+            let r = Reference {
+                x: target,
+                v: 0.0,
+                a: 0.0,
+            };
+            let c = law.step(x[0], &r);
+            worst = (
+                worst.0.max((c.voltage_v - u0).abs()),
+                worst.1.max((x[0] - target).abs()),
+            );
+            in_flight.push_back(c.voltage_v);
+            plant_step(p, 0.0, in_flight.pop_front().unwrap() - cfg.bias_v, x, dt);
+        }
+        worst
+    };
+    let mut x = [y0, 0.0];
+    let mut law = SampledLaw::new(cfg, s).unwrap();
+    law.start_from_hold(y0, u0);
+    let (dv, dx) = hold(&mut law, &mut x, y0, 200);
+    assert!(dv < 1e-9, "command moved by {dv} V");
+    assert!(dx < 1e-15, "axis moved by {dx} m");
+    // From power-up state the same takeover kicks the axis: the first command is the bias.
+    let mut x = [y0, 0.0];
+    let mut cold = SampledLaw::new(cfg, s).unwrap();
+    let (dv_cold, dx_cold) = hold(&mut cold, &mut x, y0, 200);
+    assert!(dv_cold > 1.0 && dx_cold > 1e-6, "{dv_cold} V, {dx_cold} m");
+    // After the bumpless takeover the loop still tracks: a move to 0 settles.
+    let mut x = [y0, 0.0];
+    law.start_from_hold(y0, u0);
+    hold(&mut law, &mut x, 0.0, 1500);
+    assert!(x[0].abs() < 1e-12, "settled at {:e} m", x[0]);
+}
