@@ -2,7 +2,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use axis_control::SampledConfig;
-use manipulator::planner::{Plan, PlanError};
+use manipulator::kinematics::PlanarKinematics;
+use manipulator::planner::{Plan, PlanError, plan_motion};
 use manipulator::runtime::{
     BusLayout, DEFAULT_JERK_PSD, LawDefaults, PreflightError, RuntimeConfig, prepare,
 };
@@ -35,6 +36,43 @@ fn an_infeasible_plan_is_refused_naming_limit_axis_and_value() {
     let msg = err.to_string();
     assert!(msg.contains(&format!("{} limit", inf.limit)), "{msg}");
     assert!(msg.contains(&inf.axis), "{msg}");
+    // The streaming check refuses exactly as the storing planner does.
+    let kin = PlanarKinematics::new(&stage);
+    let stored = plan_motion(&plan, &stage, &kin, cfg.rate_hz).unwrap_err();
+    assert_eq!(stored, PlanError::Infeasible(inf.clone()));
+}
+
+#[test]
+fn references_computed_per_cycle_equal_the_stored_plan_bit_for_bit() {
+    let stage = PlanarStage::shipped().unwrap();
+    let kin = PlanarKinematics::new(&stage);
+    let plan = Plan::from_toml_str(include_str!("../../models/plans/spiral_25um.toml")).unwrap();
+    let cfg = RuntimeConfig::default();
+    let prep = prepare(&plan, &stage, &cfg).unwrap();
+    let m = plan_motion(&plan, &stage, &kin, cfg.rate_hz).unwrap();
+    let n = m.axes.q.len();
+    assert_eq!(prep.motion.stats, m.stats);
+    for k in 0..prep.total_cycles() + 3 {
+        let i = (k as usize).min(n - 1);
+        let held = k as usize >= n;
+        let refs = prep.axis_references(k);
+        for (axis, r) in refs.iter().enumerate() {
+            let (v, a) = if held {
+                (0.0, 0.0)
+            } else {
+                (m.axes.qd[i][axis], m.axes.qdd[i][axis])
+            };
+            let want = [m.axes.q[i][axis], v, a].map(f64::to_bits);
+            assert_eq!(
+                [r.x, r.v, r.a].map(f64::to_bits),
+                want,
+                "cycle {k} axis {axis}"
+            );
+            assert_eq!(prep.axis_reference(axis, k), *r);
+        }
+        let p = m.tool.pose[i];
+        assert_eq!(prep.tool_reference(k), [p.x, p.y, p.z]);
+    }
 }
 
 #[test]

@@ -26,20 +26,32 @@
 //! is reported as an [`Infeasibility`] naming the limit, the axis (or hinge), the time and the
 //! value. Limits are checked at the samples; between samples the paths are smooth, and the
 //! excursion is O(1/rate²).
+//!
+//! # Memory
+//!
+//! [`PlanSampler`] evaluates the trajectory sample by sample from the plan's timed pieces, in
+//! O(segments) memory. [`check_motion`] runs the checks over it without storing a sample (what
+//! the runtime uses, for plans of any duration); [`plan_motion`] runs the same checks and stores
+//! tool and axis samples (about 150 bytes each), for the outputs of `flexstage plan`.
 
+mod check;
 mod plan;
+mod sampler;
 mod timing;
+
+pub use check::{
+    CheckedPlan, check_motion, check_samples, map_and_check, plan_motion, sample_tool,
+};
 
 pub use plan::{
     Arc, Circle, Dwell, Line, Plan, Point, PoseTarget, Quintic, Raster, Segment, SegmentLimits,
     Spiral,
 };
+pub use sampler::{PlanSampler, Samples, ToolSample};
 
-use crate::kinematics::{AxisVector, KinematicsError, PlanarKinematics, ToolVector};
-use crate::stage::PlanarStage;
+use crate::kinematics::{AxisState, AxisVector, PlanarKinematics, ToolVector};
 use serde::Serialize;
 use thiserror::Error;
-use timing::Piece;
 
 /// Which limit a plan violates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -146,6 +158,26 @@ pub struct ToolTrajectory {
     pub acc: Vec<ToolVector>,
 }
 
+impl ToolTrajectory {
+    /// An empty trajectory with room for `n` samples.
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            t: Vec::with_capacity(n),
+            pose: Vec::with_capacity(n),
+            vel: Vec::with_capacity(n),
+            acc: Vec::with_capacity(n),
+        }
+    }
+
+    /// Appends one sample.
+    pub fn push(&mut self, s: &ToolSample) {
+        self.t.push(s.t);
+        self.pose.push(s.pose);
+        self.vel.push(s.vel);
+        self.acc.push(s.acc);
+    }
+}
+
 /// Axis references for the per-axis loops: x_d, ẋ_d, ẍ_d per axis at every sample.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct AxisTrajectory {
@@ -159,6 +191,27 @@ pub struct AxisTrajectory {
     pub qd: Vec<AxisVector>,
     /// Accelerations ẍ_d, m/s².
     pub qdd: Vec<AxisVector>,
+}
+
+impl AxisTrajectory {
+    /// An empty trajectory of `kin`'s axes with room for `n` samples.
+    pub fn with_capacity(kin: &PlanarKinematics, n: usize) -> Self {
+        Self {
+            names: kin.axis_names().map(str::to_string),
+            t: Vec::with_capacity(n),
+            q: Vec::with_capacity(n),
+            qd: Vec::with_capacity(n),
+            qdd: Vec::with_capacity(n),
+        }
+    }
+
+    /// Appends the references of the sample at plan time `t_s`.
+    pub fn push(&mut self, t_s: f64, s: &AxisState) {
+        self.t.push(t_s);
+        self.q.push(s.q);
+        self.qd.push(s.qd);
+        self.qdd.push(s.qdd);
+    }
 }
 
 /// Figures of a feasible plan.
@@ -195,225 +248,3 @@ pub struct PlannedMotion {
 
 /// Largest number of samples a plan may produce (about 28 h at 10 kHz).
 pub const MAX_SAMPLES: usize = 1_000_000_000;
-
-/// Turns a plan into timed pieces, starting from the plan's start pose.
-fn compile(plan: &Plan) -> Result<(Vec<Piece>, f64), PlanError> {
-    let mut pose = ToolVector::new(
-        plan.start.x_m.unwrap_or(0.0),
-        plan.start.y_m.unwrap_or(0.0),
-        plan.start.theta_rad.unwrap_or(0.0),
-    );
-    let defaults = plan.limits.or(&SegmentLimits::DEFAULT);
-    let mut pieces = Vec::new();
-    let mut t0 = 0.0;
-    for (i, seg) in plan.segments.iter().enumerate() {
-        let new = timing::pieces_for(seg, i + 1, &pose, &defaults)?;
-        for (geometry, law) in new {
-            let duration = law.duration_s();
-            let (end, _, _) = geometry.eval(geometry.length());
-            pieces.push(Piece { t0, geometry, law });
-            t0 += duration;
-            pose = end;
-        }
-    }
-    Ok((pieces, t0))
-}
-
-/// Samples a plan's tool trajectory at `rate_hz` (no feasibility check).
-pub fn sample_tool(plan: &Plan, rate_hz: f64) -> Result<ToolTrajectory, PlanError> {
-    if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        return Err(PlanError::InvalidRate {
-            rate_hz,
-            reason: "must be a positive number".into(),
-        });
-    }
-    let (pieces, duration) = compile(plan)?;
-    // The last sample is the first at or after the end, so the plan ends exactly at its end pose.
-    let n = (duration * rate_hz - 1e-9).ceil().max(0.0) as usize + 1;
-    if n > MAX_SAMPLES {
-        return Err(PlanError::InvalidRate {
-            rate_hz,
-            reason: format!("{n} samples exceeds the maximum {MAX_SAMPLES}"),
-        });
-    }
-    let start = ToolVector::new(
-        plan.start.x_m.unwrap_or(0.0),
-        plan.start.y_m.unwrap_or(0.0),
-        plan.start.theta_rad.unwrap_or(0.0),
-    );
-    let mut out = ToolTrajectory {
-        t: Vec::with_capacity(n),
-        pose: Vec::with_capacity(n),
-        vel: Vec::with_capacity(n),
-        acc: Vec::with_capacity(n),
-    };
-    let mut k_piece = 0;
-    for k in 0..n {
-        let t = k as f64 / rate_hz;
-        while k_piece + 1 < pieces.len() && t >= pieces[k_piece + 1].t0 {
-            k_piece += 1;
-        }
-        let (x, v, a) = match pieces.get(k_piece) {
-            Some(p) => p.eval(t),
-            None => (start, ToolVector::zeros(), ToolVector::zeros()),
-        };
-        out.t.push(t);
-        out.pose.push(x);
-        out.vel.push(v);
-        out.acc.push(a);
-    }
-    Ok(out)
-}
-
-fn kin_err(e: KinematicsError, time_s: f64, axes: &[&str; 3]) -> Infeasibility {
-    match e {
-        KinematicsError::OutOfLimit {
-            joint,
-            position,
-            min,
-            max,
-        } => {
-            let hinge = !axes.contains(&joint.as_str());
-            Infeasibility {
-                limit: if hinge {
-                    LimitKind::Workspace
-                } else {
-                    LimitKind::Stroke
-                },
-                axis: joint,
-                time_s,
-                value: position,
-                allowed: (min, max),
-                unit: if hinge { "rad" } else { "m" },
-            }
-        }
-        KinematicsError::Unreachable {
-            joint,
-            discriminant,
-            ..
-        } => Infeasibility {
-            limit: LimitKind::Workspace,
-            axis: joint,
-            time_s,
-            value: discriminant,
-            allowed: (0.0, f64::INFINITY),
-            unit: "m² (IK discriminant)",
-        },
-        other => Infeasibility {
-            limit: LimitKind::Workspace,
-            axis: other.to_string(),
-            time_s,
-            value: f64::NAN,
-            allowed: (f64::NAN, f64::NAN),
-            unit: "",
-        },
-    }
-}
-
-/// Maps a tool trajectory to axis references and checks every sample (see the module docs).
-pub fn map_and_check(
-    stage: &PlanarStage,
-    kin: &PlanarKinematics,
-    tool: &ToolTrajectory,
-    rate_hz: f64,
-) -> Result<(AxisTrajectory, PlanStats), Infeasibility> {
-    let n = tool.t.len();
-    let names = kin.axis_names().map(str::to_string);
-    let mut axes = AxisTrajectory {
-        names: names.clone(),
-        t: tool.t.clone(),
-        q: Vec::with_capacity(n),
-        qd: Vec::with_capacity(n),
-        qdd: Vec::with_capacity(n),
-    };
-    let mut stats = PlanStats {
-        duration_s: tool.t.last().copied().unwrap_or(0.0),
-        samples: n,
-        rate_hz,
-        max_axis_velocity_m_per_s: 0.0,
-        max_axis_acceleration_m_per_s2: 0.0,
-        stroke_usage_max: 0.0,
-        voltage_range_v: (f64::INFINITY, f64::NEG_INFINITY),
-        inverse_condition_min: f64::INFINITY,
-    };
-    let strokes = kin.strokes_m();
-    for k in 0..n {
-        let t = tool.t[k];
-        kin.check_workspace(&tool.pose[k])
-            .map_err(|e| kin_err(e, t, &kin.axis_names()))?;
-        let s = kin
-            .inverse_full(&tool.pose[k], &tool.vel[k], &tool.acc[k])
-            .map_err(|e| kin_err(e, t, &kin.axis_names()))?;
-        for (i, leg) in stage.legs.iter().enumerate() {
-            let (q, qd, qdd) = (s.q[i], s.qd[i], s.qdd[i]);
-            let vmax = leg.velocity_limit_m_per_s;
-            if qd.abs() > vmax {
-                return Err(Infeasibility {
-                    limit: LimitKind::Velocity,
-                    axis: names[i].clone(),
-                    time_s: t,
-                    value: qd,
-                    allowed: (-vmax, vmax),
-                    unit: "m/s",
-                });
-            }
-            let amax = leg.drive.max_acceleration_m_per_s2;
-            if qdd.abs() > amax {
-                return Err(Infeasibility {
-                    limit: LimitKind::Acceleration,
-                    axis: names[i].clone(),
-                    time_s: t,
-                    value: qdd,
-                    allowed: (-amax, amax),
-                    unit: "m/s²",
-                });
-            }
-            let v = leg.drive.voltage_estimate_v(q, qd, qdd);
-            let (vlo, vhi) = (leg.drive.voltage_min_v, leg.drive.voltage_max_v);
-            if !(v >= vlo && v <= vhi) {
-                return Err(Infeasibility {
-                    limit: LimitKind::Voltage,
-                    axis: names[i].clone(),
-                    time_s: t,
-                    value: v,
-                    allowed: (vlo, vhi),
-                    unit: "V",
-                });
-            }
-            let (lo, hi) = strokes[i];
-            let usage = if q >= 0.0 { q / hi } else { q / lo };
-            stats.stroke_usage_max = stats.stroke_usage_max.max(usage.abs());
-            stats.max_axis_velocity_m_per_s = stats.max_axis_velocity_m_per_s.max(qd.abs());
-            stats.max_axis_acceleration_m_per_s2 =
-                stats.max_axis_acceleration_m_per_s2.max(qdd.abs());
-            stats.voltage_range_v = (
-                stats.voltage_range_v.0.min(v),
-                stats.voltage_range_v.1.max(v),
-            );
-        }
-        if k % 64 == 0 || k + 1 == n {
-            let c = kin
-                .conditioning(&tool.pose[k])
-                .map_err(|e| kin_err(e, t, &kin.axis_names()))?;
-            stats.inverse_condition_min = stats.inverse_condition_min.min(c.inverse_condition);
-        }
-        axes.q.push(s.q);
-        axes.qd.push(s.qd);
-        axes.qdd.push(s.qdd);
-    }
-    Ok((axes, stats))
-}
-
-/// Plans a motion: samples the plan at `rate_hz`, maps it through the analytic IK and checks it.
-///
-/// An infeasible plan is refused with [`PlanError::Infeasible`] before any output exists.
-pub fn plan_motion(
-    plan: &Plan,
-    stage: &PlanarStage,
-    kin: &PlanarKinematics,
-    rate_hz: f64,
-) -> Result<PlannedMotion, PlanError> {
-    let tool = sample_tool(plan, rate_hz)?;
-    let (axes, stats) = map_and_check(stage, kin, &tool, rate_hz).map_err(PlanError::Infeasible)?;
-    Ok(PlannedMotion { tool, axes, stats })
-}

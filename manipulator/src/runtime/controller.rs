@@ -46,7 +46,8 @@ use crate::kinematics::{AxisVector, ToolVector};
 use crate::staged::staging_dir;
 
 use super::config::BusLayout;
-use super::preflight::{Phase, Prepared};
+use super::phases::Phase;
+use super::preflight::Prepared;
 use super::record::{AxisRecord, CandumpLog, CycleRecord, TraceWriter};
 use super::stats::{Decimator, ErrorStat, LatencyHistogram};
 
@@ -926,8 +927,10 @@ impl<T: Transport> Controller<T> {
         let mut missed_any = false;
         let mut last_rx = Duration::ZERO;
         let mut stop = None;
+        let refs_now = self.prep.axis_references(k);
+        let refs_lead = self.prep.axis_references(k + self.lead);
         for (i, rec) in axes.iter_mut().enumerate() {
-            let r_now = self.prep.axis_reference(i, k);
+            let r_now = refs_now[i];
             rec.reference_m = r_now.x;
             match self.readings[i] {
                 Some((pos, at)) => {
@@ -976,8 +979,7 @@ impl<T: Transport> Controller<T> {
         for (i, rec) in axes.iter_mut().enumerate() {
             let v = match rec.measured_m {
                 Some(pos) => {
-                    let r = self.prep.axis_reference(i, k + self.lead);
-                    let c = self.laws[i].step(pos, &r);
+                    let c = self.laws[i].step(pos, &refs_lead[i]);
                     rec.sigma_m = c.sigma;
                     c.voltage_v
                 }

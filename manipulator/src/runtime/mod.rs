@@ -18,12 +18,14 @@
 //! right after a move is not counted as rest; the stretches include the final hold
 //! ([`RuntimeConfig::hold_after_s`], default 100 ms) after the plan's end.
 //!
-//! Memory: the planned references are held (the planner returns them whole, about 150 bytes a
-//! sample); everything recorded per cycle is streamed to disk, and the statistics and plot
+//! Memory does not grow with the plan's duration: the references are evaluated per cycle from
+//! the plan's pieces ([`crate::planner::PlanSampler`], IK on the fly), the phases are kept as
+//! intervals, everything recorded per cycle is streamed to disk, and the statistics and plot
 //! series have fixed size.
 
 mod config;
 mod controller;
+mod phases;
 mod preflight;
 mod realtime;
 pub mod record;
@@ -32,6 +34,7 @@ mod summary;
 
 pub use config::{BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig};
 pub use controller::{Controller, Counters, PLOT_POINTS, RunState, RuntimeError, StopReason};
-pub use preflight::{Phase, PreflightError, Prepared, prepare};
+pub use phases::Phase;
+pub use preflight::{PreflightError, Prepared, prepare};
 pub use realtime::{PacingReport, RealtimeConfig, run_realtime};
 pub use summary::RunSummary;

@@ -4,11 +4,12 @@ use axis_control::stability::check_sampled;
 use axis_control::{ConfigError, LawConfig, Reference, SampledLaw, StabilityError};
 use can_driver::{BusLoadConfig, BusLoadReport, bus_load};
 
-use crate::kinematics::PlanarKinematics;
-use crate::planner::{Plan, PlanError, PlannedMotion, plan_motion};
+use crate::kinematics::{AxisState, PlanarKinematics};
+use crate::planner::{CheckedPlan, Plan, PlanError, PlanSampler, ToolSample, check_samples};
 use crate::stage::PlanarStage;
 
 use super::config::{BusLayout, RuntimeConfig};
+use super::phases::{Phase, PhaseBuilder, PhaseMap};
 
 /// Why a run was refused before motion. Every variant names the limit or condition, the
 /// value and (where there is one) the axis.
@@ -70,38 +71,18 @@ pub enum PreflightError {
     },
 }
 
-/// Classification of a reference sample for the error statistics.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Phase {
-    /// The reference velocity of some axis or of the tool is non-zero.
-    Moving,
-    /// Within the last `rest_window_s` (at most the second half) of a stationary stretch that
-    /// follows a motion.
-    Rest,
-    /// Stationary, outside the rest windows (settling, or before the first motion).
-    Settling,
-}
-
-impl Phase {
-    /// A short name for the trace.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Phase::Moving => "moving",
-            Phase::Rest => "rest",
-            Phase::Settling => "settling",
-        }
-    }
-}
-
 /// A checked run, ready to meet the bus.
+///
+/// Its memory does not grow with the plan's duration: references are evaluated per cycle from
+/// the plan's sampler, and the phases are kept as intervals.
 #[derive(Debug, Clone)]
 pub struct Prepared {
     /// The plan's name.
     pub plan_name: String,
     /// The runtime configuration.
     pub config: RuntimeConfig,
-    /// The planned motion (tool and axis references at `config.rate_hz`).
-    pub motion: PlannedMotion,
+    /// The checked motion: the plan's sampler at `config.rate_hz` and its figures.
+    pub motion: CheckedPlan,
     /// The stage's kinematics (forward map of the measured axis positions).
     pub kinematics: PlanarKinematics,
     /// Axis names, in leg order.
@@ -114,28 +95,23 @@ pub struct Prepared {
     pub bus: BusLoadReport,
     /// Worst closed-loop spectral radius per axis (from the stability check).
     pub stability_radius: [f64; 3],
-    phases: Vec<Phase>,
+    phases: PhaseMap,
 }
 
 impl Prepared {
     /// Cycles of the run: the plan's samples plus the final hold.
     pub fn total_cycles(&self) -> u64 {
-        self.phases.len() as u64
+        self.phases.total_cycles()
     }
 
     /// The phase of cycle `k` (the last phase past the end).
     pub fn phase(&self, k: u64) -> Phase {
-        let i = usize::try_from(k).unwrap_or(usize::MAX);
-        self.phases
-            .get(i)
-            .or(self.phases.last())
-            .copied()
-            .unwrap_or(Phase::Settling)
+        self.phases.phase(k)
     }
 
     /// Plan sample index of cycle `k`: past the plan's end the last sample (held).
     fn index(&self, k: u64) -> Option<(usize, bool)> {
-        let n = self.motion.axes.q.len();
+        let n = self.motion.sampler.len();
         if n == 0 {
             return None;
         }
@@ -143,32 +119,44 @@ impl Prepared {
         Some(if i < n { (i, false) } else { (n - 1, true) })
     }
 
-    /// Reference of `axis` at cycle `k`; past the plan's end the last position at rest.
-    pub fn axis_reference(&self, axis: usize, k: u64) -> Reference {
+    /// References of the three axes at cycle `k` (IK of the plan's sample, evaluated now);
+    /// past the plan's end the last positions at rest.
+    pub fn axis_references(&self, k: u64) -> [Reference; 3] {
         let Some((i, held)) = self.index(k) else {
-            return Reference::default();
+            return [Reference::default(); 3];
         };
-        let a = &self.motion.axes;
-        if held {
-            Reference {
-                x: a.q[i][axis],
-                v: 0.0,
-                a: 0.0,
+        let s = self.motion.sampler.sample(i);
+        // Every sample passed this IK in `prepare`, so the error branch is not taken.
+        let Ok(a) = self.kinematics.inverse_full(&s.pose, &s.vel, &s.acc) else {
+            return [Reference::default(); 3];
+        };
+        std::array::from_fn(|axis| {
+            if held {
+                Reference {
+                    x: a.q[axis],
+                    v: 0.0,
+                    a: 0.0,
+                }
+            } else {
+                Reference {
+                    x: a.q[axis],
+                    v: a.qd[axis],
+                    a: a.qdd[axis],
+                }
             }
-        } else {
-            Reference {
-                x: a.q[i][axis],
-                v: a.qd[i][axis],
-                a: a.qdd[i][axis],
-            }
-        }
+        })
+    }
+
+    /// Reference of `axis` (0–2) at cycle `k`; past the plan's end the last position at rest.
+    pub fn axis_reference(&self, axis: usize, k: u64) -> Reference {
+        self.axis_references(k)[axis]
     }
 
     /// Planned tool pose (x m, y m, θz rad) at cycle `k`.
     pub fn tool_reference(&self, k: u64) -> [f64; 3] {
         match self.index(k) {
             Some((i, _)) => {
-                let p = self.motion.tool.pose[i];
+                let p = self.motion.sampler.sample(i).pose;
                 [p.x, p.y, p.z]
             }
             None => [0.0; 3],
@@ -222,42 +210,10 @@ fn check_settings(cfg: &RuntimeConfig) -> Result<(), PreflightError> {
     Ok(())
 }
 
-/// Classifies every cycle (plan samples, then `hold` held samples).
-fn classify(motion: &PlannedMotion, hold: usize, rest_window: usize) -> Vec<Phase> {
-    let n = motion.axes.qd.len();
-    let total = n + if n > 0 { hold } else { 0 };
-    let mut moving = Vec::with_capacity(total);
-    for i in 0..total {
-        let m = i < n
-            && (motion.axes.qd[i].amax() > 0.0
-                || motion.tool.vel.get(i).is_some_and(|v| v.amax() > 0.0));
-        moving.push(m);
-    }
-    let mut phases: Vec<Phase> = moving
-        .iter()
-        .map(|&m| if m { Phase::Moving } else { Phase::Settling })
-        .collect();
-    // Stationary runs that follow a motion: their last `rest_window` samples are at rest.
-    let mut i = 0;
-    while i < total {
-        if moving[i] {
-            i += 1;
-            continue;
-        }
-        let start = i;
-        while i < total && !moving[i] {
-            i += 1;
-        }
-        if start > 0 {
-            // At most the second half of the stretch: the settling right after a move is
-            // never counted as rest.
-            let window = rest_window.min((i - start) / 2);
-            for p in &mut phases[i - window..i] {
-                *p = Phase::Rest;
-            }
-        }
-    }
-    phases
+/// Whether a checked sample counts as moving: some axis's or the tool's reference velocity is
+/// non-zero.
+fn is_moving(tool: &ToolSample, axes: &AxisState) -> bool {
+    axes.qd.amax() > 0.0 || tool.vel.amax() > 0.0
 }
 
 /// Plans `plan` on `stage`, checks its limits, the bus load and each axis's sampled law at
@@ -269,7 +225,16 @@ pub fn prepare(
 ) -> Result<Prepared, PreflightError> {
     check_settings(config)?;
     let kinematics = PlanarKinematics::new(stage);
-    let motion = plan_motion(plan, stage, &kinematics, config.rate_hz)?;
+    let samples = |s: f64| (s * config.rate_hz).round() as u64;
+    // One pass over the plan: the checks, and the phases as run-length intervals.
+    let sampler = PlanSampler::new(plan, config.rate_hz)?;
+    let mut phases = PhaseBuilder::new(samples(config.rest_window_s));
+    let stats = check_samples(&sampler, stage, &kinematics, |s, a| {
+        phases.push(is_moving(s, a));
+    })
+    .map_err(PlanError::Infeasible)?;
+    let phases = phases.finish(samples(config.hold_after_s));
+    let motion = CheckedPlan { sampler, stats };
 
     let fd_data_bitrate_bps = match config.layout {
         BusLayout::Classical => None,
@@ -318,12 +283,6 @@ pub fn prepare(
         strokes_m[i] = leg.stroke_m;
     }
 
-    let samples = |s: f64| (s * config.rate_hz).round() as usize;
-    let phases = classify(
-        &motion,
-        samples(config.hold_after_s),
-        samples(config.rest_window_s),
-    );
     Ok(Prepared {
         plan_name: plan.name.clone(),
         config: config.clone(),
