@@ -227,6 +227,40 @@ fn config_writes_are_acknowledged_with_the_value_in_effect() {
 }
 
 #[test]
+fn a_disabled_axis_ramps_to_a_newly_written_rest_voltage() {
+    let mut c = quiet_config();
+    c.safe_stop_ramp_v_per_s = 2000.0;
+    let mut h = Harness::uncoupled(c);
+    h.poll();
+    h.send(Message::ConfigWrite(ConfigWrite {
+        node: h.node_id,
+        token: 1,
+        parameter: Parameter::RestVoltage {
+            axis: AxisIndex::new(0).expect("axis"),
+            voltage_v: 30.0,
+        },
+    }));
+    h.poll();
+    // 5 V at 2000 V/s: 2.5 ms = 5 cycles of 0.5 ms. After 2 cycles (1 ms): 25 + 2 = 27 V.
+    for _ in 0..2 {
+        h.cycle(None);
+    }
+    h.clock.set(h.now());
+    h.poll();
+    let v = h.node.output_voltages_v();
+    assert!((v[0] - 27.0).abs() < 1e-9, "{}", v[0]);
+    assert_eq!(v[1], V_REST, "other axes untouched");
+    for _ in 0..10 {
+        h.cycle(None);
+    }
+    assert_eq!(
+        h.node.output_voltages_v()[0],
+        30.0,
+        "the ramp ends at the new rest"
+    );
+}
+
+#[test]
 fn voltages_are_clamped_to_the_amplifier_range_and_flagged() {
     let mut h = Harness::uncoupled(quiet_config());
     h.start_and_enable();

@@ -147,8 +147,10 @@ fn fault_heartbeat_stops_safely() {
 fn tracking_error_beyond_the_bound_stops() {
     let out = out_dir("tracking");
     let c = classical_1khz();
+    // The sensor jumps by twice the bound at cycle 50, after the approach.
     let faults = Faults {
         offset_m: 2.0 * c.max_tracking_error_m,
+        offset_from: 50,
         ..Faults::default()
     };
     let (s, _) = rig(SHORT_PLAN, &c, faults, &out).run();
@@ -157,7 +159,58 @@ fn tracking_error_beyond_the_bound_stops() {
         "{}",
         s.stop_reason
     );
-    assert_eq!(s.counters.cycles, 1);
+    // Cycles 0–49 ran; cycle 50, whose reading jumped, is the stopping one (counted).
+    assert_eq!(s.counters.cycles, 51);
+}
+
+#[test]
+fn a_stage_found_off_the_start_is_approached_and_one_too_far_is_refused() {
+    let c = classical_1khz();
+    // Found 15 µm off (within the 20 µm bound): the approach brings it to the start and the
+    // plan runs; the approach cycles are outside the error statistics.
+    let out = out_dir("approach-ok");
+    let faults = Faults {
+        offset_m: 15e-6,
+        ..Faults::default()
+    };
+    let (s, stage) = rig(SHORT_PLAN, &c, faults, &out).run();
+    assert_eq!(s.stop_reason, "completed");
+    let approach = (c.approach_s * c.rate_hz).round() as u64;
+    // 20 approach cycles, the plan's 141 samples (0.14 s at 1 kHz), the 100-cycle hold.
+    assert_eq!(s.planned_cycles, approach + 141 + 100);
+    assert!(
+        s.tool_moving_max_abs_error_m < 1e-6,
+        "{}",
+        s.tool_moving_max_abs_error_m
+    );
+    // The first command stays by the bias the node holds (it differs only by the approach's
+    // first 0.9 % of the way, ≈ 0.06 V); a cold start would step by k_c · 15 µm ≈ 6.8 V.
+    let desc = PlanarStage::shipped().unwrap();
+    let bias = desc.legs[0].drive.k_v_per_m * desc.legs[0].drive.rest_extension_m;
+    assert!(
+        (stage.commands[0][0] - bias).abs() < 0.1,
+        "{}",
+        stage.commands[0][0]
+    );
+    // Found 30 µm off: stopped before any command, naming the axis, offset and limit.
+    let out = out_dir("approach-far");
+    let faults = Faults {
+        offset_m: 30e-6,
+        ..Faults::default()
+    };
+    let (s, stage) = rig(SHORT_PLAN, &c, faults, &out).run();
+    assert!(
+        s.stop_reason.starts_with("start offset: axis `act_1`"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(
+        s.stop_reason.contains("3e-5 m") && s.stop_reason.contains("2e-5 m"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(stage.commands.iter().all(Vec::is_empty));
+    assert!(stage.safe_stop_received);
 }
 
 #[test]
@@ -169,7 +222,8 @@ fn position_outside_the_stroke_stops() {
         ..classical_1khz()
     };
     let faults = Faults {
-        offset_m: stage.legs[0].stroke_m.1 + 1e-6,
+        offset_m: stage.legs[0].stroke_m.1 + 1e-5,
+        offset_from: 50,
         ..Faults::default()
     };
     let (s, _) = rig(SHORT_PLAN, &c, faults, &out).run();

@@ -22,7 +22,8 @@ const REST_BOUND_M: f64 = 1e-9;
 #[test]
 fn short_plan_tracks_within_bound_with_no_missed_cycles() {
     let out = out_dir("track");
-    let r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
+    let cfg = classical_1khz();
+    let r = rig(SHORT_PLAN, &cfg, Faults::default(), &out);
     let (s, stage) = r.run();
     assert!(s.completed, "{}", s.stop_reason);
     assert_eq!(s.missed_cycles, 0);
@@ -41,11 +42,16 @@ fn short_plan_tracks_within_bound_with_no_missed_cycles() {
     let kin = PlanarKinematics::new(&stage_desc);
     let plan = Plan::from_toml_str(SHORT_PLAN).unwrap();
     let motion = plan_motion(&plan, &stage_desc, &kin, 1000.0).unwrap();
+    // Run cycle k is plan cycle k − approach (the approach cycles are not the plan's).
+    let approach = (cfg.approach_s * cfg.rate_hz).round() as u64;
     let mut worst = 0.0f64;
     for (i, pos) in stage.positions.iter().enumerate() {
         assert_eq!(pos.len() as u64, s.planned_cycles);
         for &(k, x) in pos {
-            let q = motion.axes.q[(k as usize).min(motion.axes.q.len() - 1)][i];
+            let Some(j) = u64::from(k).checked_sub(approach) else {
+                continue;
+            };
+            let q = motion.axes.q[(j as usize).min(motion.axes.q.len() - 1)][i];
             worst = worst.max((x - q).abs());
         }
     }

@@ -6,31 +6,24 @@ mod runtime_common;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use can_driver::{BusConfig, InProcessBus, MonotonicClock};
 use manipulator::planner::Plan;
 use manipulator::runtime::{
-    BusLayout, Controller, RealtimeConfig, RunState, RuntimeConfig, StopReason, prepare,
-    run_realtime,
+    Controller, RealtimeConfig, RunState, RuntimeConfig, StopReason, prepare, run_realtime,
 };
 use manipulator::stage::PlanarStage;
-use runtime_common::{Faults, SHORT_PLAN, TestStage, out_dir};
+use runtime_common::{Faults, SHORT_PLAN, TestStage, classical_1khz, out_dir};
 
 #[test]
 fn the_realtime_loop_runs_the_plan_to_the_end() {
     let stage_desc = PlanarStage::shipped().unwrap();
     let plan = Plan::from_toml_str(SHORT_PLAN).unwrap();
     let cfg = RuntimeConfig {
-        rate_hz: 1000.0,
-        layout: BusLayout::Classical,
-        sampled: axis_control::SampledConfig {
-            disturbance_jerk_psd: 1.0,
-            ..axis_control::SampledConfig::default()
-        },
         // Scheduling on a loaded test machine is not what this test is about.
         max_consecutive_missed: 100,
-        ..RuntimeConfig::default()
+        ..classical_1khz()
     };
     let prep = prepare(&plan, &stage_desc, &cfg).unwrap();
     let bus = InProcessBus::new(BusConfig::default(), Arc::new(MonotonicClock::new())).unwrap();
@@ -39,9 +32,18 @@ fn the_realtime_loop_runs_the_plan_to_the_end() {
     let mut stage = TestStage::new(bus.endpoint(), &stage_desc, Faults::default(), false);
     let stop = Arc::new(AtomicBool::new(false));
     let node_stop = Arc::clone(&stop);
+    // The node keeps polling after the loop returns until it has read the safe stop (or 2 s
+    // have passed), so a loaded machine cannot end the test before the last frame is handled.
     let node = std::thread::spawn(move || {
-        while !node_stop.load(Ordering::Relaxed) {
+        let mut stopped_at = None;
+        loop {
             stage.poll();
+            if node_stop.load(Ordering::Relaxed) {
+                let t = *stopped_at.get_or_insert_with(Instant::now);
+                if stage.safe_stop_received || t.elapsed() > Duration::from_secs(2) {
+                    break;
+                }
+            }
             std::thread::sleep(Duration::from_micros(50));
         }
         stage

@@ -24,8 +24,24 @@ fn handshake_configures_starts_and_enables_in_order() {
     let first_nmt = kinds.iter().position(|k| *k == "NMT").unwrap();
     let first_control = kinds.iter().position(|k| *k == "CONTROL").unwrap();
     let writes = kinds.iter().filter(|k| **k == "CONFIG_WRITE").count();
-    // Loop rate, watchdog, and v_min / v_max of three axes.
-    assert_eq!(writes, 8);
+    // Loop rate, watchdog, and v_min, v_max, safe-stop ramp and rest voltage of three axes.
+    assert_eq!(writes, 14);
+    // The rest voltage is each law's bias k̂·x₀ = 5e5 V/m · 50 µm, the voltage the node holds
+    // when the loop takes over.
+    let rest: Vec<f64> = r
+        .stage
+        .rx_frames
+        .iter()
+        .filter_map(|f| match Message::decode(f) {
+            Ok(Message::ConfigWrite(w)) => match w.parameter {
+                can_driver::protocol::Parameter::RestVoltage { voltage_v, .. } => Some(voltage_v),
+                _ => None,
+            },
+            _ => None,
+        })
+        .collect();
+    assert_eq!(rest.len(), 3);
+    assert!(rest.iter().all(|v| (v - 25.0).abs() < 1e-6), "{rest:?}");
     assert!(kinds[..first_nmt].iter().all(|k| *k == "CONFIG_WRITE"));
     assert!(first_nmt < first_control);
     assert_eq!(r.stage.enabled.bits(), 0b111);

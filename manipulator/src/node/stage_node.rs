@@ -1265,6 +1265,10 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
                     return AckStatus::OutOfRange;
                 }
                 a.rest_v = voltage_v;
+                // A disabled axis holds its rest voltage: it ramps to the new one.
+                if !a.enabled {
+                    a.ramp_to_rest();
+                }
             }
         }
         AckStatus::Accepted

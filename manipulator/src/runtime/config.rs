@@ -160,6 +160,14 @@ pub struct RuntimeConfig {
     pub log_iface: String,
     /// Cycles between flushes of the streamed files. Default 2000.
     pub flush_every_cycles: u64,
+    /// Duration of the approach from where the loop finds the stage to the plan's start
+    /// ([`super::Approach`]), s; 0 for none. Default 0.02.
+    pub approach_s: f64,
+    /// Largest distance of an axis from the plan's start at takeover, m (the approach's
+    /// velocity and acceleration limits may allow less). Default 2e-5.
+    pub max_start_offset_m: f64,
+    /// Ramp rate written to the node for its rest voltage and safe stops, V/s. Default 1000.
+    pub rest_ramp_v_per_s: f64,
 }
 
 impl Default for RuntimeConfig {
@@ -186,6 +194,9 @@ impl Default for RuntimeConfig {
             heartbeat_period: Duration::from_millis(100),
             log_iface: "vcan0".into(),
             flush_every_cycles: 2000,
+            approach_s: 0.02,
+            max_start_offset_m: 2e-5,
+            rest_ramp_v_per_s: 1000.0,
         }
     }
 }

@@ -19,6 +19,18 @@
 //!   [`RuntimeConfig::max_consecutive_missed`] consecutive misses on an axis is sensor
 //!   silence and stops the run.
 //!
+//! # Takeover and approach
+//!
+//! At startup the controller writes each axis's rest voltage (the law's bias k̂·x₀) and the
+//! ramp rate to the node, and waits until a disabled output could have ramped there from
+//! anywhere in its range. At cycle 0 each law starts from the position the node reports under
+//! that voltage ([`SampledLaw::start_from_hold`]), and the first
+//! [`RuntimeConfig::approach_s`] of cycles move the axes from there to the plan's start on a
+//! quintic ([`Approach`], phase `approach`, outside the error statistics); the plan's cycle 0
+//! follows. An axis farther from the start than [`RuntimeConfig::max_start_offset_m`], or than
+//! the approach can move within the axis's velocity and acceleration limits, stops the run
+//! before any command is sent.
+//!
 //! # Driving it
 //!
 //! Simulated time (one thread, bus latency 0), per cycle k with period T:
@@ -33,7 +45,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use axis_control::{SampledController, SampledLaw};
+use axis_control::{Reference, SampledController, SampledLaw};
 use can_driver::protocol::{
     AckStatus, AxisCommand, AxisStatus, Control, ControlRequest, ErrorRegister, FaultCode,
     Heartbeat, Nmt, NmtCommand, NodeState, PackedCommands, Parameter, Sync,
@@ -45,6 +57,7 @@ use can_driver::{
 use crate::kinematics::{AxisVector, ToolVector};
 use crate::staged::staging_dir;
 
+use super::approach::Approach;
 use super::config::BusLayout;
 use super::phases::Phase;
 use super::preflight::Prepared;
@@ -98,6 +111,16 @@ pub enum StopReason {
         /// The error.
         detail: String,
     },
+    /// At takeover an axis was farther from the plan's start than the approach may move it.
+    StartOffset {
+        /// The axis.
+        axis: String,
+        /// |found − plan start|, m.
+        offset_m: f64,
+        /// The largest offset allowed (configured, or what the approach's velocity and
+        /// acceleration limits allow), m.
+        limit_m: f64,
+    },
 }
 
 impl std::fmt::Display for StopReason {
@@ -130,6 +153,14 @@ impl std::fmt::Display for StopReason {
             ),
             StopReason::StageFault { detail } => write!(f, "stage fault: {detail}"),
             StopReason::Bus { detail } => write!(f, "bus failure: {detail}"),
+            StopReason::StartOffset {
+                axis,
+                offset_m,
+                limit_m,
+            } => write!(
+                f,
+                "start offset: axis `{axis}` found {offset_m:e} m from the plan's start, more than the {limit_m:e} m the approach may move"
+            ),
         }
     }
 }
@@ -241,6 +272,9 @@ enum Startup {
         since: Duration,
         pending: Vec<(u8, Parameter)>,
     },
+    Settle {
+        until: Duration,
+    },
     Start {
         since: Duration,
     },
@@ -323,6 +357,10 @@ pub struct Controller<T: Transport> {
     stop: Arc<AtomicBool>,
     axes_mask: AxisMask,
     pending_stop: Option<StopReason>,
+    /// Cycles of the approach before the plan's first cycle.
+    approach_cycles: u64,
+    /// The approach, fixed by the readings of cycle 0.
+    approach: Option<Approach>,
 }
 
 impl<T: Transport> std::fmt::Debug for Controller<T> {
@@ -384,6 +422,7 @@ impl<T: Transport> Controller<T> {
             prep.laws[1].bias_v,
             prep.laws[2].bias_v,
         ];
+        let approach_cycles = (prep.config.approach_s * prep.config.rate_hz).round() as u64;
         let mut mask = AxisMask::NONE;
         for i in 0..3 {
             mask = mask.with(axis(i));
@@ -418,6 +457,8 @@ impl<T: Transport> Controller<T> {
             stop: Arc::new(AtomicBool::new(false)),
             axes_mask: mask,
             pending_stop: None,
+            approach_cycles,
+            approach: None,
         })
     }
 
@@ -448,7 +489,67 @@ impl<T: Transport> Controller<T> {
 
     /// Cycles of the whole run.
     pub fn total_cycles(&self) -> u64 {
-        self.prep.total_cycles()
+        self.prep.total_cycles() + self.approach_cycles
+    }
+
+    /// The plan's cycle index of run cycle `k`, `None` during the approach.
+    fn plan_cycle(&self, k: u64) -> Option<u64> {
+        k.checked_sub(self.approach_cycles)
+    }
+
+    /// The axis references of run cycle `k`: the approach, then the plan.
+    fn references(&self, k: u64) -> [Reference; 3] {
+        match (self.plan_cycle(k), &self.approach) {
+            (Some(j), _) => self.prep.axis_references(j),
+            (None, Some(a)) => std::array::from_fn(|i| a.reference(i, k)),
+            (None, None) => self.prep.axis_references(0),
+        }
+    }
+
+    /// The phase of run cycle `k`.
+    fn phase(&self, k: u64) -> Phase {
+        self.plan_cycle(k)
+            .map_or(Phase::Approach, |j| self.prep.phase(j))
+    }
+
+    /// Takes the stage over at cycle 0: each law starts from the position it found under the
+    /// rest voltage the node holds (the law's bias, configured at startup), and the approach
+    /// runs from there to the plan's start. `None`, or the reason to stop.
+    fn take_over(&mut self) -> Option<StopReason> {
+        let start = self.prep.axis_references(0);
+        let t_a = self.approach_cycles as f64 * self.prep.config.period_s();
+        let mut from = start.map(|r| r.x);
+        for i in 0..3 {
+            let Some((y0, _)) = self.readings[i] else {
+                continue;
+            };
+            let (v_max, a_max) = self.prep.motion_limits[i];
+            let limit = if self.approach_cycles == 0 {
+                self.prep.config.max_tracking_error_m
+            } else {
+                self.prep
+                    .config
+                    .max_start_offset_m
+                    .min(Approach::largest_offset_m(t_a, v_max, a_max))
+            };
+            let offset = (y0 - start[i].x).abs();
+            if offset > limit {
+                return Some(StopReason::StartOffset {
+                    axis: self.prep.axis_names[i].clone(),
+                    offset_m: offset,
+                    limit_m: limit,
+                });
+            }
+            self.laws[i].start_from_hold(y0, self.prep.laws[i].bias_v);
+            from[i] = y0;
+        }
+        self.approach = Some(Approach::new(
+            from,
+            start.map(|r| r.x),
+            self.approach_cycles,
+            self.prep.config.period_s(),
+        ));
+        None
     }
 
     /// The counters so far.
@@ -708,8 +809,9 @@ impl<T: Transport> Controller<T> {
     /// then [`RunState::Running`]).
     ///
     /// Steps: wait for the node's heartbeat ([`super::RuntimeConfig::discover_timeout`]);
-    /// CONFIG_WRITE loop rate, command watchdog and each axis's voltage range, and wait for
-    /// every CONFIG_ACK; NMT start and wait for an operational heartbeat; CONTROL enable and
+    /// CONFIG_WRITE loop rate, command watchdog and each axis's voltage range, safe-stop ramp
+    /// and rest voltage, and wait for every CONFIG_ACK; wait for the outputs to settle at
+    /// their rest voltages; NMT start and wait for an operational heartbeat; CONTROL enable and
     /// wait for a heartbeat with all axes enabled (each within
     /// [`super::RuntimeConfig::step_timeout`]).
     pub fn poll_startup(&mut self) -> Result<bool, RuntimeError> {
@@ -751,12 +853,9 @@ impl<T: Transport> Controller<T> {
             }
             Startup::Configure { since, pending } => {
                 if pending.is_empty() {
-                    self.send(&Message::Nmt(Nmt {
-                        command: NmtCommand::Start,
-                        target: Some(self.node),
-                    }))?;
-                    self.last_heartbeat = None;
-                    self.startup = Startup::Start { since: now };
+                    self.startup = Startup::Settle {
+                        until: now + self.rest_settle_time(),
+                    };
                 } else if waited(since) > step_timeout {
                     let missing: Vec<&str> = pending.iter().map(|(_, p)| p.name()).collect();
                     return Err(RuntimeError::StartupTimeout {
@@ -764,6 +863,16 @@ impl<T: Transport> Controller<T> {
                         waited_s: step_timeout.as_secs_f64(),
                         detail: format!(" (missing: {})", missing.join(", ")),
                     });
+                }
+            }
+            Startup::Settle { until } => {
+                if now >= until {
+                    self.send(&Message::Nmt(Nmt {
+                        command: NmtCommand::Start,
+                        target: Some(self.node),
+                    }))?;
+                    self.last_heartbeat = None;
+                    self.startup = Startup::Start { since: now };
                 }
             }
             Startup::Start { since } => {
@@ -823,6 +932,18 @@ impl<T: Transport> Controller<T> {
         )
     }
 
+    /// How long the node's outputs may take to ramp to the configured rest voltages from
+    /// anywhere in their range, plus 10 ms for the mechanics to settle.
+    fn rest_settle_time(&self) -> Duration {
+        let span = self
+            .prep
+            .laws
+            .iter()
+            .map(|l| l.limits.v_max - l.limits.v_min)
+            .fold(0.0, f64::max);
+        Duration::from_secs_f64(span / self.prep.config.rest_ramp_v_per_s + 0.01)
+    }
+
     fn send_config(&mut self) -> Result<Vec<(u8, Parameter)>, RuntimeError> {
         let cfg = &self.prep.config;
         let period = cfg.period_s();
@@ -842,6 +963,16 @@ impl<T: Transport> Controller<T> {
             params.push(Parameter::VoltageMax {
                 axis: axis(i),
                 voltage_v: law.limits.v_max,
+            });
+            // The node holds (and safe-stops to) the law's bias, so the loop takes over from a
+            // known voltage ([`SampledLaw::start_from_hold`]).
+            params.push(Parameter::SafeStopRamp {
+                axis: axis(i),
+                rate_v_per_s: cfg.rest_ramp_v_per_s,
+            });
+            params.push(Parameter::RestVoltage {
+                axis: axis(i),
+                voltage_v: law.bias_v,
             });
         }
         let mut pending = Vec::with_capacity(params.len());
@@ -921,14 +1052,20 @@ impl<T: Transport> Controller<T> {
             return Ok(());
         }
         let k = self.cycle;
+        if k == 0
+            && let Some(reason) = self.take_over()
+        {
+            self.safe_stop(reason);
+            return Ok(());
+        }
         let cfg = &self.prep.config;
         let t_s = k as f64 * cfg.period_s();
         let mut axes = [AxisRecord::default(); 3];
         let mut missed_any = false;
         let mut last_rx = Duration::ZERO;
         let mut stop = None;
-        let refs_now = self.prep.axis_references(k);
-        let refs_lead = self.prep.axis_references(k + self.lead);
+        let refs_now = self.references(k);
+        let refs_lead = self.references(k + self.lead);
         for (i, rec) in axes.iter_mut().enumerate() {
             let r_now = refs_now[i];
             rec.reference_m = r_now.x;
@@ -1007,7 +1144,7 @@ impl<T: Transport> Controller<T> {
         self.in_cycle = false;
         self.record(k, t_s, axes, latency.map(|l| l.as_secs_f64()))?;
         self.cycle += 1;
-        if self.cycle >= self.prep.total_cycles() {
+        if self.cycle >= self.total_cycles() {
             self.safe_stop(StopReason::Completed);
         }
         Ok(())
@@ -1048,8 +1185,8 @@ impl<T: Transport> Controller<T> {
         axes: [AxisRecord; 3],
         latency_s: Option<f64>,
     ) -> Result<(), RuntimeError> {
-        let phase = self.prep.phase(k);
-        let tool_ref = self.prep.tool_reference(k);
+        let phase = self.phase(k);
+        let tool_ref = self.prep.tool_reference(self.plan_cycle(k).unwrap_or(0));
         let tool_measured = match (axes[0].measured_m, axes[1].measured_m, axes[2].measured_m) {
             (Some(a), Some(b), Some(c)) => self
                 .prep
@@ -1069,7 +1206,7 @@ impl<T: Transport> Controller<T> {
                 match phase {
                     Phase::Moving => st.axis_moving[i].add(e),
                     Phase::Rest => st.axis_rest[i].add(e),
-                    Phase::Settling => {}
+                    Phase::Settling | Phase::Approach => {}
                 }
                 st.plot_axis_err[i].push(t_s, e);
             }
@@ -1087,7 +1224,7 @@ impl<T: Transport> Controller<T> {
                     st.tool_rest.add(e);
                     st.tool_theta_rest.add(et);
                 }
-                Phase::Settling => {}
+                Phase::Settling | Phase::Approach => {}
             }
             st.plot_tool_meas.push(p[0], p[1]);
         }

@@ -23,6 +23,7 @@
 //! intervals, everything recorded per cycle is streamed to disk, and the statistics and plot
 //! series have fixed size.
 
+mod approach;
 mod config;
 mod controller;
 mod phases;
@@ -32,6 +33,7 @@ pub mod record;
 pub mod stats;
 mod summary;
 
+pub use approach::Approach;
 pub use config::{BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig};
 pub use controller::{Controller, Counters, PLOT_POINTS, RunState, RuntimeError, StopReason};
 pub use phases::Phase;

@@ -11,6 +11,9 @@ pub enum Phase {
     Rest,
     /// Stationary, outside the rest windows (settling, or before the first motion).
     Settling,
+    /// The approach from where the loop found the stage to the plan's start
+    /// ([`super::Approach`]), before the plan's first cycle.
+    Approach,
 }
 
 impl Phase {
@@ -20,6 +23,7 @@ impl Phase {
             Phase::Moving => "moving",
             Phase::Rest => "rest",
             Phase::Settling => "settling",
+            Phase::Approach => "approach",
         }
     }
 }

@@ -89,6 +89,8 @@ pub struct Prepared {
     pub axis_names: [String; 3],
     /// Each axis's stroke (min, max), m.
     pub strokes_m: [(f64, f64); 3],
+    /// Each axis's velocity limit (m/s) and acceleration limit (m/s²) from the stage.
+    pub motion_limits: [(f64, f64); 3],
     /// Each axis's law configuration, as checked.
     pub laws: [LawConfig; 3],
     /// The bus-load evaluation.
@@ -172,7 +174,7 @@ fn layout_name(layout: BusLayout) -> &'static str {
 }
 
 fn check_settings(cfg: &RuntimeConfig) -> Result<(), PreflightError> {
-    let checks: [(&'static str, f64, bool, &'static str); 4] = [
+    let checks: [(&'static str, f64, bool, &'static str); 7] = [
         (
             "rate_hz",
             cfg.rate_hz,
@@ -196,6 +198,24 @@ fn check_settings(cfg: &RuntimeConfig) -> Result<(), PreflightError> {
             cfg.rest_window_s,
             cfg.rest_window_s.is_finite() && cfg.rest_window_s >= 0.0,
             "must be >= 0",
+        ),
+        (
+            "approach_s",
+            cfg.approach_s,
+            cfg.approach_s.is_finite() && (0.0..=10.0).contains(&cfg.approach_s),
+            "must be in [0, 10]",
+        ),
+        (
+            "max_start_offset_m",
+            cfg.max_start_offset_m,
+            cfg.max_start_offset_m.is_finite() && cfg.max_start_offset_m >= 0.0,
+            "must be >= 0",
+        ),
+        (
+            "rest_ramp_v_per_s",
+            cfg.rest_ramp_v_per_s,
+            cfg.rest_ramp_v_per_s.is_finite() && cfg.rest_ramp_v_per_s > 0.0,
+            "must be > 0",
         ),
     ];
     for (field, value, ok, reason) in checks {
@@ -262,6 +282,7 @@ pub fn prepare(
     let mut stability_radius = [0.0; 3];
     let mut axis_names: [String; 3] = Default::default();
     let mut strokes_m = [(0.0, 0.0); 3];
+    let mut motion_limits = [(0.0, 0.0); 3];
     for (i, leg) in stage.legs.iter().enumerate() {
         let law = config.law.law_config(&leg.drive);
         law.validate().map_err(|source| PreflightError::LawConfig {
@@ -281,6 +302,10 @@ pub fn prepare(
         stability_radius[i] = report.worst_radius;
         axis_names[i] = leg.actuator.clone();
         strokes_m[i] = leg.stroke_m;
+        motion_limits[i] = (
+            leg.velocity_limit_m_per_s,
+            leg.drive.max_acceleration_m_per_s2,
+        );
     }
 
     Ok(Prepared {
@@ -290,6 +315,7 @@ pub fn prepare(
         kinematics,
         axis_names,
         strokes_m,
+        motion_limits,
         laws,
         bus,
         stability_radius,

@@ -26,7 +26,7 @@ pub struct RunSummary {
     pub axes: [String; 3],
     /// Loop rate, Hz.
     pub rate_hz: f64,
-    /// Cycles of the whole run (plan plus final hold).
+    /// Cycles of the whole run (approach, plan and final hold).
     pub planned_cycles: u64,
     /// Worst-case bus load of the cycle layout (1 = 100 %).
     pub bus_load: f64,
@@ -152,7 +152,7 @@ impl<T: Transport> Controller<T> {
             plan: self.prep.plan_name.clone(),
             axes: self.prep.axis_names.clone(),
             rate_hz: self.prep.config.rate_hz,
-            planned_cycles: self.prep.total_cycles(),
+            planned_cycles: self.total_cycles(),
             bus_load: self.prep.bus.load,
             stability_radius: self.prep.stability_radius,
             tool_moving_max_abs_error_m: st.tool_moving.max_abs,

@@ -42,8 +42,10 @@ pub struct Faults {
     pub emcy_at: Option<u32>,
     /// Heartbeat state fault from this cycle on.
     pub fault_heartbeat_from: Option<u32>,
-    /// Added to every reported position, m.
+    /// Added to every reported position from cycle `offset_from` on, m.
     pub offset_m: f64,
+    /// First cycle of `offset_m` (0: from the start, so the loop takes over with it).
+    pub offset_from: u32,
     /// True stiffness = estimate × this (1 = exact).
     pub k_factor: f64,
     /// Never answer heartbeats (a missing node).
@@ -251,6 +253,11 @@ impl TestStage {
             return;
         }
         let late = self.faults.late_from.is_some_and(|c| k >= c);
+        let offset = if k >= self.faults.offset_from {
+            self.faults.offset_m
+        } else {
+            0.0
+        };
         let status = AxisStatus::from_bits(AxisStatus::SENSOR_VALID | AxisStatus::OUTPUT_ENABLED);
         let seq = (k as u8).wrapping_add(self.faults.seq_offset);
         if self.fd {
@@ -259,7 +266,7 @@ impl TestStage {
                 if !self.faults.drop.contains(&(i, k)) {
                     samples[i] = Some(AxisSample {
                         status,
-                        position_m: pos[i] + self.faults.offset_m,
+                        position_m: pos[i] + offset,
                     });
                 }
             }
@@ -286,7 +293,7 @@ impl TestStage {
                 seq,
                 status,
                 applied_seq: seq.wrapping_sub(1),
-                position_m: pos[i] + self.faults.offset_m,
+                position_m: pos[i] + offset,
             });
             if late {
                 self.delayed.push(m)
