@@ -602,6 +602,24 @@ fn recv_timeout_waits_its_timeout_and_no_longer() {
         assert!(took >= wait, "returned early: {took:?} < {wait:?}");
         assert!(took < wait + Duration::from_millis(500), "{took:?}");
     }
+    // Below a scheduler tick as well: SO_RCVTIMEO alone counts in ticks and waited about
+    // 8 ms for any of these on a HZ=250 kernel; the wait is ppoll's high-resolution timer.
+    for wait in [Duration::from_micros(300), Duration::from_millis(2)] {
+        let mut took: Vec<Duration> = (0..11)
+            .map(|_| {
+                let t0 = Instant::now();
+                assert!(rx.recv_timeout(wait).unwrap().is_none());
+                t0.elapsed()
+            })
+            .collect();
+        took.sort();
+        println!(
+            "recv_timeout({wait:?}): min {:?}, median {:?}, max {:?}",
+            took[0], took[5], took[10]
+        );
+        assert!(took[0] >= wait, "returned early: {:?} < {wait:?}", took[0]);
+        assert!(took[5] < wait + Duration::from_millis(2), "{:?}", took[5]);
+    }
     // A zero timeout never waits.
     let t0 = Instant::now();
     assert!(rx.recv_timeout(Duration::ZERO).unwrap().is_none());

@@ -27,9 +27,14 @@
 //!
 //! | method | system calls |
 //! |--------|--------------|
-//! | `recv_timeout` | `recvmsg` (kernel timestamps on) or `read`, bounded by `SO_RCVTIMEO`; `setsockopt(SO_RCVTIMEO)` only when the timeout differs from the previous call's |
+//! | `recv_timeout` | `ppoll` for the timeout, then `recvmsg` (kernel timestamps on) or `read`, bounded by `SO_RCVTIMEO`; `setsockopt(SO_RCVTIMEO)` only when the timeout differs from the previous call's |
 //! | `send` | `write`, bounded by `SO_SNDTIMEO` = [`SocketCanConfig::send_timeout`] |
 //! | `try_recv` | `poll` with a zero timeout, then `read` if a frame is waiting |
+//!
+//! The wait itself is `ppoll`, whose timeout is a high-resolution timer. `SO_RCVTIMEO` alone
+//! counts in scheduler ticks: on a `HZ=250` kernel (Debian's) any timeout below a few ticks
+//! was measured to wait about 8 ms, so a 400 µs deadline of a 2 kHz loop overshot by 16
+//! periods whenever its frame did not come.
 //!
 //! `SO_RCVTIMEO` is a property of the socket, so the transport is meant for one
 //! receiving thread at a time (any number of sending threads): two threads blocked in
@@ -49,6 +54,10 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime};
 
+use std::os::fd::AsFd;
+
+use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::time::TimeSpec;
 use socketcan::id::FdFlags;
 use socketcan::{
     CanAnyFrame, CanDataFrame, CanFdFrame, CanFilter, CanFrame, EmbeddedFrame, ExtendedId,
@@ -519,6 +528,21 @@ impl SocketCanTransport {
         Ok(())
     }
 
+    /// Waits until a frame (or an error) can be read, for at most `timeout` (`ppoll`: a
+    /// high-resolution timer). `Ok(false)` when the time ran out or a signal interrupted it.
+    fn wait_readable(&self, timeout: Duration) -> io::Result<bool> {
+        let fd = match &self.sock {
+            Sock::Classic(s) => s.as_fd(),
+            Sock::Fd(s) => s.as_fd(),
+        };
+        let mut fds = [PollFd::new(fd, PollFlags::POLLIN)];
+        match ppoll(&mut fds, Some(TimeSpec::from_duration(timeout)), None) {
+            Ok(n) => Ok(n > 0),
+            Err(nix::errno::Errno::EINTR) => Ok(false),
+            Err(e) => Err(e.into()),
+        }
+    }
+
     /// One blocking read, bounded by `SO_RCVTIMEO`.
     fn read_blocking(&self) -> io::Result<(Result<RxEvent, Error>, Option<SystemTime>)> {
         let ts = self.kernel_ts.load(Ordering::Relaxed);
@@ -651,7 +675,16 @@ impl Transport for SocketCanTransport {
             if wait < MIN_SOCKET_TIMEOUT {
                 return Ok(None);
             }
+            // Set before the wait, so nothing but the read itself follows the frame's arrival;
+            // it bounds the read should another thread have taken the frame.
             self.set_recv_timeout(wait)?;
+            if !self
+                .wait_readable(wait)
+                .map_err(|e| self.io("waiting for a frame", e))?
+            {
+                wait = left(Instant::now());
+                continue;
+            }
             match self.read_blocking() {
                 Ok((event, kernel_time)) => {
                     return Ok(Some(Received {
