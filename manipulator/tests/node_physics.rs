@@ -51,6 +51,30 @@ fn uncoupled_step_response_matches_the_closed_form() {
 }
 
 #[test]
+fn a_20_us_rk4_substep_stays_within_ten_nanometres_of_the_default() {
+    // With Bouc-Wen, a 20 µm step then a ramp back, sampled every 0.5 ms as at a 2 kHz SYNC:
+    // the cheaper substep the test VM's `flexstage sim --rk4-substep 2e-5` uses. Measured:
+    // 5.5 nm worst, mostly the hysteresis state's integration error (10 µs: 0.6 nm).
+    let a = table_i_axis();
+    let hy = NodeHysteresis::BoucWen(BoucWen::default());
+    let mut fine = UncoupledStage::new(&[a], hy);
+    let mut coarse = UncoupledStage::new(&[a], hy).with_max_substep(2e-5);
+    let mut worst: f64 = 0.0;
+    for n in 0..400 {
+        let v = if n < 200 {
+            35.0
+        } else {
+            35.0 - 10.0 * f64::from(n - 200) / 200.0
+        };
+        fine.advance(&[v], 5e-4);
+        coarse.advance(&[v], 5e-4);
+        worst = worst.max((fine.position_m(0) - coarse.position_m(0)).abs());
+    }
+    println!("20 us against 5 us substeps: worst |dq| = {worst:.3e} m");
+    assert!(worst < 1e-8, "{worst:e}");
+}
+
+#[test]
 fn uncoupled_hysteresis_balances_statically_and_opens_a_loop() {
     let a = table_i_axis();
     let bw = BoucWen::default();

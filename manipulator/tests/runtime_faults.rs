@@ -111,6 +111,32 @@ fn late_readings_are_counted_and_missed() {
 }
 
 #[test]
+fn a_late_first_reading_does_not_shift_the_cycle_of_every_later_one() {
+    // The first reading fixes the seq offset. Arriving one cycle late, it fixed it one off,
+    // and every on-time reading after it counted as late: the run stopped as sensor silence.
+    for fd in [false, true] {
+        let out = out_dir(if fd { "late-first-fd" } else { "late-first" });
+        let faults = Faults {
+            late_once: Some(0),
+            seq_offset: 17,
+            ..Faults::default()
+        };
+        let mut cfg = classical_1khz();
+        if fd {
+            cfg.layout = manipulator::runtime::BusLayout::Fd {
+                data_bitrate_bps: 5e6,
+            };
+        }
+        let (s, _) = rig(SHORT_PLAN, &cfg, faults, &out).run();
+        assert!(s.completed, "{}", s.stop_reason);
+        assert_eq!(s.missed_cycles, 1, "only cycle 0 misses its reading");
+        // One stream when packed, one per axis on classical CAN.
+        assert_eq!(s.counters.offset_resyncs, if fd { 1 } else { 3 });
+        assert!(s.late_readings <= 3, "{}", s.late_readings);
+    }
+}
+
+#[test]
 fn emcy_from_the_stage_stops_safely() {
     let out = out_dir("emcy");
     let faults = Faults {

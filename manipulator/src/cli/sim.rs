@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use can_driver::SocketCanTransport;
+use can_driver::{SocketCanTransport, Transport};
 
 use crate::node::{NodeConfig, PhysicsModel, StageNode, StuckSensor};
 use crate::stage::{PlanarStage, Stage};
@@ -44,9 +44,18 @@ pub struct SimArgs {
     /// Rapier PGS iterations per substep (overrides the config).
     #[arg(long, value_name = "N")]
     pub pgs_iterations: Option<usize>,
+    /// Longest RK4 substep of the uncoupled model, s (overrides the config; default 5e-6,
+    /// 2e-5 is 4× cheaper, for real time under emulation).
+    #[arg(long, value_name = "S", value_parser = super::positive_f64)]
+    pub rk4_substep: Option<f64>,
     /// Go operational at boot, without waiting for NMT start.
     #[arg(long)]
     pub start_operational: bool,
+    /// Answer each SYNC with one CAN FD PACKED_READINGS frame instead of one AXIS_READING
+    /// per axis, the layout `flexstage run` uses by default (overrides the config; the
+    /// interface must be CAN FD capable: `ip link set vcan0 mtu 72`).
+    #[arg(long)]
+    pub packed_readings: bool,
     /// Probability that a reading frame is dropped, 0..=1.
     #[arg(long, value_name = "P", value_parser = super::non_negative_f64)]
     pub drop_rate: Option<f64>,
@@ -117,8 +126,14 @@ pub fn load_config(args: &SimArgs) -> Result<NodeConfig> {
     if let Some(n) = args.pgs_iterations {
         config.physics.pgs_iterations = n;
     }
+    if let Some(s) = args.rk4_substep {
+        config.physics.rk4_substep_s = s;
+    }
     if args.start_operational {
         config.start_operational = true;
+    }
+    if args.packed_readings {
+        config.packed_readings = true;
     }
     if let Some(p) = args.drop_rate {
         config.faults.drop_rate = p;
@@ -157,6 +172,13 @@ pub fn run(args: &SimArgs) -> Result<()> {
     }
     let transport = SocketCanTransport::open(&args.iface)
         .with_context(|| format!("opening CAN interface {}", args.iface))?;
+    if config.packed_readings && !transport.supports_fd() {
+        bail!(
+            "{} is classical CAN; packed readings need CAN FD (`ip link set {} mtu 72`)",
+            args.iface,
+            args.iface
+        );
+    }
     let mut node = StageNode::for_stage(transport, &stage, config)
         .context("building the virtual stage node")?;
     node.set_exit_on_nmt_stop(args.exit_on_nmt_stop);
@@ -183,10 +205,18 @@ pub fn run(args: &SimArgs) -> Result<()> {
     let started = Instant::now();
     let result = node.run_realtime(&stop);
     let stats = node.stats();
+    let volts = |v: Vec<f64>| {
+        v.iter()
+            .map(|x| format!("{x:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     println!(
-        "flexstage sim: ran {:.3} s, final state {}",
+        "flexstage sim: ran {:.3} s, final state {}, outputs [{}] V (rest [{}] V)",
         started.elapsed().as_secs_f64(),
-        node.state().name()
+        node.state().name(),
+        volts(node.output_voltages_v()),
+        volts(node.rest_voltages_v())
     );
     println!("{stats}");
     result.context("running the virtual stage node")?;

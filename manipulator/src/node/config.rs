@@ -27,6 +27,7 @@
 //! solver_substeps = 32             # rapier solver substeps (8 with pgs 4: 5× cheaper, 5 nm loop gap)
 //! pgs_iterations = 8               # rapier PGS iterations per substep
 //! damping_ratio = 0.02             # flexure damping ratio where the URDF gives none
+//! rk4_substep_s = 5e-6             # uncoupled model's longest RK4 substep, s (2e-5: 4× cheaper)
 //! # transduction_n_per_v = 20.0    # PEA T_em; default effort/(k·stroke) from the URDF
 //!
 //! [physics.hysteresis]
@@ -103,6 +104,11 @@ pub struct PhysicsConfig {
     pub pgs_iterations: usize,
     /// Damping ratio of flexures without URDF damping. Default 0.02.
     pub damping_ratio: f64,
+    /// Longest RK4 substep of the uncoupled model, s. Default 5e-6 (ω·h = 0.16 for the
+    /// paper's ω_n = 31 623 rad/s). 2e-5 (ω·h = 0.63) costs a quarter and stays within 6 nm of
+    /// the default on a 20 µm step and ramp (`tests/node_physics.rs`): real time under
+    /// emulation.
+    pub rk4_substep_s: f64,
     /// PEA transduction ratio T_em, N/V; default `effort / (k·stroke)` from the URDF.
     pub transduction_n_per_v: Option<f64>,
     /// Hysteresis of every PEA. Default Bouc-Wen with the `models` defaults.
@@ -117,6 +123,7 @@ impl Default for PhysicsConfig {
             solver_substeps: 32,
             pgs_iterations: 8,
             damping_ratio: 0.02,
+            rk4_substep_s: 5e-6,
             transduction_n_per_v: None,
             hysteresis: NodeHysteresis::default(),
         }
@@ -305,6 +312,7 @@ impl NodeConfig {
         let p = &self.physics;
         check_range("physics.mechanism_dt_s", p.mechanism_dt_s, 1e-7, 1e-2)?;
         check_range("physics.damping_ratio", p.damping_ratio, 0.0, 10.0)?;
+        check_range("physics.rk4_substep_s", p.rk4_substep_s, 1e-8, 5e-5)?;
         for (field, n) in [
             ("physics.solver_substeps", p.solver_substeps),
             ("physics.pgs_iterations", p.pgs_iterations),
@@ -371,6 +379,7 @@ mechanism_dt_s = 1e-4
 solver_substeps = 32
 pgs_iterations = 8
 damping_ratio = 0.02
+rk4_substep_s = 5e-6
 transduction_n_per_v = 20.0
 
 [physics.hysteresis]

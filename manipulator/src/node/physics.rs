@@ -10,7 +10,8 @@
 //!
 //! Each axis on its own, eq. (8): `m ẍ + b ẋ + k x + v_h = v_in` with v_h the Bouc-Wen state
 //! `h`, `ḣ = a ẋ − β |ẋ| h − γ ẋ |h|` ([`BoucWen`]). State `(x, ẋ, h)`, classical RK4 with
-//! substeps of at most [`UncoupledStage::MAX_SUBSTEP_S`]. Static solution for a constant
+//! substeps of at most [`UncoupledStage::MAX_SUBSTEP_S`] (or
+//! [`UncoupledStage::with_max_substep`]). Static solution for a constant
 //! `v_in`: `x = (v_in − h)/k`.
 //!
 //! # Coupled ([`CoupledStage`]): the PEA as a force source on its slider
@@ -165,11 +166,21 @@ pub struct UncoupledStage {
     /// Per axis: (x extension m, ẋ m/s, h V).
     state: Vec<[f64; 3]>,
     time_s: f64,
+    max_substep_s: f64,
 }
 
 impl UncoupledStage {
-    /// Longest RK4 substep, s: ω·h = 0.16 for the paper's ω_n = 31 623 rad/s.
+    /// Longest RK4 substep by default, s: ω·h = 0.16 for the paper's ω_n = 31 623 rad/s.
     pub const MAX_SUBSTEP_S: f64 = 5e-6;
+
+    /// The same stage with RK4 substeps of at most `max_substep_s` (a non-positive or
+    /// non-finite value keeps the current one). RK4 is stable to ω·h ≈ 2.8.
+    pub fn with_max_substep(mut self, max_substep_s: f64) -> Self {
+        if max_substep_s.is_finite() && max_substep_s > 0.0 {
+            self.max_substep_s = max_substep_s;
+        }
+        self
+    }
 
     /// Axes at rest at home (x = x₀, ẋ = 0, h = 0).
     pub fn new(axes: &[PeaAxis], hysteresis: NodeHysteresis) -> Self {
@@ -181,6 +192,7 @@ impl UncoupledStage {
                 .map(|a| [a.rest_extension_m, 0.0, 0.0])
                 .collect(),
             time_s: 0.0,
+            max_substep_s: Self::MAX_SUBSTEP_S,
         }
     }
 
@@ -199,7 +211,7 @@ impl StagePhysics for UncoupledStage {
         if dt_s.is_nan() || dt_s <= 0.0 {
             return;
         }
-        let n = (dt_s / Self::MAX_SUBSTEP_S).ceil().max(1.0) as usize;
+        let n = (dt_s / self.max_substep_s).ceil().max(1.0) as usize;
         let bw = self.hysteresis;
         for (i, (axis, y)) in self.axes.iter().zip(self.state.iter_mut()).enumerate() {
             let v = voltages_v.get(i).copied().unwrap_or(0.0);

@@ -64,7 +64,10 @@ pub fn physics_for_stage(
     config: &PhysicsConfig,
 ) -> Result<Box<dyn StagePhysics>, NodeError> {
     Ok(match config.model {
-        PhysicsModel::Uncoupled => Box::new(UncoupledStage::for_stage(stage, config.hysteresis)),
+        PhysicsModel::Uncoupled => Box::new(
+            UncoupledStage::for_stage(stage, config.hysteresis)
+                .with_max_substep(config.rk4_substep_s),
+        ),
         PhysicsModel::Coupled => Box::new(CoupledStage::new(
             stage,
             &CoupledConfig {
@@ -594,6 +597,11 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     /// Amplifier output voltage of each axis now, V.
     pub fn output_voltages_v(&self) -> Vec<f64> {
         self.axes.iter().map(|a| a.output_v).collect()
+    }
+
+    /// Rest (safe-stop target) voltage of each axis, V.
+    pub fn rest_voltages_v(&self) -> Vec<f64> {
+        self.axes.iter().map(|a| a.rest_v).collect()
     }
 
     /// Time the physics has been advanced to, on the transport's clock.

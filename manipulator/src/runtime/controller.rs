@@ -8,7 +8,10 @@
 //!   each stream in the run fixes the offset between its `seq` and `k mod 256` (0 for a node
 //!   that counts from the run's first SYNC; the virtual node counts the SYNCs it answered, so
 //!   a second run against the same node has another offset); a reading of cycle k is one
-//!   whose `seq − offset = k mod 256`. The reading's position is the axis's joint position q
+//!   whose `seq − offset = k mod 256`. A first reading that arrived late (after the next
+//!   SYNC) fixes a wrong offset; the first on-time reading after it then maps to a cycle
+//!   not yet started, which no reading can answer, and fixes the offset again
+//!   ([`Counters::offset_resyncs`]). The reading's position is the axis's joint position q
 //!   (m from the stage's home), the coordinate of the planner's axis references.
 //! * The controller answers with one command per axis, `seq = k mod 256` (AXIS_COMMAND, or
 //!   one PACKED_COMMANDS). The node applies it at SYNC k+1 (one sample of transport delay,
@@ -244,6 +247,9 @@ pub struct Counters {
     pub ignored_frames: u64,
     /// Sequence gaps on the reading streams.
     pub sequence_gaps: u64,
+    /// Times a reading stream's seq offset was fixed again because a reading mapped to a
+    /// cycle not yet started (the first reading had arrived late).
+    pub offset_resyncs: u64,
     /// Bus error events reported by the transport.
     pub bus_errors: u64,
     /// Frames sent.
@@ -361,6 +367,8 @@ pub struct Controller<T: Transport> {
     approach_cycles: u64,
     /// The approach, fixed by the readings of cycle 0.
     approach: Option<Approach>,
+    /// When the last frame was written (the transport's clock).
+    last_sent_at: Duration,
 }
 
 impl<T: Transport> std::fmt::Debug for Controller<T> {
@@ -459,6 +467,7 @@ impl<T: Transport> Controller<T> {
             pending_stop: None,
             approach_cycles,
             approach: None,
+            last_sent_at: now,
         })
     }
 
@@ -601,6 +610,7 @@ impl<T: Transport> Controller<T> {
         let frame = msg.encode()?;
         self.transport.send(&frame)?;
         let at = self.transport.now();
+        self.last_sent_at = at;
         self.counters.frames_sent += 1;
         // The record is best effort here; write errors surface at the next flush.
         let _ = self.candump.log(at, &frame);
@@ -758,13 +768,27 @@ impl<T: Transport> Controller<T> {
     }
 
     /// The cycle (mod 256) a reading of stream `slot` belongs to; `None` outside a cycle.
+    ///
+    /// A reading cannot answer a SYNC that has not been sent: one that maps up to
+    /// `max_consecutive_missed + 1` cycles *ahead* of the current cycle shows that the offset
+    /// was fixed by a late first reading (which answered an earlier SYNC than the one it
+    /// arrived after). The offset is then fixed again on this reading, which belongs to the
+    /// current cycle; otherwise every later on-time reading would count as late.
     fn cycle_of(&mut self, slot: usize, seq: u8) -> Option<u8> {
         if !self.in_cycle {
             return None;
         }
         let now = self.cycle as u8;
         let offset = *self.seq_offset[slot].get_or_insert(seq.wrapping_sub(now));
-        Some(seq.wrapping_sub(offset))
+        let rel = seq.wrapping_sub(offset);
+        let ahead = rel.wrapping_sub(now) as i8;
+        let window = self.prep.config.max_consecutive_missed.saturating_add(1);
+        if ahead > 0 && u32::from(ahead.unsigned_abs()) <= window {
+            self.seq_offset[slot] = Some(seq.wrapping_sub(now));
+            self.counters.offset_resyncs += 1;
+            return Some(now);
+        }
+        Some(rel)
     }
 
     fn accept_reading(
@@ -1039,14 +1063,19 @@ impl<T: Transport> Controller<T> {
         self.readings.iter().all(Option::is_some)
     }
 
-    /// Ends cycle k: handles what was received, steps each axis's law with its reading and
-    /// the reference `lead` samples ahead (or holds the last command for a missed reading),
-    /// checks the limits, sends the commands and records the cycle. A no-op when not running.
+    /// Ends cycle k: handles what was received (unless every reading is in already: the
+    /// real-time loop received them, and what came after them waits for the next cycle's
+    /// start, off the path from reading to command), steps each axis's law with its reading
+    /// and the reference `lead` samples ahead (or holds the last command for a missed
+    /// reading), checks the limits, sends the commands and records the cycle. A no-op when
+    /// not running.
     pub fn finish_cycle(&mut self) -> Result<(), RuntimeError> {
         if self.state != RunState::Running || !self.in_cycle {
             return Ok(());
         }
-        self.poll_rx()?;
+        if !self.readings_complete() {
+            self.poll_rx()?;
+        }
         if let Some(reason) = self.pending_stop.take() {
             self.safe_stop(reason);
             return Ok(());
@@ -1137,7 +1166,8 @@ impl<T: Transport> Controller<T> {
             });
             return Ok(());
         }
-        let latency = (!missed_any).then(|| self.transport.now().saturating_sub(last_rx));
+        // Ends when the last command frame was written (before its logging).
+        let latency = (!missed_any).then(|| self.last_sent_at.saturating_sub(last_rx));
         if let Some(l) = latency {
             self.stats.latency.add(l);
         }

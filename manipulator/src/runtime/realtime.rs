@@ -5,7 +5,11 @@
 //! with `recv_timeout` for the readings until they are all in or the cycle deadline
 //! t₀ + k·T + `deadline_fraction`·T has passed, then [`Controller::finish_cycle`]
 //! (commands). A cycle that starts more than one period after its boundary is counted as an
-//! overrun.
+//! overrun, and the schedule is re-phased to its actual start: the boundaries that passed
+//! during the stall are not made up by a burst of back-to-back SYNCs (whose reading deadlines
+//! would all have passed, so that one stall longer than `max_consecutive_missed` periods
+//! would stop the run as sensor silence). The trajectory clock counts cycles, so the plan
+//! takes that much longer.
 
 use std::time::Duration;
 
@@ -32,7 +36,8 @@ impl Default for RealtimeConfig {
 /// What the real-time loop measured about its own pacing.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PacingReport {
-    /// Cycles that started more than one period after their boundary.
+    /// Cycles that started more than one period after their boundary (each re-phases the
+    /// schedule).
     pub overruns: u64,
     /// Largest delay of a cycle start after its boundary, s.
     pub max_start_delay_s: f64,
@@ -48,19 +53,19 @@ pub fn run_realtime<T: Transport>(
     ctl.startup_blocking()?;
     let period = Duration::from_secs_f64(ctl.prepared().config.period_s());
     let deadline_after = period.mul_f64(pacing.deadline_fraction.clamp(0.05, 0.98));
-    let t0 = ctl.transport().now() + period;
+    let mut boundary = ctl.transport().now() + period;
     let mut report = PacingReport::default();
     while ctl.is_running() {
-        let k = u32::try_from(ctl.cycle()).unwrap_or(u32::MAX);
-        let boundary = t0 + period * k;
         let now = ctl.transport().now();
         if now < boundary {
             std::thread::sleep(boundary - now);
         }
-        let delay = ctl.transport().now().saturating_sub(boundary);
+        let start = ctl.transport().now();
+        let delay = start.saturating_sub(boundary);
         report.max_start_delay_s = report.max_start_delay_s.max(delay.as_secs_f64());
         if delay > period {
             report.overruns += 1;
+            boundary = start;
         }
         ctl.begin_cycle()?;
         let deadline = boundary + deadline_after;
@@ -75,6 +80,7 @@ pub fn run_realtime<T: Transport>(
         }
         ctl.finish_cycle()?;
         on_cycle(ctl.cycle());
+        boundary += period;
     }
     Ok(report)
 }

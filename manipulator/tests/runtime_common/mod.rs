@@ -56,6 +56,8 @@ pub struct Faults {
     pub never_enable: bool,
     /// Readings of cycle k sent only during the next cycle (late).
     pub late_from: Option<u32>,
+    /// The reading of this one cycle sent only during the next cycle.
+    pub late_once: Option<u32>,
     /// Reading seq = (k + this) mod 256 (a node that answered SYNCs before this run).
     pub seq_offset: u8,
 }
@@ -252,7 +254,8 @@ impl TestStage {
         if self.faults.silent_from.is_some_and(|c| k >= c) {
             return;
         }
-        let late = self.faults.late_from.is_some_and(|c| k >= c);
+        let late =
+            self.faults.late_from.is_some_and(|c| k >= c) || self.faults.late_once == Some(k);
         let offset = if k >= self.faults.offset_from {
             self.faults.offset_m
         } else {
