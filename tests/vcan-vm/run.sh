@@ -14,7 +14,7 @@ REPO_ROOT=$(cd -- "$SCRIPT_DIR/../.." && pwd -P)
 
 CACHE=${FLEXSTAGE_VM_CACHE:-$REPO_ROOT/.cache/vcan-vm}
 MANIFEST=${FLEXSTAGE_VM_MANIFEST:-$SCRIPT_DIR/manifest}
-TIMEOUT=${FLEXSTAGE_VM_TIMEOUT:-300}
+TIMEOUT=${FLEXSTAGE_VM_TIMEOUT:-600}
 TEST_TIMEOUT=${FLEXSTAGE_VM_TEST_TIMEOUT:-240}
 MEM_MB=${FLEXSTAGE_VM_MEM:-2048}
 SMP=${FLEXSTAGE_VM_SMP:-2}
@@ -306,6 +306,8 @@ for applet in sys.stdin.read().split():
         printf '%s\t%s\n' "${TEST_NAMES[$i]}" "${TEST_CMDS[$i]}" >>"$ROOT/etc/flexstage-vm/tests"
     done
     echo "$TEST_TIMEOUT" >"$ROOT/etc/flexstage-vm/test-timeout"
+    # data entries sit at their host paths; tests find them through FLEXSTAGE_VM_REPO
+    echo "$REPO_ROOT" >"$ROOT/etc/flexstage-vm/repo-root"
     echo 'root:x:0:0:root:/root:/bin/sh' >"$ROOT/etc/passwd"
     echo 'root:x:0:' >"$ROOT/etc/group"
     printf '127.0.0.1 localhost\n::1 localhost\n' >"$ROOT/etc/hosts"

@@ -1,0 +1,402 @@
+#!/bin/sh
+# The closed loop over a real vcan with `flexstage sim` and `flexstage run` as two processes
+# (POSIX sh; busybox sh in the test VM). See tests/vcan-vm/README.md.
+#
+#   closed-loop.sh loop               a short plan within its error bounds, no missed cycles
+#   closed-loop.sh silent-sensor      the sim falls silent: the run stops safely, says why, in time
+#   closed-loop.sh silent-controller  the run is killed: the sim's watchdog ramps to rest, EMCY
+#   closed-loop.sh latency            controller latency against a raw socket doing the same cycle
+#   closed-loop.sh sweep              highest loop rate sustained without missed cycles (a table)
+#
+# Needs flexstage, raw-cycle-bench and candump on PATH and a vcan (default vcan1, switched to
+# MTU 72 for the packed CAN FD layout when it is not). Exit 0 pass, 1 fail.
+set -u
+
+HERE=$(cd "$(dirname "$0")" && pwd)
+IFACE=${FLEXSTAGE_CL_IFACE:-vcan1}
+OUT=${FLEXSTAGE_CL_OUT:-/tmp/closed-loop}
+# Loop rate of the closed-loop and fault runs, Hz, and the law's jerk density (the runtime's
+# default 20 V²/s³ needs 1.75 kHz; 1e-4 is stable from 125 Hz to 16 kHz). 125 Hz: under
+# emulation (TCG inside a VM, on a shared host) a process stalls for milliseconds now and
+# then; at 250 Hz one or two of 126 cycles, at 500 Hz up to nine of 226, missed their reading.
+RATE=${FLEXSTAGE_CL_RATE:-125}
+JERK=${FLEXSTAGE_CL_JERK_PSD:-0.0001}
+# Rate of the latency comparison (it needs samples, not a clean run), Hz.
+LAT_RATE=${FLEXSTAGE_CL_LATENCY_RATE:-500}
+# The sim's physics: per-axis PEAs, RK4 substeps of 20 µs (a quarter of the default's cost,
+# within 6 nm of it): the default 5 µs takes ~0.7 s per simulated second under emulation, and
+# coupled rapier does not keep real time there at all.
+PHYSICS=${FLEXSTAGE_CL_PHYSICS:-uncoupled}
+SIM_ARGS=${FLEXSTAGE_CL_SIM_ARGS:---rk4-substep 2e-5}
+MOVE=$HERE/move_1s.toml
+# Bounds of the closed-loop check, m: absolute, and against the same plan, rate, law and
+# physics run in one process in simulated time (`flexstage demo`): at most 1.25 times its
+# error plus 20 nm (moving) or 10 nm (at rest). At 125 Hz the law alone gives 250 nm and 14 nm.
+MAX_MOVING_M=${FLEXSTAGE_CL_MAX_MOVING_M:-1e-6}
+MAX_REST_M=${FLEXSTAGE_CL_MAX_REST_M:-100e-9}
+# Attempts of the closed-loop check: a run with a missed cycle (the VM stalled for
+# milliseconds) is repeated; one must have none.
+ATTEMPTS=${FLEXSTAGE_CL_ATTEMPTS:-3}
+# The controller's tolerance of consecutive missed readings (its default).
+MAX_MISSED=5
+SWEEP_RATES=${FLEXSTAGE_CL_SWEEP_RATES:-125 250 500 1000 2000 4000 8000}
+# Attempts a rate of the sweep gets (a host stall can spoil one run at any rate).
+SWEEP_ATTEMPTS=${FLEXSTAGE_CL_SWEEP_ATTEMPTS:-2}
+
+SIM="" DUMP="" RUN=""
+say() { echo "closed-loop: $*"; }
+fail() {
+    echo "closed-loop: FAIL: $*"
+    exit 1
+}
+cleanup() {
+    for p in $RUN $SIM $DUMP; do kill -INT "$p" 2>/dev/null; done
+    wait 2>/dev/null
+}
+trap cleanup EXIT
+
+# json FILE KEY: the first value of "KEY" in FILE (numbers and booleans).
+json() { grep -o "\"$2\": *[^,}]*" "$1" | head -n 1 | sed 's/^[^:]*: *//; s/"//g'; }
+# field LINE KEY: the value of KEY=value in LINE.
+field() { echo "$1" | tr ' ' '\n' | sed -n "s/^$2=//p" | head -n 1; }
+# counters SUMMARY: shows the run's counters (for a failure).
+counters() { sed -n '/"counters"/,/}/p' "$1" | tr -d ' \n'; echo; }
+# missed_at DIR: the cycles whose readings were missed, from DIR/trace.csv.
+missed_at() {
+    awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "act_1_missed") c = i; next }
+        c && $c != 0 { printf "%s%s", sep, $1; sep = " " } END { print "" }' "$1/trace.csv"
+}
+# le A B: whether number A <= number B.
+le() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a + 0 <= b + 0) }'; }
+# fmt SCALE X: X times SCALE, one decimal.
+fmt() { awk -v s="$1" -v x="$2" 'BEGIN { printf "%.1f", s * x }'; }
+
+fd_iface() {
+    [ -e "/sys/class/net/$IFACE" ] || fail "no $IFACE (ip link add dev $IFACE type vcan)"
+    if [ "$(cat "/sys/class/net/$IFACE/mtu")" != 72 ]; then
+        ip link set dev "$IFACE" down
+        ip link set dev "$IFACE" mtu 72 || echo 72 >"/sys/class/net/$IFACE/mtu"
+        ip link set dev "$IFACE" up
+    fi
+    [ "$(cat "/sys/class/net/$IFACE/mtu")" = 72 ] || fail "$IFACE: cannot set MTU 72 (CAN FD)"
+    mkdir -p "$OUT"
+    warm_up
+}
+
+# warm_up: in the test VM only, once per boot. QEMU's TCG translates guest code the first time
+# it runs, keyed by virtual address: the first cycles of a fresh process stall for 5-30 ms,
+# past the stage's command watchdog. With address-space randomisation off, every flexstage
+# process maps its code at the same addresses and reuses the translations of the ones
+# before; one throwaway run translates the cycle code once.
+warm_up() {
+    [ -n "${FLEXSTAGE_VM_REPO:-}" ] || return 0
+    [ ! -e "$OUT/.warm" ] || return 0
+    echo 0 >/proc/sys/kernel/randomize_va_space
+    say "warm-up (test VM only): ASLR off, one throwaway run"
+    start_sim warm-up
+    flexstage run --iface "$IFACE" --out "$OUT/warm-up" "$MOVE" --rate "$RATE" --jerk-psd "$JERK" \
+        >"$OUT/warm-up.run" 2>&1
+    say "  warm-up run: $(grep -m 1 '^run of' "$OUT/warm-up.run")"
+    kill -INT "$SIM" 2>/dev/null
+    wait "$SIM"
+    SIM=""
+    : >"$OUT/.warm"
+}
+
+# start_sim NAME ARGS...: flexstage sim in the background (output in $OUT/NAME.sim), once it is up.
+start_sim() {
+    name=$1
+    shift
+    : >"$OUT/$name.sim"
+    # shellcheck disable=SC2086 # SIM_ARGS is a list of options
+    flexstage sim --iface "$IFACE" --physics "$PHYSICS" $SIM_ARGS --packed-readings "$@" >"$OUT/$name.sim" 2>&1 &
+    SIM=$!
+    i=0
+    while ! grep -q 'Ctrl-C stops' "$OUT/$name.sim"; do
+        kill -0 "$SIM" 2>/dev/null || { cat "$OUT/$name.sim"; fail "flexstage sim exited at start"; }
+        i=$((i + 1))
+        [ "$i" -lt 300 ] || fail "flexstage sim did not come up within 30 s"
+        sleep 0.1
+    done
+}
+
+# stop_sim NAME: Ctrl-C to the sim, which prints its counters; shows them.
+stop_sim() {
+    kill -INT "$SIM" 2>/dev/null
+    wait "$SIM"
+    sim_rc=$?
+    SIM=""
+    sed 's/^/  sim| /' "$OUT/$1.sim"
+    [ "$sim_rc" -eq 0 ] || fail "flexstage sim exited with $sim_rc"
+}
+
+# start_dump NAME / stop_dump: candump -L capture (kernel timestamps) into $OUT/NAME.cap.
+start_dump() {
+    candump -L "$IFACE" >"$OUT/$1.cap" 2>/dev/null &
+    DUMP=$!
+    sleep 0.3
+}
+stop_dump() {
+    kill -INT "$DUMP" 2>/dev/null
+    wait "$DUMP"
+    DUMP=""
+}
+
+# run_ctl NAME ARGS...: flexstage run into $OUT/NAME (output in $OUT/NAME.run, shown); its status.
+run_ctl() {
+    name=$1
+    shift
+    rm -rf "${OUT:?}/$name"
+    flexstage run --iface "$IFACE" --out "$OUT/$name" "$@" >"$OUT/$name.run" 2>&1
+    run_rc=$?
+    sed 's/^/  run| /' "$OUT/$name.run"
+    return "$run_rc"
+}
+
+# overruns NAME: the pacing overruns flexstage run printed.
+overruns() {
+    o=$(sed -n 's/^pacing: \([0-9]*\) cycles started.*/\1/p' "$OUT/$1.run")
+    echo "${o:-0}"
+}
+
+cmd_loop() {
+    fd_iface
+    say "reference: the same plan, rate, law and physics in one process, simulated time (flexstage demo)"
+    flexstage demo --plan "$MOVE" --rate "$RATE" --jerk-psd "$JERK" --physics "$PHYSICS" \
+        --out "$OUT/demo" >"$OUT/demo.out" 2>&1 || { cat "$OUT/demo.out"; fail "flexstage demo failed"; }
+    d=$OUT/demo/summary.json
+    ref_moving=$(json "$d" tool_moving_max_abs_error_m)
+    ref_rest=$(json "$d" tool_rest_max_abs_error_m)
+    bound_moving=$(awk -v a="$ref_moving" -v m="$MAX_MOVING_M" 'BEGIN { b = 1.25 * a + 20e-9; print (b < m ? b : m) }')
+    bound_rest=$(awk -v a="$ref_rest" -v m="$MAX_REST_M" 'BEGIN { b = 1.25 * a + 10e-9; print (b < m ? b : m) }')
+    say "  in one process: tool error max moving $(fmt 1e9 "$ref_moving") nm, at rest $(fmt 1e9 "$ref_rest") nm; bounds $(fmt 1e9 "$bound_moving") nm and $(fmt 1e9 "$bound_rest") nm"
+    say "closed loop: $(basename "$MOVE") at $RATE Hz, $PHYSICS physics, two processes on $IFACE"
+    n=1
+    while :; do
+        start_sim "loop$n"
+        run_ctl "loop$n" "$MOVE" --rate "$RATE" --jerk-psd "$JERK"
+        rc=$?
+        stop_sim "loop$n"
+        s=$OUT/loop$n/summary.json
+        [ -f "$s" ] || fail "no $s"
+        missed=$(json "$s" missed_cycles)
+        over=$(overruns "loop$n")
+        moving=$(json "$s" tool_moving_max_abs_error_m)
+        rest=$(json "$s" tool_rest_max_abs_error_m)
+        say "attempt $n: $(json "$s" stop_reason); tool error max: moving $(fmt 1e9 "$moving") nm (bound $(fmt 1e9 "$bound_moving")), at rest $(fmt 1e9 "$rest") nm (bound $(fmt 1e9 "$bound_rest")); missed cycles $missed, pacing overruns $over; latency p50 $(fmt 1e6 "$(json "$s" latency_p50_s)") us, p99 $(fmt 1e6 "$(json "$s" latency_p99_s)") us"
+        if [ "$missed" = 0 ]; then
+            break
+        fi
+        counters "$s"
+        say "missed at cycles: $(missed_at "$OUT/loop$n")"
+        [ "$n" -lt "$ATTEMPTS" ] || fail "$ATTEMPTS attempts, none without missed cycles"
+        say "attempt $n missed cycles: again"
+        n=$((n + 1))
+    done
+    [ "$rc" -eq 0 ] || fail "flexstage run exited with $rc"
+    [ "$(json "$s" completed)" = true ] || fail "the run did not complete: $(json "$s" stop_reason)"
+    le "$moving" "$bound_moving" || fail "moving tool error $moving m > $bound_moving m"
+    le "$rest" "$bound_rest" || fail "tool error at rest $rest m > $bound_rest m"
+    say "PASS"
+}
+
+cmd_silent_sensor() {
+    fd_iface
+    n=60
+    say "sensor silence: the sim sends nothing from SYNC $n on; the run must stop within $((MAX_MISSED + 1)) cycles"
+    start_sim silent --silent-after "$n"
+    run_ctl silent "$MOVE" --rate "$RATE" --jerk-psd "$JERK" --max-missed "$MAX_MISSED"
+    rc=$?
+    stop_sim silent
+    [ "$rc" -ne 0 ] || fail "flexstage run exited 0 although the sensors fell silent"
+    grep -q 'run stopped safely: sensor silence' "$OUT/silent.run" || fail "the run's error does not name sensor silence"
+    s=$OUT/silent/summary.json
+    [ -f "$s" ] || fail "no $s (the record must be written on a stop too)"
+    grep -q '"stop_reason": "sensor silence' "$s" || fail "summary stop_reason: $(json "$s" stop_reason)"
+    cycles=$(json "$s" cycles)
+    say "run exit $rc; stopped after $cycles SYNCs: readings of SYNCs 0..$((n - 1)), silence from SYNC $n"
+    if [ "$cycles" -le "$n" ] || [ "$cycles" -gt $((n + MAX_MISSED + 1)) ]; then
+        fail "stopped after $cycles cycles, expected $((n + 1))..$((n + MAX_MISSED + 1))"
+    fi
+    grep -Eq 'suppressed' "$OUT/silent.sim" || fail "the sim printed no counters"
+    say "PASS"
+}
+
+cmd_silent_controller() {
+    fd_iface
+    say "controller silence: flexstage run is killed (SIGKILL) mid-plan; the sim's watchdog must trip"
+    start_dump killed
+    start_sim killed
+    flexstage run --iface "$IFACE" --out "$OUT/killed" "$MOVE" --rate "$RATE" --jerk-psd "$JERK" >"$OUT/killed.run" 2>&1 &
+    RUN=$!
+    i=0
+    until grep -q " 301##" "$OUT/killed.cap"; do
+        kill -0 "$RUN" 2>/dev/null || { cat "$OUT/killed.run"; fail "flexstage run ended before any command"; }
+        i=$((i + 1))
+        [ "$i" -lt 600 ] || fail "no command frame within 60 s"
+        sleep 0.1
+    done
+    sleep 0.3
+    kill -KILL "$RUN"
+    wait "$RUN"
+    RUN=""
+    sleep 1
+    stop_sim killed
+    stop_dump
+    o=$OUT/killed.sim
+    trips=$(sed -n 's/.*watchdog trips \([0-9]*\).*/\1/p' "$o")
+    emcy=$(sed -n 's#^heartbeats / EMCY / acks [0-9]* / \([0-9]*\) /.*#\1#p' "$o")
+    [ "${trips:-0}" -ge 1 ] || fail "the sim's watchdog did not trip (watchdog trips ${trips:-?})"
+    [ "${emcy:-0}" -ge 1 ] || fail "the sim sent no EMCY"
+    grep -q 'final state fault' "$o" || fail "the sim did not end in state fault"
+    # outputs [a, b, c] V (rest [x, y, z] V): every output at its rest voltage
+    sed -n 's/.*outputs \[\([^]]*\)\] V (rest \[\([^]]*\)\] V).*/\1 \2/p' "$o" | tr -d ',' |
+        awk '{ n = NF / 2; if (n < 1) exit 1; for (i = 1; i <= n; i++) { d = $i - $(i + n); if (d < 0) d = -d; if (d > 0.01) exit 1 } }' ||
+        fail "outputs not at rest: $(grep 'outputs' "$o")"
+    c=$OUT/killed.cap
+    grep -q ' 081#01FF' "$c" || fail "no EMCY COMMAND_WATCHDOG (081#01FF...) in the capture"
+    say "capture: last command and the EMCY: $(grep ' 301##' "$c" | tail -n 1 | cut -d' ' -f1) $(grep ' 081#01FF' "$c" | head -n 1)"
+    gap=$(awk '/ 301##/ { gsub(/[()]/, "", $1); last = $1 } / 081#01FF/ && !e { gsub(/[()]/, "", $1); e = $1 } END { if (last && e) printf "%.1f", (e - last) * 1e3 }' "$c")
+    say "watchdog tripped $gap ms after the last command (watchdog 10 periods = $(fmt 1e4 "$(awk -v r="$RATE" 'BEGIN { print 1 / r }')") ms); outputs ramped to rest"
+    [ -n "$gap" ] || fail "EMCY before any command?"
+    say "PASS"
+}
+
+# raw_round N CYCLES: the raw socket cycle against the running sim, captured into $OUT/rawN.cap.
+raw_round() {
+    start_dump "raw$1"
+    raw-cycle-bench respond --iface "$IFACE" --rate "$LAT_RATE" --cycles "$2" >"$OUT/raw$1.out" 2>&1
+    raw_rc=$?
+    stop_dump
+    sed 's/^/  raw| /' "$OUT/raw$1.out"
+    [ "$raw_rc" -eq 0 ] || fail "raw-cycle-bench respond exited with $raw_rc"
+}
+
+cmd_latency() {
+    fd_iface
+    cycles=$(awk -v r="$LAT_RATE" 'BEGIN { printf "%d", r * 1.1 + 1 }')
+    half=$((cycles / 2))
+    say "latency at $LAT_RATE Hz against one sim: raw socket cycle ($half cycles), flexstage run ($(basename "$MOVE"), $cycles cycles), raw again ($half)"
+    start_sim latency --start-operational
+    raw_round 1 "$half"
+    start_dump ctl
+    run_ctl latency "$MOVE" --rate "$LAT_RATE" --jerk-psd "$JERK"
+    rc=$?
+    stop_dump
+    raw_round 2 "$half"
+    stop_sim latency
+    s=$OUT/latency/summary.json
+    [ -f "$s" ] || fail "flexstage run exited with $rc and wrote no summary"
+    # a run stopped early by the host's stalls still measured its cycles
+    [ "$rc" -eq 0 ] || say "flexstage run exited with $rc ($(json "$s" stop_reason)); measuring its $(json "$s" cycles) cycles"
+    wr=$(raw-cycle-bench wire "$OUT/raw1.cap" "$OUT/raw2.cap" 2>&1) || fail "raw captures: $wr"
+    wc=$(raw-cycle-bench wire "$OUT/ctl.cap" 2>&1) || fail "controller capture: $wc"
+    echo "  raw captures:       $wr"
+    echo "  controller capture: $wc"
+    raw1=$(grep '^raw-self ' "$OUT/raw1.out")
+    raw2=$(grep '^raw-self ' "$OUT/raw2.out")
+    c50=$(fmt 1e6 "$(json "$s" latency_p50_s)")
+    c99=$(fmt 1e6 "$(json "$s" latency_p99_s)")
+    # the raw self-timed figures: the mean of the two rounds, before and after
+    r50=$(awk -v a="$(field "$raw1" p50_us)" -v b="$(field "$raw2" p50_us)" 'BEGIN { printf "%.1f", (a + b) / 2 }')
+    r99=$(awk -v a="$(field "$raw1" p99_us)" -v b="$(field "$raw2" p99_us)" 'BEGIN { printf "%.1f", (a + b) / 2 }')
+    # a broken measurement: fewer than a tenth of the cycles (or 20) measured in a run
+    min=$((half / 10))
+    [ "$min" -ge 20 ] || min=20
+    for n in "$(field "$wr" pairs)" "$(field "$wc" pairs)" "$(field "$raw1" n)" "$(field "$raw2" n)"; do
+        [ "${n:-0}" -ge "$min" ] || fail "only ${n:-0} cycles measured in one of the runs"
+    done
+    for v in "$c50" "$r50" "$(field "$wr" p50_us)" "$(field "$wc" p50_us)"; do
+        awk -v v="$v" 'BEGIN { exit !(v + 0 > 0) }' || fail "a latency of $v us: the measurement is broken"
+    done
+    awk -v c50="$c50" -v c99="$c99" -v r50="$r50" -v r99="$r99" \
+        -v wc50="$(field "$wc" p50_us)" -v wc99="$(field "$wc" p99_us)" \
+        -v wr50="$(field "$wr" p50_us)" -v wr99="$(field "$wr" p99_us)" -v rate="$LAT_RATE" 'BEGIN {
+        printf "latency at %d Hz, one sim, one boot (emulated: compare ratios)           p50 us    p99 us\n", rate
+        printf "  reading frame -> command frame, on the bus (candump kernel timestamps)\n"
+        printf "    flexstage run                                              %8.1f  %8.1f\n", wc50, wc99
+        printf "    raw socket cycle (both rounds)                             %8.1f  %8.1f\n", wr50, wr99
+        printf "    ratio                                                      %7.2fx  %7.2fx\n", wc50 / wr50, wc99 / wr99
+        printf "  read returned -> command written (self-timed, monotonic clock)\n"
+        printf "    flexstage run (summary.json latency_p50_s, _p99_s)         %8.1f  %8.1f\n", c50, c99
+        printf "    raw socket cycle (mean of both rounds)                     %8.1f  %8.1f\n", r50, r99
+        printf "    ratio                                                      %7.2fx  %7.2fx\n", c50 / r50, c99 / r99
+        printf "goal <= 1.3x (p50, on the bus): %s\n", (wc50 / wr50 <= 1.3 ? "met" : "NOT met")
+    }'
+    say "PASS (the ratio is reported, not enforced)"
+}
+
+# sweep_step RATE NAME: one run of the sweep at RATE, a fresh sim; sets result, missed, late,
+# over and s (the summary), appends a table row.
+sweep_step() {
+    start_sim "$2"
+    run_ctl "$2" "$MOVE" --rate "$1" --jerk-psd "$JERK" --bitrate 1e9 --fd-data-bitrate 1e9
+    rc=$?
+    stop_sim "$2"
+    s=$OUT/$2/summary.json
+    if grep -q 'refused before motion' "$OUT/$2.run" || [ ! -f "$s" ]; then
+        cat "$table"
+        fail "the $1 Hz step was refused or wrote no summary: the sweep itself is broken"
+    fi
+    missed=$(json "$s" missed_cycles)
+    late=$(json "$s" late_readings)
+    over=$(overruns "$2")
+    result=ok
+    if [ "$rc" -ne 0 ]; then
+        result=stopped
+    elif [ "$missed" != 0 ] || [ "$over" != 0 ]; then
+        result=missed
+    fi
+    worst=$(sed -n 's/^pacing: .*(worst \([0-9.]*\) µs).*/\1/p' "$OUT/$2.run")
+    printf '%8s %3s  %-8s %7s %7s %6s %9s %9s %9s %9s %9s\n' "$1" "$3" "$result" "$(json "$s" cycles)" \
+        "$missed" "$late" "$over" "${worst:--}" "$(fmt 1e6 "$(json "$s" latency_p50_s)")" \
+        "$(fmt 1e6 "$(json "$s" latency_p99_s)")" "$(fmt 1e9 "$(json "$s" tool_moving_max_abs_error_m)")" >>"$table"
+}
+
+cmd_sweep() {
+    fd_iface
+    say "rate sweep: $(basename "$MOVE"), --jerk-psd $JERK, --bitrate 1e9 --fd-data-bitrate 1e9 (vcan has no bit rate), $PHYSICS physics; up to $SWEEP_ATTEMPTS attempts a rate"
+    table=$OUT/sweep.table
+    printf '%8s %3s  %-8s %7s %7s %6s %9s %9s %9s %9s %9s\n' rate try result cycles missed late overruns \
+        "worst us" "p50 us" "p99 us" "move nm" >"$table"
+    best=""
+    why=""
+    for r in $SWEEP_RATES; do
+        a=1
+        while :; do
+            sweep_step "$r" "sweep-$r-$a" "$a"
+            if [ "$result" = ok ] || [ "$a" -ge "$SWEEP_ATTEMPTS" ]; then
+                break
+            fi
+            a=$((a + 1))
+        done
+        if [ "$result" != ok ]; then
+            why="at $r Hz (period $(fmt 1e6 "$(awk -v r="$r" 'BEGIN { print 1 / r }')") us, readings due by 0.8 of it): $(json "$s" stop_reason); missed $missed, late $late, overruns $over"
+            break
+        fi
+        best=$r
+    done
+    echo "late: readings after 0.8 of the period (the node's answer or the wake-up was late); overruns: cycles"
+    echo "started over a period late (worst: the latest start, us); p50/p99: the controller's latency"
+    cat "$table"
+    if [ -z "$why" ]; then
+        say "every rate sustained, up to $best Hz (the list's highest)"
+    elif [ -n "$best" ]; then
+        say "highest rate sustained without missed cycles or overruns: $best Hz; first failure $why"
+    else
+        say "no rate of the list sustained without missed cycles or overruns; first failure $why"
+    fi
+    say "PASS (the sweep reports; it fails only when a step is refused or writes no record)"
+}
+
+case ${1:-} in
+loop) cmd_loop ;;
+silent-sensor) cmd_silent_sensor ;;
+silent-controller) cmd_silent_controller ;;
+latency) cmd_latency ;;
+sweep) cmd_sweep ;;
+*)
+    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep" >&2
+    exit 2
+    ;;
+esac
