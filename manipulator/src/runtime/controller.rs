@@ -369,6 +369,9 @@ pub struct Controller<T: Transport> {
     approach: Option<Approach>,
     /// When the last frame was written (the transport's clock).
     last_sent_at: Duration,
+    /// The current cycle's references (now, lead), computed after its SYNC went out so the
+    /// path from the readings to the commands does not include the kinematics.
+    cycle_refs: Option<([Reference; 3], [Reference; 3])>,
 }
 
 impl<T: Transport> std::fmt::Debug for Controller<T> {
@@ -468,6 +471,7 @@ impl<T: Transport> Controller<T> {
             approach_cycles,
             approach: None,
             last_sent_at: now,
+            cycle_refs: None,
         })
     }
 
@@ -1055,6 +1059,9 @@ impl<T: Transport> Controller<T> {
             });
         }
         self.counters.cycles += 1;
+        // Cycle 0's references wait for its readings (the approach starts from them).
+        let k = self.cycle;
+        self.cycle_refs = (k > 0).then(|| (self.references(k), self.references(k + self.lead)));
         Ok(())
     }
 
@@ -1093,8 +1100,10 @@ impl<T: Transport> Controller<T> {
         let mut missed_any = false;
         let mut last_rx = Duration::ZERO;
         let mut stop = None;
-        let refs_now = self.references(k);
-        let refs_lead = self.references(k + self.lead);
+        let (refs_now, refs_lead) = match self.cycle_refs.take() {
+            Some(r) => r,
+            None => (self.references(k), self.references(k + self.lead)),
+        };
         for (i, rec) in axes.iter_mut().enumerate() {
             let r_now = refs_now[i];
             rec.reference_m = r_now.x;
