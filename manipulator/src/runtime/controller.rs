@@ -54,7 +54,8 @@ use can_driver::protocol::{
     Heartbeat, Nmt, NmtCommand, NodeState, PackedCommands, Parameter, Sync,
 };
 use can_driver::{
-    AxisIndex, AxisMask, MAX_AXES, Message, NodeId, Received, RxEvent, SequenceTracker, Transport,
+    AxisIndex, AxisMask, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, SequenceTracker,
+    Transport,
 };
 
 use crate::kinematics::{AxisVector, ToolVector};
@@ -372,7 +373,14 @@ pub struct Controller<T: Transport> {
     /// The current cycle's references (now, lead), computed after its SYNC went out so the
     /// path from the readings to the commands does not include the kinematics.
     cycle_refs: Option<([Reference; 3], [Reference; 3])>,
+    /// Frames received inside a cycle, logged to `candump.log` only once the cycle's first
+    /// frame goes out (they are all older than it, so the log stays in time order), to keep
+    /// the formatting off the path from the readings to the commands.
+    deferred_rx: Vec<(Duration, Frame)>,
 }
+
+/// Most received frames a cycle defers logging for; more are logged at once.
+const DEFERRED_RX_MAX: usize = 32;
 
 impl<T: Transport> std::fmt::Debug for Controller<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -472,6 +480,7 @@ impl<T: Transport> Controller<T> {
             approach: None,
             last_sent_at: now,
             cycle_refs: None,
+            deferred_rx: Vec::with_capacity(DEFERRED_RX_MAX),
         })
     }
 
@@ -617,8 +626,16 @@ impl<T: Transport> Controller<T> {
         self.last_sent_at = at;
         self.counters.frames_sent += 1;
         // The record is best effort here; write errors surface at the next flush.
+        self.log_deferred();
         let _ = self.candump.log(at, &frame);
         Ok(())
+    }
+
+    /// Logs the frames received since the last frame went out.
+    fn log_deferred(&mut self) {
+        for (at, frame) in self.deferred_rx.drain(..) {
+            let _ = self.candump.log(at, &frame);
+        }
     }
 
     fn send_heartbeat_if_due(&mut self) -> Result<(), can_driver::Error> {
@@ -665,7 +682,12 @@ impl<T: Transport> Controller<T> {
                 return;
             }
         };
-        let _ = self.candump.log(rx.timestamp, &frame);
+        if self.in_cycle && self.deferred_rx.len() < DEFERRED_RX_MAX {
+            self.deferred_rx.push((rx.timestamp, frame));
+        } else {
+            self.log_deferred();
+            let _ = self.candump.log(rx.timestamp, &frame);
+        }
         let msg = match Message::decode(&frame) {
             Ok(m) => m,
             Err(_) => {
@@ -1289,6 +1311,7 @@ impl<T: Transport> Controller<T> {
 
     /// Flushes the streamed files and hands them (with the transport) to the summary step.
     pub(crate) fn close_streams(&mut self) -> Result<(), RuntimeError> {
+        self.log_deferred();
         self.trace.flush()?;
         self.candump.flush()?;
         Ok(())
