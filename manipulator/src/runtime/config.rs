@@ -36,7 +36,7 @@ pub enum BusLayout {
 ///   default Bouc-Wen PEA of the virtual stage). Without it the stability check accepts
 ///   settings that the virtual stage shows to diverge (e.g. 1.6 kHz with the paper's box).
 /// - **Target w_n = 300 Hz.** The residual of the sliding variable reaches the error through
-///   1/(1 − β₁ + β₀), which falls from 4.6 at 200 Hz to 2.5 at 300 Hz (ζ = 1, 2 kHz).
+///   1/(1 − β₁ + β₀), which falls from 4.6 at 200 Hz to 2.7 at 300 Hz (ζ = 1, 2 kHz).
 ///
 /// δv_h = 20 V and k_s/m̂ are Table I's.
 #[derive(Debug, Clone, Copy, PartialEq)]
