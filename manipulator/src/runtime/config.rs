@@ -34,7 +34,7 @@ pub enum BusLayout {
 /// - **Hysteresis slope 0.9 k̂** ([`axis_control::Bounds::dvh_slope`]). While an axis moves one
 ///   way, hysteresis adds up to a + (β − γ)·a/(β + γ) of stiffness (4.5e5 V/m = 0.9 k̂ for the
 ///   default Bouc-Wen PEA of the virtual stage). Without it the stability check accepts
-///   settings that the virtual stage shows to diverge (e.g. 1.6 kHz with the paper's box).
+///   settings that the virtual stage shows to diverge (e.g. 1.5 kHz with the paper's box).
 /// - **Target w_n = 300 Hz.** The residual of the sliding variable reaches the error through
 ///   1/(1 − β₁ + β₀), which falls from 4.6 at 200 Hz to 2.7 at 300 Hz (ζ = 1, 2 kHz).
 ///
