@@ -35,7 +35,7 @@ use std::time::{Duration, Instant};
 
 use can_driver::protocol::PackedCommands;
 use can_driver::transport::socket::{CANFD_MTU, interface_exists, interface_mtu};
-use can_driver::{MAX_AXES, Message, NodeId};
+use can_driver::{MAX_AXES, Message, MessageKind, NodeId};
 use nix::poll::{PollFd, PollFlags, ppoll};
 use nix::sys::time::TimeSpec;
 use socketcan::id::FdFlags;
@@ -48,11 +48,12 @@ const USAGE: &str = "usage: raw-cycle-bench respond --iface IFACE [--node 1] [--
                      [--cycles 1000] [--warmup 0]\n       raw-cycle-bench wire [--node 1] CAPTURE.log...";
 
 /// Ids of the cycle's frames (see can-driver's protocol table).
-const SYNC_ID: u32 = 0x080;
-const AXIS_READING: u32 = 0x180;
-const AXIS_COMMAND: u32 = 0x200;
-const PACKED_READINGS: u32 = 0x280;
-const PACKED_COMMANDS: u32 = 0x300;
+// The protocol's COB-ID bases, from the driver's table (the responder itself does not decode).
+const SYNC_ID: u32 = MessageKind::Sync.base() as u32;
+const AXIS_READING: u32 = MessageKind::AxisReading.base() as u32;
+const AXIS_COMMAND: u32 = MessageKind::AxisCommand.base() as u32;
+const PACKED_READINGS: u32 = MessageKind::PackedReadings.base() as u32;
+const PACKED_COMMANDS: u32 = MessageKind::PackedCommands.base() as u32;
 
 struct Args {
     mode: String,
