@@ -105,11 +105,30 @@ mod tests {
     }
 
     #[test]
-    fn the_largest_offset_respects_both_limits() {
-        // 20 ms: velocity 1 mm/s allows 10.67 µm, acceleration 1000 m/s² allows 69 mm.
-        let d = Approach::largest_offset_m(0.02, 1e-3, 1000.0);
-        assert!((d - 1e-3 * 0.02 / 1.875).abs() < 1e-15);
-        let d = Approach::largest_offset_m(0.02, 1.0, 0.1);
-        assert!((d - 0.1 * 4e-4 / (10.0 / 3f64.sqrt())).abs() < 1e-15);
+    fn the_largest_offset_reaches_the_binding_limit_and_exceeds_neither() {
+        // Sampled peaks of an approach over the largest offset, per pair of limits: the
+        // binding one is reached (to the sampling), the other is not exceeded.
+        let t_a = 0.02;
+        let n = 20_000;
+        for (v_max, a_max, velocity_binds) in [(1e-3, 1000.0, true), (1.0, 0.1, false)] {
+            let d = Approach::largest_offset_m(t_a, v_max, a_max);
+            let a = Approach::new([d, 0.0, 0.0], [0.0; 3], n, t_a / n as f64);
+            let (mut v, mut acc) = (0.0f64, 0.0f64);
+            for k in 0..=n {
+                let r = a.reference(0, k);
+                v = v.max(r.v.abs());
+                acc = acc.max(r.a.abs());
+            }
+            assert!(
+                v <= v_max * (1.0 + 1e-9) && acc <= a_max * (1.0 + 1e-9),
+                "{v} {acc}"
+            );
+            let (peak, limit) = if velocity_binds {
+                (v, v_max)
+            } else {
+                (acc, a_max)
+            };
+            assert!((peak - limit).abs() < 1e-4 * limit, "{peak} vs {limit}");
+        }
     }
 }
