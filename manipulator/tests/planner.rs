@@ -5,7 +5,7 @@
 use manipulator::kinematics::{PlanarKinematics, ToolVector};
 use manipulator::planner::{
     LimitKind, Plan, PlanError, PlanSampler, PlannedMotion, ToolSample, check_motion,
-    check_samples, map_and_check, plan_motion, sample_tool,
+    check_samples, plan_motion, sample_tool,
 };
 use manipulator::stage::PlanarStage;
 
@@ -102,8 +102,6 @@ fn streamed_and_stored_checks_give_the_same_axis_references() {
         .expect("feasible");
         assert_eq!(k, m.axes.q.len());
         assert_eq!(stats, m.stats);
-        let (axes, stats) = map_and_check(&stage, &kin, &m.tool, 5_000.0).expect("feasible");
-        assert_eq!((axes, stats), (m.axes.clone(), m.stats.clone()));
     }
 }
 
@@ -183,8 +181,13 @@ fn plan_scaled_beyond_the_workspace_is_refused_with_the_limit_named() {
         Err(PlanError::Infeasible(inf)) => {
             assert_eq!(inf.limit, LimitKind::Stroke, "{inf}");
             assert_eq!(inf.axis, "act_1");
-            assert!(inf.value.abs() > 50e-6 && inf.value.abs() < 51e-6, "{inf}");
-            assert!(inf.time_s > 0.0 && inf.time_s < 0.03, "{inf}");
+            // act_1 slides along −x: on a pure x translation its position is −x, so the peak
+            // is the scaled target's 75 µm, at the end of the first quintic (30 ms) …
+            assert!((inf.value - 75e-6).abs() < 1e-12, "{inf}");
+            assert!((inf.peak_time_s - 0.03).abs() < 1e-9, "{inf}");
+            // … and the 50 µm stroke is first crossed where the quintic 75·s(τ) µm reaches 50:
+            // s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ = 2/3 at τ = 0.59087 (solved by bisection), t = 17.726 ms.
+            assert!((inf.time_s - 0.017_726).abs() < 1e-6, "{inf}");
             let msg = inf.to_string();
             assert!(msg.contains("stroke") && msg.contains("act_1") && msg.contains("t = "));
         }

@@ -2,10 +2,11 @@
 //! streamed samples ([`check_samples`], [`check_motion`]) or stored ones ([`map_and_check`],
 //! [`plan_motion`]).
 
+use super::extrema::check_continuous;
 use super::sampler::{PlanSampler, ToolSample};
 use super::{
-    AxisTrajectory, Infeasibility, LimitKind, Plan, PlanError, PlanStats, PlannedMotion,
-    ToolTrajectory,
+    AxisTrajectory, Infeasibility, LimitKind, MIN_PERIODS_PER_MOVE, Plan, PlanError, PlanStats,
+    PlannedMotion, ToolTrajectory,
 };
 use crate::kinematics::{AxisState, KinematicsError, PlanarKinematics};
 use crate::stage::{PlanarLeg, PlanarStage};
@@ -22,7 +23,22 @@ pub struct CheckedPlan {
     pub stats: PlanStats,
 }
 
-fn kin_err(e: KinematicsError, time_s: f64, axes: &[&str; 3]) -> Infeasibility {
+fn kin_err(e: KinematicsError, s: &ToolSample, axes: &[&str; 3]) -> Box<Infeasibility> {
+    let pose = [s.pose.x, s.pose.y, s.pose.z];
+    let at = |limit, axis, value, allowed, unit| {
+        Box::new(Infeasibility {
+            limit,
+            axis,
+            time_s: s.t,
+            peak_time_s: s.t,
+            segment: 0,
+            segment_kind: "",
+            value,
+            allowed,
+            unit,
+            pose,
+        })
+    };
     match e {
         KinematicsError::OutOfLimit {
             joint,
@@ -31,40 +47,76 @@ fn kin_err(e: KinematicsError, time_s: f64, axes: &[&str; 3]) -> Infeasibility {
             max,
         } => {
             let hinge = !axes.contains(&joint.as_str());
-            Infeasibility {
-                limit: if hinge {
-                    LimitKind::Workspace
-                } else {
-                    LimitKind::Stroke
-                },
-                axis: joint,
-                time_s,
-                value: position,
-                allowed: (min, max),
-                unit: if hinge { "rad" } else { "m" },
-            }
+            let (limit, unit) = if hinge {
+                (LimitKind::Workspace, "rad")
+            } else {
+                (LimitKind::Stroke, "m")
+            };
+            at(limit, joint, position, (min, max), unit)
         }
-        KinematicsError::Unreachable {
-            joint,
-            discriminant,
-            ..
-        } => Infeasibility {
-            limit: LimitKind::Workspace,
-            axis: joint,
-            time_s,
-            value: discriminant,
-            allowed: (0.0, f64::INFINITY),
-            unit: "m² (IK discriminant)",
-        },
-        other => Infeasibility {
-            limit: LimitKind::Workspace,
-            axis: other.to_string(),
-            time_s,
-            value: f64::NAN,
-            allowed: (f64::NAN, f64::NAN),
-            unit: "",
-        },
+        KinematicsError::Unreachable { joint, .. } => {
+            at(LimitKind::Reach, joint, f64::NAN, (f64::NAN, f64::NAN), "")
+        }
+        other => at(
+            LimitKind::Workspace,
+            other.to_string(),
+            f64::NAN,
+            (f64::NAN, f64::NAN),
+            "",
+        ),
     }
+}
+
+/// The sample rate's own conditions on a plan: every segment lasts at least one sample period,
+/// and every move (a timed piece that moves the tool) at least [`MIN_PERIODS_PER_MOVE`]
+/// periods. The first segment that fails is refused with its index, duration and the limit.
+pub fn check_rate(sampler: &PlanSampler) -> Result<(), PlanError> {
+    let period = 1.0 / sampler.rate_hz();
+    let rate_hz = sampler.rate_hz();
+    let pieces = sampler.pieces();
+    let mut i = 0;
+    while i < pieces.len() {
+        let (segment, kind) = (pieces[i].segment, pieces[i].kind);
+        let end = pieces[i..]
+            .iter()
+            .position(|p| p.segment != segment)
+            .map_or(pieces.len(), |n| i + n);
+        let whole: f64 = pieces[i..end].iter().map(|p| p.law.duration_s()).sum();
+        // A relative slack of 1e-9 keeps exact multiples of the period (0.4 ms at 10 kHz) in.
+        if whole < period * (1.0 - 1e-9) {
+            return Err(PlanError::TooShort {
+                segment,
+                kind,
+                what: "the segment",
+                duration_s: whole,
+                min_duration_s: period,
+                rate_hz,
+                reason: "one sample period",
+            });
+        }
+        let min_move = MIN_PERIODS_PER_MOVE * period;
+        if let Some(p) = pieces[i..end]
+            .iter()
+            .find(|p| p.moves() && p.law.duration_s() < min_move * (1.0 - 1e-9))
+        {
+            return Err(PlanError::TooShort {
+                segment,
+                kind,
+                what: if end - i > 1 {
+                    "a move of it"
+                } else {
+                    "its move"
+                },
+                duration_s: p.law.duration_s(),
+                min_duration_s: min_move,
+                rate_hz,
+                reason: "4 sample periods: a shorter move is stepped over by the samples and \
+                         cannot be tracked at this rate",
+            });
+        }
+        i = end;
+    }
+    Ok(())
 }
 
 /// The per-sample checks and the running figures of the samples checked so far.
@@ -102,16 +154,16 @@ impl<'a> Checker<'a> {
     }
 
     /// Maps sample `k` through the IK, checks it and folds it into the figures.
-    fn check(&mut self, k: usize, s: &ToolSample) -> Result<AxisState, Infeasibility> {
+    fn check(&mut self, k: usize, s: &ToolSample) -> Result<AxisState, Box<Infeasibility>> {
         let names = self.kin.axis_names();
-        let kin_err = |e| kin_err(e, s.t, &names);
+        let kin_err = |e| kin_err(e, s, &names);
         self.kin.check_workspace(&s.pose).map_err(kin_err)?;
         let state = self
             .kin
             .inverse_full(&s.pose, &s.vel, &s.acc)
             .map_err(kin_err)?;
         for (i, leg) in self.stage.legs.iter().enumerate() {
-            self.check_axis(i, leg, names[i], s.t, &state)?;
+            self.check_axis(i, leg, names[i], s, &state)?;
         }
         if k.is_multiple_of(CONDITIONING_EVERY) || k + 1 == self.stats.samples {
             let c = self.kin.conditioning(&s.pose).map_err(kin_err)?;
@@ -121,24 +173,30 @@ impl<'a> Checker<'a> {
         Ok(state)
     }
 
-    /// Velocity, acceleration and voltage of axis `i` at `time_s`, then its figures.
+    /// Velocity, acceleration and voltage of axis `i` at sample `s`, then its figures.
     fn check_axis(
         &mut self,
         i: usize,
         leg: &PlanarLeg,
         name: &str,
-        time_s: f64,
+        s: &ToolSample,
         state: &AxisState,
-    ) -> Result<(), Infeasibility> {
+    ) -> Result<(), Box<Infeasibility>> {
         let (q, qd, qdd) = (state.q[i], state.qd[i], state.qdd[i]);
         // The violation of a limit on this axis: the value, the allowed range, their unit.
-        let violation = |limit, value, allowed, unit| Infeasibility {
-            limit,
-            axis: name.to_string(),
-            time_s,
-            value,
-            allowed,
-            unit,
+        let violation = |limit, value, allowed, unit| {
+            Box::new(Infeasibility {
+                limit,
+                axis: name.to_string(),
+                time_s: s.t,
+                peak_time_s: s.t,
+                segment: 0,
+                segment_kind: "",
+                value,
+                allowed,
+                unit,
+                pose: [s.pose.x, s.pose.y, s.pose.z],
+            })
         };
         let vmax = leg.velocity_limit_m_per_s;
         if qd.abs() > vmax {
@@ -171,14 +229,19 @@ impl<'a> Checker<'a> {
     }
 }
 
-/// Checks every sample of `sampler` once, in order, storing none; `visit` sees each checked
-/// sample with its axis references. Returns the plan's figures, or the first violation.
+/// Checks a plan at its sampler's rate: every limit in continuous time ([`check_continuous`],
+/// so a limit refuses a plan at every rate alike), the rate's conditions ([`check_rate`]), then
+/// every sample once, in order, storing none;
+/// `visit` sees each checked sample with its axis references. Returns the plan's figures (the
+/// extrema are the continuous ones), or the first refusal.
 pub fn check_samples(
     sampler: &PlanSampler,
     stage: &PlanarStage,
     kin: &PlanarKinematics,
     mut visit: impl FnMut(&ToolSample, &AxisState),
-) -> Result<PlanStats, Infeasibility> {
+) -> Result<PlanStats, PlanError> {
+    let extrema = check_continuous(sampler, stage, kin).map_err(PlanError::Infeasible)?;
+    check_rate(sampler)?;
     let mut checker = Checker::new(
         stage,
         kin,
@@ -187,10 +250,15 @@ pub fn check_samples(
         sampler.rate_hz(),
     );
     for (k, s) in sampler.iter().enumerate() {
-        let state = checker.check(k, &s)?;
+        let state = checker.check(k, &s).map_err(PlanError::Infeasible)?;
         visit(&s, &state);
     }
-    Ok(checker.stats)
+    let mut stats = checker.stats;
+    stats.max_axis_velocity_m_per_s = extrema.max_axis_velocity_m_per_s;
+    stats.max_axis_acceleration_m_per_s2 = extrema.max_axis_acceleration_m_per_s2;
+    stats.stroke_usage_max = extrema.stroke_usage_max;
+    stats.voltage_range_v = extrema.voltage_range_v;
+    Ok(stats)
 }
 
 /// Checks a plan at `rate_hz` without storing its samples: memory is O(segments).
@@ -203,32 +271,8 @@ pub fn check_motion(
     rate_hz: f64,
 ) -> Result<CheckedPlan, PlanError> {
     let sampler = PlanSampler::new(plan, rate_hz)?;
-    let stats = check_samples(&sampler, stage, kin, |_, _| {}).map_err(PlanError::Infeasible)?;
+    let stats = check_samples(&sampler, stage, kin, |_, _| {})?;
     Ok(CheckedPlan { sampler, stats })
-}
-
-/// Maps a stored tool trajectory to axis references and checks every sample (see the module
-/// docs of [`super`]).
-pub fn map_and_check(
-    stage: &PlanarStage,
-    kin: &PlanarKinematics,
-    tool: &ToolTrajectory,
-    rate_hz: f64,
-) -> Result<(AxisTrajectory, PlanStats), Infeasibility> {
-    let n = tool.t.len();
-    let duration_s = tool.t.last().copied().unwrap_or(0.0);
-    let mut checker = Checker::new(stage, kin, n, duration_s, rate_hz);
-    let mut axes = AxisTrajectory::with_capacity(kin, n);
-    for k in 0..n {
-        let s = ToolSample {
-            t: tool.t[k],
-            pose: tool.pose[k],
-            vel: tool.vel[k],
-            acc: tool.acc[k],
-        };
-        axes.push(s.t, &checker.check(k, &s)?);
-    }
-    Ok((axes, checker.stats))
 }
 
 /// Plans a motion: samples the plan at `rate_hz`, maps it through the analytic IK and checks
@@ -247,8 +291,7 @@ pub fn plan_motion(
     let stats = check_samples(&sampler, stage, kin, |s, a| {
         tool.push(s);
         axes.push(s.t, a);
-    })
-    .map_err(PlanError::Infeasible)?;
+    })?;
     Ok(PlannedMotion { tool, axes, stats })
 }
 

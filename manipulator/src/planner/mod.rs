@@ -23,9 +23,14 @@
 //! [`crate::kinematics`], and checked, in this order, against: the workspace (reachable, hinge
 //! rotation limits), each axis's stroke, velocity, acceleration and estimated voltage
 //! (`k·(x₀ + q) + b·q̇ + m·q̈`, eq. (8) of the seed paper without hysteresis). The first violation
-//! is reported as an [`Infeasibility`] naming the limit, the axis (or hinge), the time and the
-//! value. Limits are checked at the samples; between samples the paths are smooth, and the
-//! excursion is O(1/rate²).
+//! is reported as an [`Infeasibility`] naming the limit, the axis (or hinge), the segment, the
+//! time and the value.
+//!
+//! The limits are checked in **continuous time**, independently of the loop rate
+//! ([`check_continuous`]: each piece's extrema, found on a fine grid of its own and refined),
+//! and again at every sample. The rate adds its own conditions ([`check_rate`]): no segment
+//! shorter than one sample period, and no move shorter than [`MIN_PERIODS_PER_MOVE`] periods.
+//! A plan without motion is refused.
 //!
 //! # Memory
 //!
@@ -35,13 +40,13 @@
 //! tool and axis samples (about 150 bytes each), for the outputs of `flexstage plan`.
 
 mod check;
+mod extrema;
 mod plan;
 mod sampler;
 mod timing;
 
-pub use check::{
-    CheckedPlan, check_motion, check_samples, map_and_check, plan_motion, sample_tool,
-};
+pub use check::{CheckedPlan, check_motion, check_rate, check_samples, plan_motion, sample_tool};
+pub use extrema::{Extrema, check_continuous};
 
 pub use plan::{
     Arc, Circle, Dwell, Line, Plan, Point, PoseTarget, Quintic, Raster, Segment, SegmentLimits,
@@ -67,6 +72,9 @@ pub enum LimitKind {
     Acceleration,
     /// The estimated drive voltage leaves the amplifier range.
     Voltage,
+    /// No leg can reach the tool pose: its link cannot span the distance (K2 has no real
+    /// root).
+    Reach,
 }
 
 impl std::fmt::Display for LimitKind {
@@ -77,40 +85,108 @@ impl std::fmt::Display for LimitKind {
             LimitKind::Velocity => "velocity",
             LimitKind::Acceleration => "acceleration",
             LimitKind::Voltage => "voltage",
+            LimitKind::Reach => "reach",
         })
     }
 }
 
-/// A violated limit: which, on which axis, when, and by how much.
+/// A violated limit: which, on which axis, in which segment, when, and by how much.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Infeasibility {
     /// The limit.
     pub limit: LimitKind,
     /// Axis (actuator joint) or, for hinge limits, hinge joint name.
     pub axis: String,
-    /// Plan time of the first violation, s.
+    /// Plan time at which the limit is first exceeded, s.
     pub time_s: f64,
-    /// The offending value (in `unit`).
+    /// Plan time of the worst excess (where `value` is taken), s.
+    pub peak_time_s: f64,
+    /// The plan segment (1-based index in the file; 0 when not known).
+    pub segment: usize,
+    /// The segment's type.
+    pub segment_kind: &'static str,
+    /// The worst offending value (in `unit`; NaN for [`LimitKind::Reach`]).
     pub value: f64,
     /// Allowed range (in `unit`).
     pub allowed: (f64, f64),
-    /// Unit of `value` and `allowed`.
+    /// Unit of `value` and `allowed` (SI).
     pub unit: &'static str,
+    /// The tool pose at `time_s` (m, m, rad).
+    pub pose: [f64; 3],
+}
+
+/// `value` in an SI `unit` scaled for a reader: the number (4 significant digits) and the
+/// unit it is now in (µm for m, mm/s for m/s, mrad for rad, ms for s; others unchanged).
+pub fn scaled(value: f64, unit: &str) -> (String, String) {
+    let (scale, shown) = match unit {
+        "m" => (1e6, "µm"),
+        "m/s" => (1e3, "mm/s"),
+        "rad" => (1e3, "mrad"),
+        "s" => (1e3, "ms"),
+        other => (1.0, other),
+    };
+    let v = value * scale;
+    let number = if !v.is_finite() || v.abs() >= 1e7 || (v != 0.0 && v.abs() < 1e-3) {
+        format!("{v:.3e}")
+    } else {
+        let digits = if v == 0.0 {
+            0
+        } else {
+            (3 - v.abs().log10().floor() as i32).clamp(0, 6) as usize
+        };
+        format!("{v:.digits$}")
+    };
+    (number, shown.to_string())
+}
+
+/// `value` in an SI `unit`, scaled for a reader ([`scaled`]), with its unit.
+pub fn engineering(value: f64, unit: &str) -> String {
+    let (n, u) = scaled(value, unit);
+    format!("{n} {u}")
 }
 
 impl std::fmt::Display for Infeasibility {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} limit", self.limit)?;
+        if !self.axis.is_empty() {
+            write!(f, " of `{}`", self.axis)?;
+        }
+        let (word, peak) = if self.peak_time_s != self.time_s {
+            (
+                "from",
+                format!(" at t = {}", engineering(self.peak_time_s, "s")),
+            )
+        } else {
+            ("at", String::new())
+        };
+        write!(f, " exceeded {word} t = {}", engineering(self.time_s, "s"))?;
+        if self.segment > 0 {
+            write!(f, " (segment {}, {})", self.segment, self.segment_kind)?;
+        }
+        let [x, y, th] = self.pose;
+        let pose = format!(
+            "x = {}, y = {}, θz = {}",
+            engineering(x, "m"),
+            engineering(y, "m"),
+            engineering(th, "rad")
+        );
+        if self.limit == LimitKind::Reach {
+            return write!(
+                f,
+                ": the tool pose {pose} is out of reach (the leg's link cannot span the distance)"
+            );
+        }
+        let (lo, hi) = self.allowed;
+        let range = if lo == -hi {
+            format!("±{}", engineering(hi, self.unit))
+        } else {
+            let ((lo, unit), (hi, _)) = (scaled(lo, self.unit), scaled(hi, self.unit));
+            format!("[{lo}, {hi}] {unit}")
+        };
         write!(
             f,
-            "{} limit of `{}` exceeded at t = {:.6} s: {:e} {} outside [{:e}, {:e}] {}",
-            self.limit,
-            self.axis,
-            self.time_s,
-            self.value,
-            self.unit,
-            self.allowed.0,
-            self.allowed.1,
-            self.unit
+            ": {}{peak}, outside {range} (tool pose {pose})",
+            engineering(self.value, self.unit)
         )
     }
 }
@@ -142,7 +218,50 @@ pub enum PlanError {
     },
     /// The plan cannot be executed: a limit is violated.
     #[error("plan infeasible: {0}")]
-    Infeasible(Infeasibility),
+    Infeasible(Box<Infeasibility>),
+    /// The plan has no segments, or none that moves the tool.
+    #[error("plan has no motion: {reason}")]
+    NoMotion {
+        /// What the plan holds instead.
+        reason: String,
+    },
+    /// A segment is too short for the sample rate.
+    #[error(
+        "segment {segment} ({kind}): {what} lasts {} but must last at least {} at {rate_hz} Hz \
+         ({reason})",
+        engineering(*duration_s, "s"),
+        engineering(*min_duration_s, "s")
+    )]
+    TooShort {
+        /// 1-based index in the file.
+        segment: usize,
+        /// Segment type.
+        kind: &'static str,
+        /// "the segment" or "a move" (one timed piece of it).
+        what: &'static str,
+        /// Its duration, s.
+        duration_s: f64,
+        /// The shortest allowed at this rate, s.
+        min_duration_s: f64,
+        /// The sample rate, Hz.
+        rate_hz: f64,
+        /// Why that is the limit.
+        reason: &'static str,
+    },
+    /// The plan is longer than the sampler can hold at this rate.
+    #[error(
+        "plan lasts {duration_s:.6e} s: at {rate_hz} Hz that is {samples:.3e} samples, more than \
+         the {MAX_SAMPLES:.0e} allowed (at most {:.0} s at this rate); shorten its segments",
+        MAX_SAMPLES as f64 / rate_hz
+    )]
+    TooLong {
+        /// The plan's duration, s.
+        duration_s: f64,
+        /// Samples it would take.
+        samples: f64,
+        /// The sample rate, Hz.
+        rate_hz: f64,
+    },
 }
 
 /// A tool trajectory sampled at a fixed rate.
@@ -248,3 +367,9 @@ pub struct PlannedMotion {
 
 /// Largest number of samples a plan may produce (about 28 h at 10 kHz).
 pub const MAX_SAMPLES: usize = 1_000_000_000;
+
+/// A move (a timed piece that moves the tool) must span at least this many sample periods:
+/// with fewer, the sampled reference steps over the move's velocity and acceleration peaks (a
+/// quintic's acceleration has two lobes; four periods put at least one sample inside each), and
+/// a loop closed at that rate cannot follow it.
+pub const MIN_PERIODS_PER_MOVE: f64 = 4.0;

@@ -220,6 +220,21 @@ pub struct Dwell {
     pub duration_s: f64,
 }
 
+impl Segment {
+    /// The segment's type, as written in the file (`type = "…"`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Segment::Quintic(_) => "quintic",
+            Segment::Line(_) => "line",
+            Segment::Arc(_) => "arc",
+            Segment::Circle(_) => "circle",
+            Segment::Raster(_) => "raster",
+            Segment::Spiral(_) => "spiral",
+            Segment::Dwell(_) => "dwell",
+        }
+    }
+}
+
 impl Plan {
     /// Parses a plan from TOML text.
     pub fn from_toml_str(text: &str) -> Result<Self, super::PlanError> {
@@ -230,7 +245,12 @@ impl Plan {
     pub fn from_file(path: &std::path::Path) -> Result<Self, super::PlanError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| super::PlanError::Parse(format!("cannot read {}: {e}", path.display())))?;
-        Self::from_toml_str(&text)
+        Self::from_toml_str(&text).map_err(|e| match e {
+            super::PlanError::Parse(m) => {
+                super::PlanError::Parse(format!("{}: {m}", path.display()))
+            }
+            other => other,
+        })
     }
 
     /// The same plan with every geometric quantity (positions, radii, lengths, rotations) scaled by

@@ -56,7 +56,13 @@ fn compile(plan: &Plan) -> Result<(Vec<Piece>, f64), PlanError> {
         for (geometry, law) in new {
             let duration = law.duration_s();
             let (end, _, _) = geometry.eval(geometry.length());
-            pieces.push(Piece { t0, geometry, law });
+            pieces.push(Piece {
+                t0,
+                geometry,
+                law,
+                segment: i + 1,
+                kind: seg.kind(),
+            });
             t0 += duration;
             pose = end;
         }
@@ -74,14 +80,29 @@ impl PlanSampler {
             });
         }
         let (pieces, duration) = compile(plan)?;
-        // The last sample is the first at or after the end, so the plan ends at its end pose.
-        let len = (duration * rate_hz - 1e-9).ceil().max(0.0) as usize + 1;
-        if len > MAX_SAMPLES {
-            return Err(PlanError::InvalidRate {
-                rate_hz,
-                reason: format!("{len} samples exceeds the maximum {MAX_SAMPLES}"),
+        if plan.segments.is_empty() {
+            return Err(PlanError::NoMotion {
+                reason: "it has no `[[segment]]`".into(),
             });
         }
+        if !pieces.iter().any(Piece::moves) {
+            return Err(PlanError::NoMotion {
+                reason: format!(
+                    "its {} segment(s) only hold the pose (dwells or moves of zero length)",
+                    plan.segments.len()
+                ),
+            });
+        }
+        // The last sample is the first at or after the end, so the plan ends at its end pose.
+        let samples = (duration * rate_hz - 1e-9).ceil().max(0.0) + 1.0;
+        if samples > MAX_SAMPLES as f64 || samples.is_nan() {
+            return Err(PlanError::TooLong {
+                duration_s: duration,
+                samples,
+                rate_hz,
+            });
+        }
+        let len = samples as usize;
         Ok(Self {
             pieces,
             start: start_pose(plan),
@@ -121,6 +142,11 @@ impl PlanSampler {
         let t = self.time_s(k);
         let piece = self.pieces.partition_point(|p| p.t0 <= t).saturating_sub(1);
         self.eval(piece, t)
+    }
+
+    /// The plan's timed pieces, in time order.
+    pub(super) fn pieces(&self) -> &[Piece] {
+        &self.pieces
     }
 
     /// Every sample in order, with a forward cursor over the pieces (O(1) per sample).

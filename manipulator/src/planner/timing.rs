@@ -173,12 +173,53 @@ impl TimeLaw {
 /// A timed piece of the plan.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct Piece {
+    /// Plan time of the piece's start, s.
     pub t0: f64,
     pub geometry: Geometry,
     pub law: TimeLaw,
+    /// The plan segment the piece belongs to (1-based index in the file) and its type.
+    pub segment: usize,
+    pub kind: &'static str,
 }
 
 impl Piece {
+    /// The smooth phases of the piece in plan time, s: between them the timing law's
+    /// acceleration steps (a trapezoid's `t_acc` and `T − t_acc`).
+    pub(super) fn phases(&self) -> Vec<(f64, f64)> {
+        let t0 = self.t0;
+        match self.law {
+            TimeLaw::Trapezoid { t_acc, t_total, .. } => {
+                let cruise_end = t_total - t_acc;
+                let mut cuts = vec![0.0, t_acc];
+                if cruise_end > t_acc {
+                    cuts.push(cruise_end);
+                }
+                cuts.push(t_total);
+                cuts.windows(2).map(|w| (t0 + w[0], t0 + w[1])).collect()
+            }
+            _ => vec![(t0, t0 + self.law.duration_s())],
+        }
+    }
+
+    /// Angle swept by a polar path, rad (0 for lines and holds).
+    pub(super) fn swept_rad(&self) -> f64 {
+        match self.geometry {
+            Geometry::Polar { len, .. } => len,
+            _ => 0.0,
+        }
+    }
+
+    /// Whether the piece moves the tool: a hold, or a path of zero length, does not.
+    pub(super) fn moves(&self) -> bool {
+        match self.geometry {
+            Geometry::Hold { .. } => false,
+            Geometry::Line { from, to } => from != to,
+            Geometry::Polar {
+                r0, dr, dth, amp, ..
+            } => r0 != 0.0 || dr != 0.0 || dth != 0.0 || amp != 0.0,
+        }
+    }
+
     /// Tool pose, velocity and acceleration at plan time `t`.
     pub(super) fn eval(&self, t: f64) -> (ToolVector, ToolVector, ToolVector) {
         let (s, sd, sdd) = self.law.eval(t - self.t0);

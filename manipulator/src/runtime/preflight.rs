@@ -251,8 +251,7 @@ pub fn prepare(
     let mut phases = PhaseBuilder::new(samples(config.rest_window_s));
     let stats = check_samples(&sampler, stage, &kinematics, |s, a| {
         phases.push(is_moving(s, a));
-    })
-    .map_err(PlanError::Infeasible)?;
+    })?;
     let phases = phases.finish(samples(config.hold_after_s));
     let motion = CheckedPlan { sampler, stats };
 
