@@ -11,15 +11,15 @@ fn continuous_law_reproduces_the_papers_claims() {
     let m = &o.summary;
     // "the position tracking error was confined within 1 µm during motion ... over 50 µm"
     assert!(
-        m.moving_max_abs_error_m < 1e-6,
+        m.moving_max_abs_error_m.unwrap() < 1e-6,
         "moving max {}",
-        m.moving_max_abs_error_m
+        m.moving_max_abs_error_m.unwrap()
     );
     // "the steady-state error was almost zero": below 2 % of the 1 µm bound.
     assert!(
-        m.rest_max_abs_error_m < 2e-8,
+        m.rest_max_abs_error_m.unwrap() < 2e-8,
         "rest max {}",
-        m.rest_max_abs_error_m
+        m.rest_max_abs_error_m.unwrap()
     );
     // "v_h fluctuated from approximately −10 V to 6 V"
     assert!(
@@ -79,14 +79,14 @@ fn sampled_law_meets_its_goals_at_2_and_5_khz() {
         let o = run(&s, LawKind::Sampled, settings).unwrap();
         let m = &o.summary;
         assert!(
-            m.moving_max_abs_error_m <= moving_goal,
+            m.moving_max_abs_error_m.unwrap() <= moving_goal,
             "{rate} Hz moving max {}",
-            m.moving_max_abs_error_m
+            m.moving_max_abs_error_m.unwrap()
         );
         assert!(
-            m.rest_max_abs_error_m <= 0.5e-9,
+            m.rest_max_abs_error_m.unwrap() <= 0.5e-9,
             "{rate} Hz rest max {}",
-            m.rest_max_abs_error_m
+            m.rest_max_abs_error_m.unwrap()
         );
         assert!(
             m.voltage_within_limits,
@@ -149,14 +149,14 @@ fn sampled_law_predicts_over_a_sensor_delay_too() {
     };
     let m = run(&s, LawKind::Sampled, settings).unwrap().summary;
     assert!(
-        m.moving_max_abs_error_m < 100e-9,
+        m.moving_max_abs_error_m.unwrap() < 100e-9,
         "moving max {}",
-        m.moving_max_abs_error_m
+        m.moving_max_abs_error_m.unwrap()
     );
     assert!(
-        m.rest_max_abs_error_m < 0.5e-9,
+        m.rest_max_abs_error_m.unwrap() < 0.5e-9,
         "rest max {}",
-        m.rest_max_abs_error_m
+        m.rest_max_abs_error_m.unwrap()
     );
     // A law told the wrong sensor delay is refused before anything runs.
     s.sampled.sensor_delay_samples = 0;

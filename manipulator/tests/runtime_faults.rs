@@ -204,11 +204,8 @@ fn a_stage_found_off_the_start_is_approached_and_one_too_far_is_refused() {
     let approach = (c.approach_s * c.rate_hz).round() as u64;
     // 20 approach cycles, the plan's 141 samples (0.14 s at 1 kHz), the 100-cycle hold.
     assert_eq!(s.planned_cycles, approach + 141 + 100);
-    assert!(
-        s.tool_moving_max_abs_error_m < 1e-6,
-        "{}",
-        s.tool_moving_max_abs_error_m
-    );
+    let moving = s.tool_moving_max_abs_error_m.unwrap();
+    assert!(moving < 1e-6, "{moving}");
     // The first command stays by the bias the node holds (it differs only by the approach's
     // first 0.9 % of the way, ≈ 0.06 V); a cold start would step by k_c · 15 µm ≈ 6.8 V.
     let desc = PlanarStage::shipped().unwrap();

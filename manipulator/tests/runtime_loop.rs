@@ -31,11 +31,15 @@ fn short_plan_tracks_within_bound_with_no_missed_cycles() {
     assert_eq!(s.counters.late_readings, 0);
     assert!(s.moving_samples > 0 && s.rest_samples > 0);
     assert!(
-        s.tool_moving_max_abs_error_m < MOVING_BOUND_1KHZ_M,
+        s.tool_moving_max_abs_error_m.unwrap() < MOVING_BOUND_1KHZ_M,
         "{}",
         s.table()
     );
-    assert!(s.tool_rest_max_abs_error_m < REST_BOUND_M, "{}", s.table());
+    assert!(
+        s.tool_rest_max_abs_error_m.unwrap() < REST_BOUND_M,
+        "{}",
+        s.table()
+    );
 
     // Independent truth: the double's own positions against the planner's references.
     let stage_desc = PlanarStage::shipped().unwrap();
@@ -55,19 +59,30 @@ fn short_plan_tracks_within_bound_with_no_missed_cycles() {
             worst = worst.max((x - q).abs());
         }
     }
+    // The plan's cycles are moving, rest or settling; their largest reported error is the
+    // double's own worst (its readings are its positions, without noise).
     let reported = s
         .axis_moving_max_abs_error_m
         .iter()
         .chain(&s.axis_rest_max_abs_error_m)
+        .chain(&s.axis_settling_max_abs_error_m)
+        .flatten()
         .fold(0.0f64, |a, b| a.max(*b));
     assert!(
         worst < MOVING_BOUND_1KHZ_M,
         "true worst axis error {worst:e} m"
     );
     assert!(
-        reported <= worst * (1.0 + 1e-6) + 1e-12,
-        "reported {reported:e} > true {worst:e}"
+        (reported - worst).abs() <= 1e-9 * worst,
+        "reported {reported:e} vs true {worst:e}"
     );
+    // The whole-run figure covers the approach too, so it is at least that.
+    let whole = s
+        .axis_max_abs_error_m
+        .iter()
+        .flatten()
+        .fold(0.0f64, |a, b| a.max(*b));
+    assert!(whole >= reported, "{}", s.table());
     // Every command the stage saw is inside the amplifier range.
     for (i, leg) in stage_desc.legs.iter().enumerate() {
         assert_eq!(stage.commands[i].len() as u64, s.planned_cycles);
@@ -95,11 +110,15 @@ fn fd_layout_runs_at_2khz() {
     assert!(s.completed, "{}", s.stop_reason);
     assert_eq!(s.missed_cycles, 0);
     assert!(
-        s.tool_moving_max_abs_error_m < MOVING_BOUND_2KHZ_M,
+        s.tool_moving_max_abs_error_m.unwrap() < MOVING_BOUND_2KHZ_M,
         "{}",
         s.table()
     );
-    assert!(s.tool_rest_max_abs_error_m < REST_BOUND_M, "{}", s.table());
+    assert!(
+        s.tool_rest_max_abs_error_m.unwrap() < REST_BOUND_M,
+        "{}",
+        s.table()
+    );
     assert_eq!(stage.commands[0].len() as u64, s.planned_cycles);
 }
 
@@ -121,7 +140,13 @@ fn files_are_written_and_summary_has_the_keys() {
     for key in [
         "tool_moving_max_abs_error_m",
         "tool_rest_max_abs_error_m",
+        "tool_max_abs_error_m",
+        "tool_max_error_phase",
+        "tool_max_error_t_s",
+        "tool_settling_max_abs_error_m",
+        "tool_approach_max_abs_error_m",
         "axis_moving_max_abs_error_m",
+        "axis_max_abs_error_m",
         "missed_cycles",
         "latency_p50_s",
         "latency_p99_s",

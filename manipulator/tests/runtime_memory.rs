@@ -73,7 +73,7 @@ fn a_million_cycles_of_recording_do_not_grow_memory() {
             dump.log(Duration::from_secs_f64(t), &frame).unwrap();
         }
         for s in &mut stat {
-            s.add(e);
+            s.add(e, t);
         }
         latency.add(Duration::from_nanos(k % 50_000));
         plot.push(t, e);

@@ -11,12 +11,13 @@ use manipulator::runtime::stats::{Decimator, ErrorStat, LatencyHistogram};
 #[test]
 fn error_stat_max_and_rms() {
     let mut s = ErrorStat::default();
-    for e in [3.0, -4.0, 0.0, f64::NAN] {
-        s.add(e);
+    for (k, e) in [3.0, -4.0, 0.0, f64::NAN].into_iter().enumerate() {
+        s.add(e, k as f64);
     }
     assert_eq!(s.count, 3);
-    assert_eq!(s.max_abs, 4.0);
-    assert!((s.rms() - (25.0f64 / 3.0).sqrt()).abs() < 1e-15);
+    assert_eq!(s.max_abs(), Some(4.0));
+    assert_eq!(s.max_at_s(), Some(1.0));
+    assert!((s.rms().unwrap() - (25.0f64 / 3.0).sqrt()).abs() < 1e-15);
 }
 
 #[test]

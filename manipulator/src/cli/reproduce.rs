@@ -50,6 +50,11 @@ fn fmt_len(m: f64) -> String {
     }
 }
 
+/// A length, or "n/a" for a window without samples.
+fn fmt_opt(m: Option<f64>) -> String {
+    m.map_or_else(|| "n/a".into(), fmt_len)
+}
+
 /// The summary table printed after a run.
 pub fn table(s: &Summary) -> String {
     let rate = s.rate_hz.map_or("continuous (RK45)".into(), |r| {
@@ -60,15 +65,23 @@ pub fn table(s: &Summary) -> String {
     t += &format!("sensor noise (rms)       {}\n", fmt_len(s.noise_rms_m));
     t += &format!(
         "moving max |e|           {}\n",
-        fmt_len(s.moving_max_abs_error_m)
+        fmt_opt(s.moving_max_abs_error_m)
     );
     t += &format!(
         "moving rms e             {}\n",
-        fmt_len(s.moving_rms_error_m)
+        fmt_opt(s.moving_rms_error_m)
     );
     t += &format!(
         "rest max |e|             {}\n",
-        fmt_len(s.rest_max_abs_error_m)
+        fmt_opt(s.rest_max_abs_error_m)
+    );
+    let at = match (s.max_error_t_s, s.max_error_phase) {
+        (Some(t), Some(p)) => format!(" at t = {t:.4} s ({p})"),
+        _ => String::new(),
+    };
+    t += &format!(
+        "whole-run max |e|        {}{at}\n",
+        fmt_opt(s.max_abs_error_m)
     );
     t += &format!(
         "v_in range               {:.3} .. {:.3} V\n",

@@ -13,7 +13,7 @@ use models::scenario::Scenario;
 use models::sensor::Sensor;
 use models::trajectory::Trajectory;
 
-use super::metrics::{Summary, summarize};
+use super::metrics::{Summary, error_figures, voltage_ranges};
 
 /// Which realization of the law to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -235,8 +235,8 @@ pub fn simulate(p: &Prepared, plant: Option<PeaParams>) -> Result<Outcome, Repro
         LawKind::Sampled => run_sampled(s, &mut SampledLaw::new(s.law, s.sampled)?)?,
     };
     let wall_s = started.elapsed().as_secs_f64();
-    let (mmax, mrms, rmax, [vin_lo, vin_hi, vh_lo, vh_hi]) =
-        summarize(&rows, &s.reference, s.simulation.rest_window_s);
+    let errors = error_figures(&rows, &s.reference, s.simulation.rest_window_s);
+    let [vin_lo, vin_hi, vh_lo, vh_hi] = voltage_ranges(&rows);
     let lim = s.law.limits;
     let sampled = law != LawKind::Continuous;
     let summary = Summary {
@@ -244,9 +244,12 @@ pub fn simulate(p: &Prepared, plant: Option<PeaParams>) -> Result<Outcome, Repro
         rate_hz: sampled.then_some(s.sampled.rate_hz),
         delay_samples: sampled.then_some(s.sampled.transport_delay_samples),
         noise_rms_m: s.sensor.noise_rms_m,
-        moving_max_abs_error_m: mmax,
-        moving_rms_error_m: mrms,
-        rest_max_abs_error_m: rmax,
+        moving_max_abs_error_m: errors.moving.map(|m| m.0),
+        moving_rms_error_m: errors.moving.map(|m| m.1),
+        rest_max_abs_error_m: errors.rest.map(|m| m.0),
+        max_abs_error_m: errors.peak.map(|p| p.0),
+        max_error_t_s: errors.peak.map(|p| p.1),
+        max_error_phase: errors.peak.map(|p| p.2),
         v_in_min_v: vin_lo,
         v_in_max_v: vin_hi,
         v_h_min_v: vh_lo,

@@ -93,8 +93,9 @@ pub fn sweep(
         cases.push(match simulate(&prepared, Some(plant)) {
             Ok(o) => SweepCase {
                 plant: out,
-                moving_max_abs_error_m: o.summary.moving_max_abs_error_m,
-                rest_max_abs_error_m: o.summary.rest_max_abs_error_m,
+                // A missing window (none in the scenario) reads as NaN: `null` in sweep.json.
+                moving_max_abs_error_m: o.summary.moving_max_abs_error_m.unwrap_or(f64::NAN),
+                rest_max_abs_error_m: o.summary.rest_max_abs_error_m.unwrap_or(f64::NAN),
                 v_in_range_v: [o.summary.v_in_min_v, o.summary.v_in_max_v],
                 failure: (!o.summary.voltage_within_limits)
                     .then(|| "voltage reached an amplifier limit".into()),

@@ -66,7 +66,7 @@ use super::config::BusLayout;
 use super::phases::Phase;
 use super::preflight::Prepared;
 use super::record::{AxisRecord, CandumpLog, CycleRecord, TraceWriter};
-use super::stats::{Decimator, ErrorStat, LatencyHistogram};
+use super::stats::{Decimator, LatencyHistogram, PhaseErrors};
 
 /// Why a run stopped.
 #[derive(Debug, Clone, PartialEq)]
@@ -294,12 +294,12 @@ enum Startup {
 /// Statistics kept over the run (O(1) memory).
 #[derive(Debug, Clone)]
 pub(crate) struct RunStats {
-    pub axis_moving: [ErrorStat; 3],
-    pub axis_rest: [ErrorStat; 3],
-    pub tool_moving: ErrorStat,
-    pub tool_rest: ErrorStat,
-    pub tool_theta_moving: ErrorStat,
-    pub tool_theta_rest: ErrorStat,
+    /// Per-axis |x − x_d|, m, by phase.
+    pub axis: [PhaseErrors; 3],
+    /// Tool translation error |(x, y) − (x_d, y_d)|, m, by phase.
+    pub tool: PhaseErrors,
+    /// Tool rotation error θ − θ_d, rad, by phase.
+    pub tool_theta: PhaseErrors,
     pub latency: LatencyHistogram,
     pub command_range_v: [(f64, f64); 3],
     pub plot_tool_ref: Decimator,
@@ -313,12 +313,9 @@ pub const PLOT_POINTS: usize = 4000;
 impl RunStats {
     fn new() -> Self {
         Self {
-            axis_moving: Default::default(),
-            axis_rest: Default::default(),
-            tool_moving: ErrorStat::default(),
-            tool_rest: ErrorStat::default(),
-            tool_theta_moving: ErrorStat::default(),
-            tool_theta_rest: ErrorStat::default(),
+            axis: Default::default(),
+            tool: PhaseErrors::default(),
+            tool_theta: PhaseErrors::default(),
             latency: LatencyHistogram::default(),
             command_range_v: [(f64::INFINITY, f64::NEG_INFINITY); 3],
             plot_tool_ref: Decimator::new(PLOT_POINTS),
@@ -1264,11 +1261,7 @@ impl<T: Transport> Controller<T> {
         for (i, a) in axes.iter().enumerate() {
             if let Some(m) = a.measured_m {
                 let e = m - a.reference_m;
-                match phase {
-                    Phase::Moving => st.axis_moving[i].add(e),
-                    Phase::Rest => st.axis_rest[i].add(e),
-                    Phase::Settling | Phase::Approach => {}
-                }
+                st.axis[i].add(phase, e, t_s);
                 st.plot_axis_err[i].push(t_s, e);
             }
         }
@@ -1276,17 +1269,8 @@ impl<T: Transport> Controller<T> {
         if let Some(p) = tool_measured {
             let e = (p[0] - tool_ref[0]).hypot(p[1] - tool_ref[1]);
             let et = p[2] - tool_ref[2];
-            match phase {
-                Phase::Moving => {
-                    st.tool_moving.add(e);
-                    st.tool_theta_moving.add(et);
-                }
-                Phase::Rest => {
-                    st.tool_rest.add(e);
-                    st.tool_theta_rest.add(et);
-                }
-                Phase::Settling | Phase::Approach => {}
-            }
+            st.tool.add(phase, e, t_s);
+            st.tool_theta.add(phase, et, t_s);
             st.plot_tool_meas.push(p[0], p[1]);
         }
         self.trace.write(&CycleRecord {

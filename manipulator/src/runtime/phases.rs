@@ -17,6 +17,19 @@ pub enum Phase {
 }
 
 impl Phase {
+    /// Every phase, in the order the summary lists them.
+    pub const ALL: [Phase; 4] = [Phase::Moving, Phase::Rest, Phase::Settling, Phase::Approach];
+
+    /// The phase's position in [`Phase::ALL`].
+    pub const fn index(self) -> usize {
+        match self {
+            Phase::Moving => 0,
+            Phase::Rest => 1,
+            Phase::Settling => 2,
+            Phase::Approach => 3,
+        }
+    }
+
     /// A short name for the trace.
     pub const fn name(self) -> &'static str {
         match self {

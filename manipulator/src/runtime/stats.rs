@@ -3,33 +3,75 @@
 
 use std::time::Duration;
 
-/// Running maximum of |e| and RMS of e.
+use super::phases::Phase;
+
+/// Running maximum of |e| (with the time it occurred), RMS of e, and the count.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ErrorStat {
-    /// Largest |e| seen (in the unit of e).
-    pub max_abs: f64,
+    max_abs: f64,
+    max_at_s: f64,
     sum_sq: f64,
     /// Samples seen.
     pub count: u64,
 }
 
 impl ErrorStat {
-    /// Adds one sample.
-    pub fn add(&mut self, e: f64) {
+    /// Adds one sample `e` taken at run time `t_s` (s); a non-finite `e` is not counted.
+    pub fn add(&mut self, e: f64, t_s: f64) {
         if e.is_finite() {
-            self.max_abs = self.max_abs.max(e.abs());
+            if self.count == 0 || e.abs() > self.max_abs {
+                self.max_abs = e.abs();
+                self.max_at_s = t_s;
+            }
             self.sum_sq += e * e;
             self.count += 1;
         }
     }
 
-    /// Root mean square (0 without samples).
-    pub fn rms(&self) -> f64 {
-        if self.count == 0 {
-            0.0
-        } else {
-            (self.sum_sq / self.count as f64).sqrt()
+    /// Largest |e| (in the unit of e), `None` without samples.
+    pub fn max_abs(&self) -> Option<f64> {
+        (self.count > 0).then_some(self.max_abs)
+    }
+
+    /// Run time of the largest |e|, s (`None` without samples).
+    pub fn max_at_s(&self) -> Option<f64> {
+        (self.count > 0).then_some(self.max_at_s)
+    }
+
+    /// Root mean square, `None` without samples.
+    pub fn rms(&self) -> Option<f64> {
+        (self.count > 0).then(|| (self.sum_sq / self.count as f64).sqrt())
+    }
+}
+
+/// One [`ErrorStat`] per phase of the run ([`Phase::ALL`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseErrors([ErrorStat; 4]);
+
+impl PhaseErrors {
+    /// Adds `e` at `t_s` to `phase`'s statistic.
+    pub fn add(&mut self, phase: Phase, e: f64, t_s: f64) {
+        self.0[phase.index()].add(e, t_s);
+    }
+
+    /// The statistic of one phase.
+    pub fn phase(&self, phase: Phase) -> &ErrorStat {
+        &self.0[phase.index()]
+    }
+
+    /// The whole run's largest |e|: the value, its phase and its time (s); `None` without
+    /// samples. A tie goes to the phase listed first in [`Phase::ALL`].
+    pub fn whole_run_max(&self) -> Option<(f64, Phase, f64)> {
+        let mut best: Option<(f64, Phase, f64)> = None;
+        for p in Phase::ALL {
+            let st = self.phase(p);
+            if let (Some(v), Some(t)) = (st.max_abs(), st.max_at_s())
+                && best.is_none_or(|(b, _, _)| v > b)
+            {
+                best = Some((v, p, t));
+            }
         }
+        best
     }
 }
 
@@ -154,5 +196,47 @@ impl Decimator {
     /// Points offered so far.
     pub fn seen(&self) -> u64 {
         self.seen
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{ErrorStat, Phase, PhaseErrors};
+
+    #[test]
+    fn an_empty_window_has_no_figures_not_zeros() {
+        let e = ErrorStat::default();
+        assert_eq!((e.max_abs(), e.rms(), e.max_at_s()), (None, None, None));
+        assert_eq!(PhaseErrors::default().whole_run_max(), None);
+        // A non-finite sample is not counted.
+        let mut e = ErrorStat::default();
+        e.add(f64::NAN, 1.0);
+        assert_eq!(e.max_abs(), None);
+    }
+
+    #[test]
+    fn figures_by_hand() {
+        let mut e = ErrorStat::default();
+        for (v, t) in [(3.0, 0.1), (-4.0, 0.2), (4.0, 0.3), (0.0, 0.4)] {
+            e.add(v, t);
+        }
+        assert_eq!(e.max_abs(), Some(4.0));
+        // The first occurrence of the largest |e| keeps its time.
+        assert_eq!(e.max_at_s(), Some(0.2));
+        // RMS of (3, −4, 4, 0): √(41/4).
+        assert_eq!(e.rms(), Some((41.0f64 / 4.0).sqrt()));
+        assert_eq!(e.count, 4);
+    }
+
+    #[test]
+    fn the_whole_run_maximum_names_its_phase_and_time() {
+        let mut p = PhaseErrors::default();
+        p.add(Phase::Moving, 2e-7, 0.05);
+        p.add(Phase::Rest, 1e-9, 0.09);
+        p.add(Phase::Settling, -2.2e-6, 0.021);
+        p.add(Phase::Approach, 5e-7, -0.01);
+        assert_eq!(p.whole_run_max(), Some((2.2e-6, Phase::Settling, 0.021)));
+        assert_eq!(p.phase(Phase::Moving).max_abs(), Some(2e-7));
+        assert_eq!(p.phase(Phase::Rest).count, 1);
     }
 }

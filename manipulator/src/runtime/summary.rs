@@ -12,6 +12,7 @@ use crate::plot::{Panel, write_png};
 use crate::staged::commit_dir;
 
 use super::controller::{Controller, Counters, RunState, RuntimeError, StopReason};
+use super::stats::PhaseErrors;
 
 /// What a run achieved; written as `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -32,30 +33,57 @@ pub struct RunSummary {
     pub bus_load: f64,
     /// Worst closed-loop spectral radius of each axis's law (stability check).
     pub stability_radius: [f64; 3],
-    /// Tool translation error |(x, y) − (x_d, y_d)| while moving: max, m.
-    pub tool_moving_max_abs_error_m: f64,
+    /// Tool translation error |(x, y) − (x_d, y_d)| while moving: max, m (`null` without
+    /// moving samples, as for every figure of a phase that had none).
+    pub tool_moving_max_abs_error_m: Option<f64>,
     /// … RMS, m.
-    pub tool_moving_rms_error_m: f64,
+    pub tool_moving_rms_error_m: Option<f64>,
     /// Tool translation error at rest: max, m.
-    pub tool_rest_max_abs_error_m: f64,
+    pub tool_rest_max_abs_error_m: Option<f64>,
     /// … RMS, m.
-    pub tool_rest_rms_error_m: f64,
+    pub tool_rest_rms_error_m: Option<f64>,
+    /// Tool translation error while settling (stationary outside the rest windows): max, m.
+    pub tool_settling_max_abs_error_m: Option<f64>,
+    /// Tool translation error during the approach to the plan's start: max, m.
+    pub tool_approach_max_abs_error_m: Option<f64>,
+    /// Tool translation error over the whole run, every phase: max, m.
+    pub tool_max_abs_error_m: Option<f64>,
+    /// … the phase it occurred in (`moving`, `rest`, `settling` or `approach`).
+    pub tool_max_error_phase: Option<&'static str>,
+    /// … and its run time, s (the trace's `t_s`).
+    pub tool_max_error_t_s: Option<f64>,
     /// Tool rotation error while moving: max |θ − θ_d|, rad.
-    pub tool_theta_moving_max_abs_error_rad: f64,
+    pub tool_theta_moving_max_abs_error_rad: Option<f64>,
     /// Tool rotation error at rest: max, rad.
-    pub tool_theta_rest_max_abs_error_rad: f64,
+    pub tool_theta_rest_max_abs_error_rad: Option<f64>,
+    /// Tool rotation error over the whole run: max, rad.
+    pub tool_theta_max_abs_error_rad: Option<f64>,
     /// Per-axis |x − x_d| while moving: max, m.
-    pub axis_moving_max_abs_error_m: Vec<f64>,
+    pub axis_moving_max_abs_error_m: Vec<Option<f64>>,
     /// … RMS, m.
-    pub axis_moving_rms_error_m: Vec<f64>,
+    pub axis_moving_rms_error_m: Vec<Option<f64>>,
     /// Per-axis |x − x_d| at rest: max, m.
-    pub axis_rest_max_abs_error_m: Vec<f64>,
+    pub axis_rest_max_abs_error_m: Vec<Option<f64>>,
     /// … RMS, m.
-    pub axis_rest_rms_error_m: Vec<f64>,
-    /// Samples counted as moving and at rest.
+    pub axis_rest_rms_error_m: Vec<Option<f64>>,
+    /// Per-axis |x − x_d| while settling: max, m.
+    pub axis_settling_max_abs_error_m: Vec<Option<f64>>,
+    /// Per-axis |x − x_d| during the approach: max, m.
+    pub axis_approach_max_abs_error_m: Vec<Option<f64>>,
+    /// Per-axis |x − x_d| over the whole run: max, m.
+    pub axis_max_abs_error_m: Vec<Option<f64>>,
+    /// … its phase.
+    pub axis_max_error_phase: Vec<Option<&'static str>>,
+    /// … its run time, s.
+    pub axis_max_error_t_s: Vec<Option<f64>>,
+    /// Samples counted as moving.
     pub moving_samples: u64,
     /// Samples counted at rest.
     pub rest_samples: u64,
+    /// Samples counted as settling.
+    pub settling_samples: u64,
+    /// Samples of the approach.
+    pub approach_samples: u64,
     /// Cycles with a reading missing at the deadline.
     pub missed_cycles: u64,
     /// Readings that arrived after their deadline.
@@ -77,40 +105,68 @@ fn nan_to_zero(v: f64) -> f64 {
 }
 
 impl RunSummary {
-    /// The summary table printed at the end of a run.
+    /// The summary table printed at the end of a run ("n/a" for a phase without samples).
     pub fn table(&self) -> String {
-        let nm = 1e9;
+        let nm =
+            |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{:.3}", v * 1e9));
+        let at = |phase: Option<&str>, t: Option<f64>| match (phase, t) {
+            (Some(p), Some(t)) => format!("{p} {t:.4} s"),
+            _ => "n/a".into(),
+        };
         let mut s = String::new();
         let _ = writeln!(s, "run of {:?}: {}", self.plan, self.stop_reason);
         let _ = writeln!(
             s,
-            "{:<18} {:>14} {:>14} {:>14} {:>14}",
-            "error [nm]", "moving max", "moving RMS", "rest max", "rest RMS"
+            "{:<14} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11}  run max at",
+            "error [nm]",
+            "moving max",
+            "moving RMS",
+            "rest max",
+            "rest RMS",
+            "settle max",
+            "approach",
+            "run max",
         );
         for (i, a) in self.axes.iter().enumerate() {
             let _ = writeln!(
                 s,
-                "{:<18} {:>14.3} {:>14.3} {:>14.3} {:>14.3}",
+                "{:<14} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11}  {}",
                 a,
-                self.axis_moving_max_abs_error_m[i] * nm,
-                self.axis_moving_rms_error_m[i] * nm,
-                self.axis_rest_max_abs_error_m[i] * nm,
-                self.axis_rest_rms_error_m[i] * nm
+                nm(self.axis_moving_max_abs_error_m[i]),
+                nm(self.axis_moving_rms_error_m[i]),
+                nm(self.axis_rest_max_abs_error_m[i]),
+                nm(self.axis_rest_rms_error_m[i]),
+                nm(self.axis_settling_max_abs_error_m[i]),
+                nm(self.axis_approach_max_abs_error_m[i]),
+                nm(self.axis_max_abs_error_m[i]),
+                at(self.axis_max_error_phase[i], self.axis_max_error_t_s[i]),
             );
         }
         let _ = writeln!(
             s,
-            "{:<18} {:>14.3} {:>14.3} {:>14.3} {:>14.3}",
+            "{:<14} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11}  {}",
             "tool (x, y)",
-            self.tool_moving_max_abs_error_m * nm,
-            self.tool_moving_rms_error_m * nm,
-            self.tool_rest_max_abs_error_m * nm,
-            self.tool_rest_rms_error_m * nm
+            nm(self.tool_moving_max_abs_error_m),
+            nm(self.tool_moving_rms_error_m),
+            nm(self.tool_rest_max_abs_error_m),
+            nm(self.tool_rest_rms_error_m),
+            nm(self.tool_settling_max_abs_error_m),
+            nm(self.tool_approach_max_abs_error_m),
+            nm(self.tool_max_abs_error_m),
+            at(self.tool_max_error_phase, self.tool_max_error_t_s),
+        );
+        let rad = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.3e} rad"));
+        let _ = writeln!(
+            s,
+            "tool θz max error: moving {}, rest {}, whole run {}",
+            rad(self.tool_theta_moving_max_abs_error_rad),
+            rad(self.tool_theta_rest_max_abs_error_rad),
+            rad(self.tool_theta_max_abs_error_rad)
         );
         let _ = writeln!(
             s,
-            "tool θz max error: moving {:.3e} rad, rest {:.3e} rad",
-            self.tool_theta_moving_max_abs_error_rad, self.tool_theta_rest_max_abs_error_rad
+            "samples: moving {}, rest {}, settling {}, approach {}",
+            self.moving_samples, self.rest_samples, self.settling_samples, self.approach_samples
         );
         let c = &self.counters;
         let _ = writeln!(
@@ -140,7 +196,12 @@ impl RunSummary {
 impl<T: Transport> Controller<T> {
     /// The summary of the run so far.
     pub fn summary(&self) -> RunSummary {
+        use super::phases::Phase::{Approach, Moving, Rest, Settling};
         let st = &self.stats;
+        let tool_max = st.tool.whole_run_max();
+        let per_axis = |f: fn(&PhaseErrors) -> Option<f64>| -> Vec<Option<f64>> {
+            st.axis.iter().map(f).collect()
+        };
         let stop_reason = match &self.state {
             RunState::Stopped(r) => r.to_string(),
             RunState::Running => "running".into(),
@@ -155,18 +216,35 @@ impl<T: Transport> Controller<T> {
             planned_cycles: self.total_cycles(),
             bus_load: self.prep.bus.load,
             stability_radius: self.prep.stability_radius,
-            tool_moving_max_abs_error_m: st.tool_moving.max_abs,
-            tool_moving_rms_error_m: st.tool_moving.rms(),
-            tool_rest_max_abs_error_m: st.tool_rest.max_abs,
-            tool_rest_rms_error_m: st.tool_rest.rms(),
-            tool_theta_moving_max_abs_error_rad: st.tool_theta_moving.max_abs,
-            tool_theta_rest_max_abs_error_rad: st.tool_theta_rest.max_abs,
-            axis_moving_max_abs_error_m: st.axis_moving.iter().map(|e| e.max_abs).collect(),
-            axis_moving_rms_error_m: st.axis_moving.iter().map(|e| e.rms()).collect(),
-            axis_rest_max_abs_error_m: st.axis_rest.iter().map(|e| e.max_abs).collect(),
-            axis_rest_rms_error_m: st.axis_rest.iter().map(|e| e.rms()).collect(),
-            moving_samples: st.tool_moving.count,
-            rest_samples: st.tool_rest.count,
+            tool_moving_max_abs_error_m: st.tool.phase(Moving).max_abs(),
+            tool_moving_rms_error_m: st.tool.phase(Moving).rms(),
+            tool_rest_max_abs_error_m: st.tool.phase(Rest).max_abs(),
+            tool_rest_rms_error_m: st.tool.phase(Rest).rms(),
+            tool_settling_max_abs_error_m: st.tool.phase(Settling).max_abs(),
+            tool_approach_max_abs_error_m: st.tool.phase(Approach).max_abs(),
+            tool_max_abs_error_m: tool_max.map(|m| m.0),
+            tool_max_error_phase: tool_max.map(|m| m.1.name()),
+            tool_max_error_t_s: tool_max.map(|m| m.2),
+            tool_theta_moving_max_abs_error_rad: st.tool_theta.phase(Moving).max_abs(),
+            tool_theta_rest_max_abs_error_rad: st.tool_theta.phase(Rest).max_abs(),
+            tool_theta_max_abs_error_rad: st.tool_theta.whole_run_max().map(|m| m.0),
+            axis_moving_max_abs_error_m: per_axis(|e| e.phase(Moving).max_abs()),
+            axis_moving_rms_error_m: per_axis(|e| e.phase(Moving).rms()),
+            axis_rest_max_abs_error_m: per_axis(|e| e.phase(Rest).max_abs()),
+            axis_rest_rms_error_m: per_axis(|e| e.phase(Rest).rms()),
+            axis_settling_max_abs_error_m: per_axis(|e| e.phase(Settling).max_abs()),
+            axis_approach_max_abs_error_m: per_axis(|e| e.phase(Approach).max_abs()),
+            axis_max_abs_error_m: per_axis(|e| e.whole_run_max().map(|m| m.0)),
+            axis_max_error_phase: st
+                .axis
+                .iter()
+                .map(|e| e.whole_run_max().map(|m| m.1.name()))
+                .collect(),
+            axis_max_error_t_s: per_axis(|e| e.whole_run_max().map(|m| m.2)),
+            moving_samples: st.tool.phase(Moving).count,
+            rest_samples: st.tool.phase(Rest).count,
+            settling_samples: st.tool.phase(Settling).count,
+            approach_samples: st.tool.phase(Approach).count,
             missed_cycles: self.counters.missed_cycles,
             late_readings: self.counters.late_readings,
             latency_p50_s: st.latency.quantile_s(0.5),
