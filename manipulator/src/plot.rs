@@ -130,12 +130,18 @@ fn range(panel: &Panel, plot_px: (f64, f64)) -> ((f64, f64), (f64, f64)) {
 }
 
 /// Draws `panels` stacked vertically into a PNG of `width` × (`panel_height` · panels) pixels.
+/// The error names `path`.
 pub fn write_png(
     path: &Path,
     width: u32,
     panel_height: u32,
     panels: &[Panel],
 ) -> Result<(), PlotError> {
+    draw_png(path, width, panel_height, panels)
+        .map_err(|PlotError(e)| PlotError(format!("writing {}: {e}", path.display())))
+}
+
+fn draw_png(path: &Path, width: u32, panel_height: u32, panels: &[Panel]) -> Result<(), PlotError> {
     ensure_font();
     let rows = panels.len().max(1);
     let height = panel_height * u32::try_from(rows).unwrap_or(1);

@@ -23,6 +23,7 @@ fn writes_references_summary_and_plots() {
         rate: 10_000.0,
         mapper: MapperKind::Rapier,
         out: out.clone(),
+        force: false,
     };
     run(&args).expect("plan runs");
     for f in [
@@ -72,6 +73,7 @@ fn infeasible_plan_fails_before_writing_anything() {
         rate: 10_000.0,
         mapper: MapperKind::Analytic,
         out: out.clone(),
+        force: false,
     };
     let err = run(&args).expect_err("infeasible");
     let msg = format!("{err:#}");

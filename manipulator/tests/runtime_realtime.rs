@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use can_driver::{BusConfig, InProcessBus, MonotonicClock};
+use manipulator::output_dir::OutputDir;
 use manipulator::planner::Plan;
 use manipulator::runtime::{
     Controller, RealtimeConfig, RunState, RuntimeConfig, StopReason, prepare, run_realtime,
@@ -28,7 +29,8 @@ fn the_realtime_loop_runs_the_plan_to_the_end() {
     let prep = prepare(&plan, &stage_desc, &cfg).unwrap();
     let bus = InProcessBus::new(BusConfig::default(), Arc::new(MonotonicClock::new())).unwrap();
     let out = out_dir("realtime");
-    let mut ctl = Controller::new(prep, bus.endpoint(), &out).unwrap();
+    let target = OutputDir::check(&out, "run", false).unwrap();
+    let mut ctl = Controller::new(prep, bus.endpoint(), &target).unwrap();
     let mut stage = TestStage::new(bus.endpoint(), &stage_desc, Faults::default(), false);
     let stop = Arc::new(AtomicBool::new(false));
     let node_stop = Arc::clone(&stop);

@@ -15,6 +15,7 @@ use can_driver::{BusConfig, InProcessBus, ManualClock};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::node::{NodeConfig, PhysicsModel, StageNode};
+use crate::output_dir::OutputDir;
 use crate::planner::Plan;
 use crate::runtime::{Controller, RuntimeConfig, prepare};
 use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
@@ -49,9 +50,13 @@ pub struct DemoArgs {
     /// Law tuning.
     #[command(flatten)]
     pub law: super::law::LawArgs,
-    /// Output directory.
+    /// Output directory (replaced as a whole when the run ends; see --force).
     #[arg(long, value_name = "DIR", default_value = "out/demo")]
     pub out: PathBuf,
+    /// Replace --out even if it is a non-empty directory flexstage did not write (or another
+    /// command's output): everything in it is deleted.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Simulated seconds allowed for the bus bring-up before the demo gives up.
@@ -70,6 +75,8 @@ fn load_stage(path: Option<&std::path::Path>) -> Result<PlanarStage> {
 
 /// Runs the demo.
 pub fn run(args: &DemoArgs) -> Result<()> {
+    // Refused before anything is planned or simulated.
+    let out = OutputDir::check(&args.out, "demo", args.force)?;
     let stage = load_stage(args.stage.as_deref())?;
     let sim_stage = match &args.sim_stage {
         Some(p) => load_stage(Some(p))?,
@@ -107,7 +114,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     }
     let mut node = StageNode::for_stage(bus.endpoint(), &sim_stage, node_cfg)
         .context("building the virtual stage")?;
-    let mut ctl = Controller::new(prep, bus.endpoint(), &args.out)?;
+    let mut ctl = Controller::new(prep, bus.endpoint(), &out)?;
     let period = Duration::from_secs_f64(1.0 / args.rate);
     let started = Instant::now();
 

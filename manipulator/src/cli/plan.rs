@@ -11,7 +11,9 @@
 //! | `tool_path.png` | tool path in the plane (µm), and θz against time |
 //! | `axes.png` | each axis's x_d against time (µm), and ẋ_d (mm/s) |
 //!
-//! An infeasible plan is refused before anything is written.
+//! An infeasible plan is refused before anything is written. `--out` follows the rules of
+//! [`crate::output_dir`]: checked before planning, replaced as a whole when all files are
+//! complete, `--force` to replace a directory flexstage did not write.
 //!
 //! The rapier cross-check always runs (it fills `mapper_disagreement_max_m`); it costs about
 //! 0.2–0.3 ms per sample in a release build, so a 10 s plan at 10 kHz takes about 25 s.
@@ -24,10 +26,10 @@ use serde::Serialize;
 
 use crate::kinematics::{AxisVector, PlanarKinematics};
 use crate::mechanism::{RapierMapper, SolverConfig};
+use crate::output_dir::OutputDir;
 use crate::planner::{AxisTrajectory, Plan, PlanStats, plan_motion};
 use crate::plot::{Panel, write_png};
 use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
-use crate::staged::write_staged;
 
 /// Which mapping produces the written axis references.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -55,9 +57,13 @@ pub struct PlanArgs {
     /// Mapping used for the written axis references.
     #[arg(long, value_enum, default_value = "analytic")]
     pub mapper: MapperKind,
-    /// Output directory.
+    /// Output directory (replaced as a whole; see --force).
     #[arg(long, value_name = "DIR", default_value = "out/plan")]
     pub out: PathBuf,
+    /// Replace --out even if it is a non-empty directory flexstage did not write (or another
+    /// command's output): everything in it is deleted.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Serialize)]
@@ -85,6 +91,7 @@ struct Summary<'a> {
 
 /// Runs `flexstage plan`.
 pub fn run(args: &PlanArgs) -> Result<()> {
+    let out = OutputDir::check(&args.out, "plan", args.force)?;
     let urdf = match &args.stage {
         Some(p) => {
             std::fs::read_to_string(p).with_context(|| format!("reading stage {}", p.display()))?
@@ -176,16 +183,19 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         planning_seconds,
     };
     let json = serde_json::to_string_pretty(&summary)?;
-    // Every file is written into a staging directory and moved into place only when all are
+    // Every file is written into a staging directory that replaces --out only when all are
     // complete, so a failure never leaves half a result in --out.
-    write_staged(&args.out, |dir| {
-        write_axes(&dir.join("axes.csv"), &axes)?;
-        write_tool(&dir.join("tool.csv"), &motion.tool)?;
-        std::fs::write(dir.join("summary.json"), format!("{json}\n"))
-            .context("writing summary.json")?;
+    out.write(|dir| {
+        let axes_csv = dir.join("axes.csv");
+        write_axes(&axes_csv, &axes).with_context(|| format!("writing {}", axes_csv.display()))?;
+        let tool_csv = dir.join("tool.csv");
+        write_tool(&tool_csv, &motion.tool)
+            .with_context(|| format!("writing {}", tool_csv.display()))?;
+        let summary = dir.join("summary.json");
+        std::fs::write(&summary, format!("{json}\n"))
+            .with_context(|| format!("writing {}", summary.display()))?;
         plots(dir, &motion.tool, &axes)
-    })
-    .with_context(|| format!("writing results to {}", args.out.display()))?;
+    })?;
     println!(
         "{}: {} samples, {:.4} s; max axis speed {:.3e} m/s; stroke usage {:.1} %; \
          analytic vs rapier {:.2e} m; wrote {}",
@@ -205,7 +215,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
 }
 
 fn write_axes(path: &Path, axes: &AxisTrajectory) -> Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("{}", path.display()))?;
+    let mut w = csv::Writer::from_path(path)?;
     let mut header = vec!["t_s".to_string()];
     for n in &axes.names {
         header.push(format!("{n}_x_m"));
@@ -227,7 +237,7 @@ fn write_axes(path: &Path, axes: &AxisTrajectory) -> Result<()> {
 }
 
 fn write_tool(path: &Path, tool: &crate::planner::ToolTrajectory) -> Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("{}", path.display()))?;
+    let mut w = csv::Writer::from_path(path)?;
     w.write_record([
         "t_s",
         "x_m",
@@ -271,8 +281,7 @@ fn plots(out: &Path, tool: &crate::planner::ToolTrajectory, axes: &AxisTrajector
             .map(|&k| (tool.t[k], tool.pose[k].z * 1e3))
             .collect(),
     );
-    write_png(&out.join("tool_path.png"), 900, 600, &[path, theta])
-        .map_err(|e| anyhow::anyhow!("tool_path.png: {e}"))?;
+    write_png(&out.join("tool_path.png"), 900, 600, &[path, theta])?;
 
     let mut pos = Panel::new("Axis references x_d", "t (s)", "x_d (µm)");
     let mut vel = Panel::new("Axis velocities ẋ_d", "t (s)", "ẋ_d (mm/s)");
@@ -290,7 +299,6 @@ fn plots(out: &Path, tool: &crate::planner::ToolTrajectory, axes: &AxisTrajector
                 .collect(),
         );
     }
-    write_png(&out.join("axes.png"), 1000, 400, &[pos, vel])
-        .map_err(|e| anyhow::anyhow!("axes.png: {e}"))?;
+    write_png(&out.join("axes.png"), 1000, 400, &[pos, vel])?;
     Ok(())
 }

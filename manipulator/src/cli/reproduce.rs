@@ -2,10 +2,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use models::scenario::Scenario;
 
+use crate::output_dir::OutputDir;
 use crate::reproduce::{LawKind, RunSettings, Summary, output, run, sweep};
 
 /// Arguments of `flexstage reproduce`.
@@ -26,9 +27,13 @@ pub struct ReproduceArgs {
     /// Sensor noise RMS, m (default: the scenario's sensor.noise_rms_m).
     #[arg(long = "noise-m", value_name = "RMS", value_parser = super::non_negative_f64)]
     pub noise_m: Option<f64>,
-    /// Output directory.
+    /// Output directory (replaced as a whole, with the sweep; see --force).
     #[arg(long, value_name = "DIR", default_value = "out/reproduce")]
     pub out: PathBuf,
+    /// Replace --out even if it is a non-empty directory flexstage did not write (or another
+    /// command's output): everything in it is deleted.
+    #[arg(long)]
+    pub force: bool,
     /// Also run N plants drawn inside the bounds (12) and report the worst case.
     #[arg(long, value_name = "N")]
     pub sweep: Option<usize>,
@@ -93,8 +98,10 @@ pub fn table(s: &Summary) -> String {
     t
 }
 
-/// Runs the command.
+/// Runs the command. The run's files and the sweep's `sweep.json` are written into one
+/// staging directory that replaces `--out` only when everything is complete.
 pub fn run_cmd(args: &ReproduceArgs) -> Result<()> {
+    let out = OutputDir::check(&args.out, "reproduce", args.force)?;
     let scenario = match &args.scenario {
         Some(p) => Scenario::load(p)?,
         None => Scenario::liaw2005()?,
@@ -106,47 +113,69 @@ pub fn run_cmd(args: &ReproduceArgs) -> Result<()> {
     };
     let outcome = run(&scenario, args.law, settings)?;
     print!("{}", table(&outcome.summary));
-    output::write(&outcome, &args.out)
-        .with_context(|| format!("writing results to {}", args.out.display()))?;
+    let mut sweep_failures = None;
+    out.write(|dir| {
+        output::write_into(&outcome, dir)?;
+        if let Some(n) = args.sweep {
+            let report = run_sweep(&scenario, args.law, settings, n, args.seed)?;
+            output::write_json(&report, dir, "sweep.json")?;
+            sweep_failures = Some((report.failures, report.plants));
+        }
+        Ok::<(), anyhow::Error>(())
+    })?;
+    let sweep_file = if args.sweep.is_some() {
+        ", sweep.json"
+    } else {
+        ""
+    };
     println!(
-        "wrote {}/{{summary.json, trace.csv, {}}}",
+        "wrote {}/{{summary.json, trace.csv, {}{sweep_file}}}",
         args.out.display(),
         output::FIGURES.join(", ")
     );
-    if let Some(n) = args.sweep {
-        let bar = ProgressBar::new(n as u64);
-        bar.set_style(
-            ProgressStyle::with_template("sweep {bar:40} {pos}/{len} plants ({eta})")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        let report = sweep(&scenario, args.law, settings, n, args.seed, |i| {
-            bar.set_position(i as u64)
-        })?;
-        bar.finish_and_clear();
-        println!(
-            "sweep: {} plants inside the bounds (12), {} failed; worst moving max |e| {} (m = {:e}, b = {:.3}, k = {:e}); worst rest max |e| {}",
-            report.plants,
-            report.failures,
-            fmt_len(report.worst_moving_max_abs_error_m),
-            report.worst_plant.map_or(f64::NAN, |p| p.m),
-            report.worst_plant.map_or(f64::NAN, |p| p.b),
-            report.worst_plant.map_or(f64::NAN, |p| p.k),
-            fmt_len(report.worst_rest_max_abs_error_m),
-        );
-        for c in report.cases.iter().filter(|c| c.failure.is_some()) {
-            println!(
-                "  failed: m = {:e}, b = {:.3}, k = {:e}: {}",
-                c.plant.m,
-                c.plant.b,
-                c.plant.k,
-                c.failure.as_deref().unwrap_or("")
-            );
-        }
-        output::write_json(&report, &args.out, "sweep.json")?;
-        println!("wrote {}/sweep.json", args.out.display());
-        if report.failures > 0 {
-            anyhow::bail!("{} of {} plants failed", report.failures, report.plants);
-        }
+    if let Some((failures, plants)) = sweep_failures
+        && failures > 0
+    {
+        anyhow::bail!("{failures} of {plants} plants failed");
     }
     Ok(())
+}
+
+/// Runs and prints the sweep.
+fn run_sweep(
+    scenario: &Scenario,
+    law: LawKind,
+    settings: RunSettings,
+    n: usize,
+    seed: u64,
+) -> Result<crate::reproduce::SweepReport> {
+    let bar = ProgressBar::new(n as u64);
+    bar.set_style(
+        ProgressStyle::with_template("sweep {bar:40} {pos}/{len} plants ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let report = sweep(scenario, law, settings, n, seed, |i| {
+        bar.set_position(i as u64)
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "sweep: {} plants inside the bounds (12), {} failed; worst moving max |e| {} (m = {:e}, b = {:.3}, k = {:e}); worst rest max |e| {}",
+        report.plants,
+        report.failures,
+        fmt_len(report.worst_moving_max_abs_error_m),
+        report.worst_plant.map_or(f64::NAN, |p| p.m),
+        report.worst_plant.map_or(f64::NAN, |p| p.b),
+        report.worst_plant.map_or(f64::NAN, |p| p.k),
+        fmt_len(report.worst_rest_max_abs_error_m),
+    );
+    for c in report.cases.iter().filter(|c| c.failure.is_some()) {
+        println!(
+            "  failed: m = {:e}, b = {:.3}, k = {:e}: {}",
+            c.plant.m,
+            c.plant.b,
+            c.plant.k,
+            c.failure.as_deref().unwrap_or("")
+        );
+    }
+    Ok(report)
 }

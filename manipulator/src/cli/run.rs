@@ -6,7 +6,8 @@
 //!
 //! Outputs in `--out DIR`: `summary.json`, `trace.csv`, `candump.log` (replay with
 //! `canplayer -I candump.log`), `tool_path.png`, `axis_error.png`. They are written also when
-//! the run stops early; the command then exits with an error naming the reason.
+//! the run stops early; the command then exits with an error naming the reason. `--out` is
+//! checked before anything else ([`crate::output_dir`]) and replaced as a whole at the end.
 
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -15,6 +16,7 @@ use anyhow::{Context, Result, bail};
 use can_driver::{NodeId, SocketCanTransport, Transport};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use crate::output_dir::OutputDir;
 use crate::planner::Plan;
 use crate::runtime::{
     BusLayout, Controller, RealtimeConfig, RunState, RuntimeConfig, StopReason, prepare,
@@ -62,13 +64,19 @@ pub struct RunArgs {
     /// Largest tolerated tracking error of any axis, µm.
     #[arg(long, value_name = "UM", default_value_t = 5.0, value_parser = positive_f64)]
     pub max_error_um: f64,
-    /// Output directory.
+    /// Output directory (replaced as a whole when the run ends; see --force).
     #[arg(long, value_name = "DIR", default_value = "out/run")]
     pub out: PathBuf,
+    /// Replace --out even if it is a non-empty directory flexstage did not write (or another
+    /// command's output): everything in it is deleted.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `flexstage run`.
 pub fn run(args: &RunArgs) -> Result<()> {
+    // Refused before the plan is checked and before anything moves.
+    let out = OutputDir::check(&args.out, "run", args.force)?;
     let urdf = match &args.stage {
         Some(p) => {
             std::fs::read_to_string(p).with_context(|| format!("reading stage {}", p.display()))?
@@ -115,7 +123,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             args.iface
         );
     }
-    let mut ctl = Controller::new(prep, transport, &args.out)?;
+    let mut ctl = Controller::new(prep, transport, &out)?;
     let flag = ctl.stop_handle();
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("installing the Ctrl-C handler")?;

@@ -1,15 +1,17 @@
-//! Files of a reproduce run: `summary.json`, `trace.csv` and the four figures of the paper.
+//! Files of a reproduce run: `summary.json`, `trace.csv` and the four figures of the paper
+//! (and `sweep.json` for a sweep).
 //!
-//! Everything goes through [`crate::staged::write_staged`], so an interrupted run never leaves
-//! half a result.
+//! [`write`] goes through [`crate::output_dir`], so an interrupted run never leaves half a
+//! result; `flexstage reproduce` calls [`write_into`] and [`write_json`] on the staging
+//! directory itself, so the sweep lands in the same all-or-nothing output.
 
 use std::fs;
 use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 
+use crate::output_dir::OutputDir;
 use crate::plot::{Panel, write_png};
-use crate::staged::write_staged;
 
 use super::simulate::Outcome;
 
@@ -21,29 +23,25 @@ pub const FIGURES: [&str; 4] = [
     "fig8_actuator_vs_desired.png",
 ];
 
-/// Writes the run's files into `out`.
+/// Writes the run's files into `out`, replacing an earlier `reproduce` output there (see
+/// [`crate::output_dir`] for what is refused).
 pub fn write(outcome: &Outcome, out: &Path) -> Result<()> {
-    write_staged(out, |dir| write_into(outcome, dir))
+    OutputDir::check(out, "reproduce", false)?.write(|dir| write_into(outcome, dir))
 }
 
-/// Writes an extra JSON document (e.g. the sweep) atomically into `out`.
-pub fn write_json(value: &impl serde::Serialize, out: &Path, name: &str) -> Result<()> {
-    write_staged(out, |dir| {
-        fs::write(dir.join(name), serde_json::to_string_pretty(value)? + "\n")?;
-        Ok(())
-    })
+/// Writes a JSON document (e.g. the sweep) as `dir/name`.
+pub fn write_json(value: &impl serde::Serialize, dir: &Path, name: &str) -> Result<()> {
+    let path = dir.join(name);
+    fs::write(&path, serde_json::to_string_pretty(value)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))
 }
 
-fn write_into(o: &Outcome, dir: &Path) -> Result<()> {
-    fs::write(
-        dir.join("summary.json"),
-        serde_json::to_string_pretty(&o.summary)? + "\n",
-    )?;
-    let mut w = csv::Writer::from_path(dir.join("trace.csv"))?;
-    for r in &o.rows {
-        w.serialize(r)?;
-    }
-    w.flush()?;
+/// Writes the run's files into the directory `dir` (no staging: use [`write`] or
+/// [`OutputDir::write`]).
+pub fn write_into(o: &Outcome, dir: &Path) -> Result<()> {
+    write_json(&o.summary, dir, "summary.json")?;
+    let trace = dir.join("trace.csv");
+    write_trace(&trace, &o.rows).with_context(|| format!("writing {}", trace.display()))?;
     let um = 1e6;
     let nm = 1e9;
     let series = |f: fn(&super::Row) -> f64, scale: f64| -> Vec<(f64, f64)> {
@@ -111,5 +109,14 @@ fn write_into(o: &Outcome, dir: &Path) -> Result<()> {
     );
     fig8.equal_aspect = true;
     write_png(&dir.join(FIGURES[3]), 700, 700, &[fig8])?;
+    Ok(())
+}
+
+fn write_trace(path: &Path, rows: &[super::Row]) -> Result<()> {
+    let mut w = csv::Writer::from_path(path)?;
+    for r in rows {
+        w.serialize(r)?;
+    }
+    w.flush()?;
     Ok(())
 }

@@ -42,8 +42,6 @@
 //! the node polled and the clock advanced in between) until it returns `true`. Real time:
 //! [`super::realtime::run_realtime`].
 
-use std::fs::File;
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -59,7 +57,7 @@ use can_driver::{
 };
 
 use crate::kinematics::{AxisVector, ToolVector};
-use crate::staged::staging_dir;
+use crate::output_dir::{OutputDir, OutputDirError, OutputFile, Staging};
 
 use super::approach::Approach;
 use super::config::BusLayout;
@@ -227,6 +225,9 @@ pub enum RuntimeError {
     /// Plots or the final directory could not be written.
     #[error("writing the results: {0}")]
     Output(String),
+    /// The output directory was refused, or could not be created or put in place.
+    #[error(transparent)]
+    OutputDir(#[from] OutputDirError),
 }
 
 /// Counters of a run.
@@ -357,10 +358,11 @@ pub struct Controller<T: Transport> {
     consecutive_missed: [u32; 3],
     pub(crate) counters: Counters,
     pub(crate) stats: RunStats,
-    trace: TraceWriter<File>,
-    candump: CandumpLog<File>,
-    pub(crate) stage_dir: PathBuf,
-    pub(crate) out_dir: PathBuf,
+    trace: TraceWriter<OutputFile>,
+    candump: CandumpLog<OutputFile>,
+    /// Where the record is written until [`Controller::finish`] moves it into the output
+    /// directory.
+    pub(crate) staging: Staging,
     stop: Arc<AtomicBool>,
     axes_mask: AxisMask,
     pending_stop: Option<StopReason>,
@@ -418,8 +420,9 @@ fn accepted(r: Result<can_driver::SeqStatus, can_driver::Error>) -> bool {
 
 impl<T: Transport> Controller<T> {
     /// A controller for a checked run over `transport`, recording into `out` (written in a
-    /// staging directory beside it and moved into place by [`Controller::finish`]).
-    pub fn new(prep: Prepared, transport: T, out: &Path) -> Result<Self, RuntimeError> {
+    /// staging directory beside it, which [`Controller::finish`] puts in its place and which
+    /// is removed if the controller is dropped unfinished).
+    pub fn new(prep: Prepared, transport: T, out: &OutputDir) -> Result<Self, RuntimeError> {
         let sampled = prep.config.sampled_config();
         let mk = |i: usize| {
             SampledLaw::new(prep.laws[i], sampled).map_err(|source| RuntimeError::Law {
@@ -429,12 +432,9 @@ impl<T: Transport> Controller<T> {
         };
         let laws = [mk(0)?, mk(1)?, mk(2)?];
         let lead = laws[0].reference_lead_samples() as u64;
-        let stage_dir = staging_dir(out)?;
-        let trace = TraceWriter::new(File::create(stage_dir.join("trace.csv"))?, &prep.axis_names)?;
-        let candump = CandumpLog::new(
-            File::create(stage_dir.join("candump.log"))?,
-            &prep.config.log_iface,
-        );
+        let staging = out.stage()?;
+        let trace = TraceWriter::new(staging.create_file("trace.csv")?, &prep.axis_names)?;
+        let candump = CandumpLog::new(staging.create_file("candump.log")?, &prep.config.log_iface);
         let now = transport.now();
         let last_command_v = [
             prep.laws[0].bias_v,
@@ -471,8 +471,7 @@ impl<T: Transport> Controller<T> {
             stats: RunStats::new(),
             trace,
             candump,
-            stage_dir,
-            out_dir: out.to_path_buf(),
+            staging,
             stop: Arc::new(AtomicBool::new(false)),
             axes_mask: mask,
             pending_stop: None,

@@ -9,7 +9,6 @@ use can_driver::Transport;
 use serde::Serialize;
 
 use crate::plot::{Panel, write_png};
-use crate::staged::commit_dir;
 
 use super::controller::{Controller, Counters, RunState, RuntimeError, StopReason};
 
@@ -183,19 +182,23 @@ impl<T: Transport> Controller<T> {
 
     /// Ends the run: stops safely if still running (reason: interrupted), flushes
     /// `trace.csv` and `candump.log`, writes `summary.json`, `tool_path.png` and
-    /// `axis_error.png`, and moves everything into the output directory.
+    /// `axis_error.png`, and puts the staging directory in place of the output directory
+    /// (see [`crate::output_dir`]). On error the staging directory is removed and the output
+    /// directory is left as it was.
     pub fn finish(mut self) -> Result<RunSummary, RuntimeError> {
         if !matches!(self.state, RunState::Stopped(_)) {
             self.safe_stop(StopReason::Interrupted);
         }
         self.close_streams()?;
         let summary = self.summary();
-        let dir = self.stage_dir.clone();
+        let dir = self.staging.path().to_path_buf();
         let json = serde_json::to_string_pretty(&summary)
             .map_err(|e| RuntimeError::Output(e.to_string()))?;
-        std::fs::write(dir.join("summary.json"), json + "\n")?;
+        let path = dir.join("summary.json");
+        std::fs::write(&path, json + "\n")
+            .map_err(|e| RuntimeError::Output(format!("writing {}: {e}", path.display())))?;
         self.write_plots(&dir)?;
-        commit_dir(&dir, &self.out_dir).map_err(|e| RuntimeError::Output(format!("{e:#}")))?;
+        self.staging.commit()?;
         Ok(summary)
     }
 

@@ -23,6 +23,7 @@ use can_driver::{
     AxisIndex, AxisMask, BusConfig, BusEndpoint, CanId, Clock, Frame, InProcessBus, MAX_AXES,
     ManualClock, Message, NodeId, Transport,
 };
+use manipulator::output_dir::OutputDir;
 use manipulator::planner::Plan;
 use manipulator::runtime::{
     BusLayout, Controller, RunSummary, RuntimeConfig, RuntimeError, prepare,
@@ -361,7 +362,8 @@ pub fn rig(plan: &str, cfg: &RuntimeConfig, faults: Faults, out: &Path) -> Rig {
         clock.clone(),
     )
     .unwrap();
-    let ctl = Controller::new(prep, bus.endpoint(), out).unwrap();
+    let out = OutputDir::check(out, "run", false).unwrap();
+    let ctl = Controller::new(prep, bus.endpoint(), &out).unwrap();
     let stage = TestStage::new(bus.endpoint(), &stage_desc, faults, fd);
     Rig {
         ctl,
