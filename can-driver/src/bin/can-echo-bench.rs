@@ -2,7 +2,7 @@
 //! socket echo of the same frames, in one run.
 //!
 //! ```text
-//! can-echo-bench [--iface vcan0] [--count 20000] [--block 500]
+//! can-echo-bench [--iface vcan0] [--count 20000] [--block 500] [--allow-skip]
 //! ```
 //!
 //! A client (a plain blocking `socketcan::CanSocket`) sends AXIS_COMMAND frames and
@@ -18,8 +18,11 @@
 //!
 //! The client alternates blocks of `--block` round trips between the servers, so both see
 //! the same machine conditions, and prints p50 / p99 / max and the ratio.
-//! Without the interface it prints `skipped: no vcan0` and exits 0, or exits 1 when
-//! `FLEXSTAGE_REQUIRE_VCAN=1`.
+//! Without the interface nothing is measured: it says so (`skipped: no vcan0`, and how to
+//! create it) on stderr and exits with status 77, so a script cannot mistake a skip for a
+//! measurement. With `--allow-skip` (for callers that run it where vcan may be missing) it
+//! prints the same line on stdout and exits 0 — unless `FLEXSTAGE_REQUIRE_VCAN=1` (as in the CI
+//! VM), which makes a missing interface a failure (status 1) whatever the flags.
 
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -40,13 +43,22 @@ struct Args {
     iface: String,
     count: usize,
     block: usize,
+    allow_skip: bool,
 }
+
+/// Exit status of a skipped run (no interface, `--allow-skip` not given); 77 is the
+/// conventional "skipped" status of automake-style test drivers.
+const SKIPPED: u8 = 77;
+
+const USAGE: &str =
+    "usage: can-echo-bench [--iface vcan0] [--count 20000] [--block 500] [--allow-skip]";
 
 fn parse_args() -> Result<Args, String> {
     let mut a = Args {
         iface: "vcan0".into(),
         count: 20_000,
         block: 500,
+        allow_skip: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -55,11 +67,8 @@ fn parse_args() -> Result<Args, String> {
             "--iface" => a.iface = v()?,
             "--count" => a.count = v()?.parse().map_err(|e| format!("--count: {e}"))?,
             "--block" => a.block = v()?.parse().map_err(|e| format!("--block: {e}"))?,
-            "-h" | "--help" => {
-                return Err(
-                    "usage: can-echo-bench [--iface vcan0] [--count 20000] [--block 500]".into(),
-                );
-            }
+            "--allow-skip" => a.allow_skip = true,
+            "-h" | "--help" => return Err(USAGE.into()),
             other => return Err(format!("unknown argument {other}")),
         }
     }
@@ -298,16 +307,24 @@ fn main() -> ExitCode {
     };
     let required = std::env::var("FLEXSTAGE_REQUIRE_VCAN").is_ok_and(|v| v == "1");
     if !interface_exists(&args.iface) {
-        println!(
-            "skipped: no {} ({})",
-            args.iface,
-            can_driver::errors::VCAN_HINT
+        let hint = can_driver::errors::VCAN_HINT;
+        let iface = &args.iface;
+        if required {
+            eprintln!(
+                "can-echo-bench: FLEXSTAGE_REQUIRE_VCAN=1 but there is no {iface}, nothing \
+                 measured ({hint})"
+            );
+            return ExitCode::FAILURE;
+        }
+        if args.allow_skip {
+            println!("skipped: no {iface} ({hint})");
+            return ExitCode::SUCCESS;
+        }
+        eprintln!(
+            "can-echo-bench: skipped: no {iface}, nothing measured ({hint}); exit status \
+             {SKIPPED}. Pass --allow-skip to exit 0 where the interface may be missing."
         );
-        return if required {
-            ExitCode::FAILURE
-        } else {
-            ExitCode::SUCCESS
-        };
+        return ExitCode::from(SKIPPED);
     }
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
