@@ -261,7 +261,10 @@ impl OutputDir {
             let text = fs::read_to_string(&marker)
                 .map_err(io_err(format!("read {}", path.join(MARKER).display())))?;
             let mut lines = text.lines();
-            let previous = lines.next().unwrap_or_default().trim();
+            let previous = match lines.next().map(str::trim) {
+                Some(first) if !first.is_empty() => first,
+                _ => "an unknown flexstage command",
+            };
             let listed: Vec<&str> = lines.collect();
             let extra: Vec<String> = entries
                 .into_iter()
