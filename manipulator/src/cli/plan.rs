@@ -25,7 +25,7 @@ use serde::Serialize;
 use crate::kinematics::{AxisVector, PlanarKinematics};
 use crate::mechanism::{RapierMapper, SolverConfig};
 use crate::planner::{AxisTrajectory, Plan, PlanStats, plan_motion};
-use crate::plot::{Panel, write_png};
+use crate::plot::{Panel, si_text, write_png};
 use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
 use crate::staged::write_staged;
 
@@ -183,7 +183,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         write_tool(&dir.join("tool.csv"), &motion.tool)?;
         std::fs::write(dir.join("summary.json"), format!("{json}\n"))
             .context("writing summary.json")?;
-        plots(dir, &motion.tool, &axes)
+        plots(dir, &plan.name, &motion.tool, &axes)
     })
     .with_context(|| format!("writing results to {}", args.out.display()))?;
     println!(
@@ -251,31 +251,40 @@ fn write_tool(path: &Path, tool: &crate::planner::ToolTrajectory) -> Result<()> 
     Ok(())
 }
 
-fn plots(out: &Path, tool: &crate::planner::ToolTrajectory, axes: &AxisTrajectory) -> Result<()> {
+fn plots(
+    out: &Path,
+    name: &str,
+    tool: &crate::planner::ToolTrajectory,
+    axes: &AxisTrajectory,
+) -> Result<()> {
     // At most ~4000 points per line: plenty for a 1000 px figure.
     let stride = (tool.t.len() / 4000).max(1);
     let idx: Vec<usize> = (0..tool.t.len()).step_by(stride).collect();
-    let path = Panel::new("Tool path in the plane", "x (µm)", "y (µm)").with(
+    let name = si_text(name);
+    let t = ("t", "s");
+    let path = Panel::new(
+        format!("tool path in the plane: {name}"),
+        ("x", "µm"),
+        ("y", "µm"),
+    )
+    .with(
         "tool",
         idx.iter()
             .map(|&k| (tool.pose[k].x * 1e6, tool.pose[k].y * 1e6))
             .collect(),
-    );
-    let path = Panel {
-        equal_aspect: true,
-        ..path
-    };
-    let theta = Panel::new("Tool rotation", "t (s)", "θz (mrad)").with(
+    )
+    .equal_aspect();
+    let theta = Panel::new("tool rotation", t, ("θz", "mrad")).with(
         "θz",
         idx.iter()
             .map(|&k| (tool.t[k], tool.pose[k].z * 1e3))
             .collect(),
     );
-    write_png(&out.join("tool_path.png"), 900, 600, &[path, theta])
+    write_png(&out.join("tool_path.png"), 900, 620, &[path, theta])
         .map_err(|e| anyhow::anyhow!("tool_path.png: {e}"))?;
 
-    let mut pos = Panel::new("Axis references x_d", "t (s)", "x_d (µm)");
-    let mut vel = Panel::new("Axis velocities ẋ_d", "t (s)", "ẋ_d (mm/s)");
+    let mut pos = Panel::new(format!("axis references: {name}"), t, ("x_d", "µm"));
+    let mut vel = Panel::new("axis velocities", t, ("ẋ_d", "mm/s"));
     for i in 0..3 {
         pos = pos.with(
             axes.names[i].clone(),
@@ -290,7 +299,7 @@ fn plots(out: &Path, tool: &crate::planner::ToolTrajectory, axes: &AxisTrajector
                 .collect(),
         );
     }
-    write_png(&out.join("axes.png"), 1000, 400, &[pos, vel])
+    write_png(&out.join("axes.png"), 1000, 420, &[pos, vel])
         .map_err(|e| anyhow::anyhow!("axes.png: {e}"))?;
     Ok(())
 }

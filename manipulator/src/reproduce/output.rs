@@ -50,66 +50,69 @@ fn write_into(o: &Outcome, dir: &Path) -> Result<()> {
         o.rows.iter().map(|r| (r.t, f(r) * scale)).collect()
     };
     let law = &o.summary.law;
-    let fig5 = Panel::new(
-        format!("Fig. 5 — position ({law})"),
-        "t [s]",
-        "position [µm]",
-    )
-    .with("x_d (desired)", series(|r| r.x_d, um))
-    .with("x (actuator)", series(|r| r.x, um));
-    write_png(&dir.join(FIGURES[0]), 1000, 420, &[fig5])?;
-    let sigma_unit = if law == "sampled" {
-        "σ [nm]"
+    let t = ("t", "s");
+    // The plant starts from zero state out of balance with v_h; the transient that follows,
+    // during the initial rest, would set the scale of every time plot. The scale is taken
+    // from the first move on, and the transient is clipped (and marked) where it is larger.
+    let start = o.first_move_s;
+    let transient = "start-up transient";
+    let fig5 = Panel::new(format!("Fig. 5 — position ({law})"), t, ("x", "µm"))
+        .with("x (actuator)", series(|r| r.x, um))
+        .with_dashed("x_d (desired)", series(|r| r.x_d, um))
+        .y_scale_from(start, transient);
+    write_png(&dir.join(FIGURES[0]), 1000, 440, &[fig5])?;
+    // The paper's σ is a velocity (m/s), the sampled law's a position (m).
+    let (sigma_unit, sigma_scale) = if law == "sampled" {
+        ("nm", nm)
     } else {
-        "σ [m/s]"
+        ("mm/s", 1e3)
     };
-    let sigma_scale = if law == "sampled" { nm } else { 1.0 };
     let fig6 = [
         Panel::new(
             format!("Fig. 6 — command voltage ({law})"),
-            "t [s]",
-            "v_in [V]",
+            t,
+            ("v_in", "V"),
         )
-        .with("v_in", series(|r| r.v_in, 1.0)),
-        Panel::new("switching function", "t [s]", sigma_unit)
-            .with("σ", series(|r| r.sigma, sigma_scale)),
+        .with("v_in", series(|r| r.v_in, 1.0))
+        .y_scale_from(start, transient),
+        Panel::new("switching function", t, ("σ", sigma_unit))
+            .with("σ", series(|r| r.sigma, sigma_scale))
+            .y_scale_from(start, transient),
     ];
-    write_png(&dir.join(FIGURES[1]), 1000, 380, &fig6)?;
+    write_png(&dir.join(FIGURES[1]), 1000, 400, &fig6)?;
     let fig7 = [
-        Panel::new(format!("Fig. 7 — hysteresis ({law})"), "t [s]", "v_h [V]")
-            .with("v_h", series(|r| r.v_h, 1.0)),
-        Panel::new("position tracking error", "t [s]", "e [nm]")
-            .with("e = x − x_d", series(|r| r.e, nm)),
-        // The start, where the plant leaves zero state out of balance with v_h, dwarfs the
-        // tracking error; this panel starts at the first move.
+        Panel::new(format!("Fig. 7 — hysteresis ({law})"), t, ("v_h", "V"))
+            .with("v_h", series(|r| r.v_h, 1.0))
+            .y_scale_from(start, transient),
+        Panel::new("position tracking error", t, ("e", "nm"))
+            .with("e = x − x_d", series(|r| r.e, nm))
+            .y_scale_from(start, transient),
+        // The start at its own scale.
         Panel::new(
-            format!(
-                "position tracking error from the first move (t >= {} s)",
-                o.first_move_s
-            ),
-            "t [s]",
-            "e [nm]",
+            format!("position tracking error during the initial rest (t < {start} s)"),
+            t,
+            ("e", "nm"),
         )
         .with(
             "e = x − x_d",
             o.rows
                 .iter()
-                .filter(|r| r.t >= o.first_move_s)
+                .filter(|r| r.t < start)
                 .map(|r| (r.t, r.e * nm))
                 .collect(),
         ),
     ];
-    write_png(&dir.join(FIGURES[2]), 1000, 320, &fig7)?;
-    let mut fig8 = Panel::new(
+    write_png(&dir.join(FIGURES[2]), 1000, 340, &fig7)?;
+    let fig8 = Panel::new(
         format!("Fig. 8 — actuator against desired position ({law})"),
-        "x_d [µm]",
-        "x [µm]",
+        ("x_d", "µm"),
+        ("x", "µm"),
     )
     .with(
         "x against x_d",
         o.rows.iter().map(|r| (r.x_d * um, r.x * um)).collect(),
-    );
-    fig8.equal_aspect = true;
-    write_png(&dir.join(FIGURES[3]), 700, 700, &[fig8])?;
+    )
+    .equal_aspect();
+    write_png(&dir.join(FIGURES[3]), 700, 740, &[fig8])?;
     Ok(())
 }

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use can_driver::Transport;
 use serde::Serialize;
 
-use crate::plot::{Panel, write_png};
+use crate::plot::{Panel, si_text, write_png};
 use crate::staged::commit_dir;
 
 use super::controller::{Controller, Counters, RunState, RuntimeError, StopReason};
@@ -204,18 +204,18 @@ impl<T: Transport> Controller<T> {
             pts.iter().map(|&(x, y)| (x * 1e6, y * 1e6)).collect()
         };
         let st = &self.stats;
-        let mut path = Panel::new(
-            format!("tool path: {}", self.prep.plan_name),
-            "x [µm]",
-            "y [µm]",
+        let path = Panel::new(
+            format!("tool path: {}", si_text(&self.prep.plan_name)),
+            ("x", "µm"),
+            ("y", "µm"),
         )
-        .with("planned", um(st.plot_tool_ref.points()))
         .with(
             "measured (forward kinematics)",
             um(st.plot_tool_meas.points()),
-        );
-        path.equal_aspect = true;
-        write_png(&dir.join("tool_path.png"), 800, 800, &[path])
+        )
+        .with_dashed("planned", um(st.plot_tool_ref.points()))
+        .equal_aspect();
+        write_png(&dir.join("tool_path.png"), 800, 840, &[path])
             .map_err(|e| RuntimeError::Output(e.to_string()))?;
         let panels: Vec<Panel> = self
             .prep
@@ -223,13 +223,18 @@ impl<T: Transport> Controller<T> {
             .iter()
             .zip(&st.plot_axis_err)
             .map(|(name, d)| {
-                Panel::new(format!("axis {name}: tracking error"), "t [s]", "e [nm]").with(
+                Panel::new(
+                    format!("axis {name}: tracking error"),
+                    ("t", "s"),
+                    ("e", "nm"),
+                )
+                .with(
                     "x − x_d",
                     d.points().iter().map(|&(t, e)| (t, e * 1e9)).collect(),
                 )
             })
             .collect();
-        write_png(&dir.join("axis_error.png"), 1000, 300, &panels)
+        write_png(&dir.join("axis_error.png"), 1000, 320, &panels)
             .map_err(|e| RuntimeError::Output(e.to_string()))?;
         Ok(())
     }
