@@ -28,7 +28,7 @@ use crate::kinematics::{AxisVector, PlanarKinematics};
 use crate::mechanism::{RapierMapper, SolverConfig};
 use crate::output_dir::OutputDir;
 use crate::planner::{AxisTrajectory, Plan, PlanStats, plan_motion};
-use crate::plot::{Panel, write_png};
+use crate::plot::{Panel, si_text, write_png};
 use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
 
 /// Which mapping produces the written axis references.
@@ -194,7 +194,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         let summary = dir.join("summary.json");
         std::fs::write(&summary, format!("{json}\n"))
             .with_context(|| format!("writing {}", summary.display()))?;
-        plots(dir, &motion.tool, &axes)
+        plots(dir, &plan.name, &motion.tool, &axes)
     })?;
     println!(
         "{}: {} samples, {:.4} s; max axis speed {:.3e} m/s; stroke usage {:.1} %; \
@@ -261,30 +261,39 @@ fn write_tool(path: &Path, tool: &crate::planner::ToolTrajectory) -> Result<()> 
     Ok(())
 }
 
-fn plots(out: &Path, tool: &crate::planner::ToolTrajectory, axes: &AxisTrajectory) -> Result<()> {
+fn plots(
+    out: &Path,
+    name: &str,
+    tool: &crate::planner::ToolTrajectory,
+    axes: &AxisTrajectory,
+) -> Result<()> {
     // At most ~4000 points per line: plenty for a 1000 px figure.
     let stride = (tool.t.len() / 4000).max(1);
     let idx: Vec<usize> = (0..tool.t.len()).step_by(stride).collect();
-    let path = Panel::new("Tool path in the plane", "x (µm)", "y (µm)").with(
+    let name = si_text(name);
+    let t = ("t", "s");
+    let path = Panel::new(
+        format!("tool path in the plane: {name}"),
+        ("x", "µm"),
+        ("y", "µm"),
+    )
+    .with(
         "tool",
         idx.iter()
             .map(|&k| (tool.pose[k].x * 1e6, tool.pose[k].y * 1e6))
             .collect(),
-    );
-    let path = Panel {
-        equal_aspect: true,
-        ..path
-    };
-    let theta = Panel::new("Tool rotation", "t (s)", "θz (mrad)").with(
+    )
+    .equal_aspect();
+    let theta = Panel::new("tool rotation", t, ("θz", "mrad")).with(
         "θz",
         idx.iter()
             .map(|&k| (tool.t[k], tool.pose[k].z * 1e3))
             .collect(),
     );
-    write_png(&out.join("tool_path.png"), 900, 600, &[path, theta])?;
+    write_png(&out.join("tool_path.png"), 900, 620, &[path, theta])?;
 
-    let mut pos = Panel::new("Axis references x_d", "t (s)", "x_d (µm)");
-    let mut vel = Panel::new("Axis velocities ẋ_d", "t (s)", "ẋ_d (mm/s)");
+    let mut pos = Panel::new(format!("axis references: {name}"), t, ("x_d", "µm"));
+    let mut vel = Panel::new("axis velocities", t, ("ẋ_d", "mm/s"));
     for i in 0..3 {
         pos = pos.with(
             axes.names[i].clone(),
@@ -299,6 +308,6 @@ fn plots(out: &Path, tool: &crate::planner::ToolTrajectory, axes: &AxisTrajector
                 .collect(),
         );
     }
-    write_png(&out.join("axes.png"), 1000, 400, &[pos, vel])?;
+    write_png(&out.join("axes.png"), 1000, 420, &[pos, vel])?;
     Ok(())
 }
