@@ -3,7 +3,9 @@
 //!
 //! Every default is the paper's Section VI / Table I value.
 
-use crate::error::{ConfigError, finite, in_range, positive};
+use core::fmt;
+
+use crate::error::{ConfigError, Num, below, finite, in_range, negative, positive};
 use crate::output::OutputLimits;
 
 /// Estimated PEA coefficients m̂, b̂, k̂ of model (8).
@@ -174,47 +176,61 @@ impl LawConfig {
     /// Checks every field: finite, positive where the paper requires it, α < 0, and a
     /// consistent output stage.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        positive("estimate.m", self.estimate.m)?;
-        positive("estimate.b", self.estimate.b)?;
-        positive("estimate.k", self.estimate.k)?;
-        positive("bounds.dm", self.bounds.dm)?;
-        positive("bounds.db", self.bounds.db)?;
-        positive("bounds.dk", self.bounds.dk)?;
-        positive("bounds.dvh", self.bounds.dvh)?;
-        in_range("bounds.dvh_slope", self.bounds.dvh_slope, 0.0, f64::MAX)?;
-        if self.bounds.dm >= self.estimate.m {
-            return Err(ConfigError::Inconsistent {
-                what: "bounds.dm must be < estimate.m: the bounds (12) would admit a plant with no mass",
-            });
-        }
-        if self.bounds.dk >= self.estimate.k {
-            return Err(ConfigError::Inconsistent {
-                what: "bounds.dk must be < estimate.k: the bounds (12) would admit a plant with no stiffness",
-            });
-        }
-        positive("target.zeta", self.target.zeta)?;
-        positive("target.omega_n_rad_s", self.target.omega_n_rad_s)?;
+        positive("estimate.m", self.estimate.m, "V·s²/m")?;
+        positive("estimate.b", self.estimate.b, "V·s/m")?;
+        positive("estimate.k", self.estimate.k, "V/m")?;
+        positive("bounds.dm", self.bounds.dm, "V·s²/m")?;
+        positive("bounds.db", self.bounds.db, "V·s/m")?;
+        positive("bounds.dk", self.bounds.dk, "V/m")?;
+        positive("bounds.dvh", self.bounds.dvh, "V")?;
         in_range(
+            "bounds.dvh_slope",
+            self.bounds.dvh_slope,
+            "V/m",
+            0.0,
+            f64::INFINITY,
+        )?;
+        below(
+            ("bounds.dm", self.bounds.dm),
+            ("estimate.m", self.estimate.m),
+            "V·s²/m",
+            "the bounds (12) would admit a plant with no mass",
+        )?;
+        below(
+            ("bounds.dk", self.bounds.dk),
+            ("estimate.k", self.estimate.k),
+            "V/m",
+            "the bounds (12) would admit a plant with no stiffness",
+        )?;
+        positive("target.zeta", self.target.zeta, "")?;
+        positive("target.omega_n_rad_s", self.target.omega_n_rad_s, "rad/s")?;
+        negative(
             "target.alpha_per_s",
             self.target.alpha_per_s,
-            f64::MIN,
-            -f64::MIN_POSITIVE,
+            "/s",
+            "the pole of the compensator (14); Δ of (30) needs α < 0",
         )?;
-        positive("target.e_pss_m", self.target.e_pss_m)?;
-        positive("ks", self.ks)?;
-        positive("epsilon_v", self.epsilon_v)?;
+        positive("target.e_pss_m", self.target.e_pss_m, "m")?;
+        positive("ks", self.ks, "V·s/m")?;
+        positive("epsilon_v", self.epsilon_v, "V")?;
         finite("f_e_v", self.f_e_v)?;
         finite("bias_v", self.bias_v)?;
         self.limits.validate()?;
-        if !(self.limits.v_min..=self.limits.v_max).contains(&self.bias_v) {
-            return Err(ConfigError::OutOfRange {
-                field: "bias_v",
-                value: self.bias_v,
-                min: self.limits.v_min,
-                max: self.limits.v_max,
-            });
-        }
+        in_range(
+            "bias_v",
+            self.bias_v,
+            "V",
+            self.limits.v_min,
+            self.limits.v_max,
+        )?;
         Ok(())
+    }
+
+    /// The plant coefficients in `plant` that lie outside the bounds (12) around this
+    /// configuration's estimates: |m − m̂| ≤ δm, |b − b̂| ≤ δb, |k − k̂| ≤ δk. See
+    /// [`bound_violations`].
+    pub fn bound_violations(&self, plant: &PlantEstimate) -> BoundViolations {
+        bound_violations(plant, &self.estimate, &self.bounds)
     }
 
     /// The gains (17), (32) and the boundary layer (30). Call [`LawConfig::validate`] first.
@@ -235,5 +251,220 @@ impl LawConfig {
             alpha: t.alpha_per_s,
             delta,
         }
+    }
+}
+
+/// One coefficient of the PEA model (8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coefficient {
+    /// The mass term m, V·s²/m.
+    M,
+    /// The damping term b, V·s/m.
+    B,
+    /// The stiffness term k, V/m.
+    K,
+}
+
+impl Coefficient {
+    /// The symbol: `m`, `b` or `k`.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Self::M => "m",
+            Self::B => "b",
+            Self::K => "k",
+        }
+    }
+
+    /// The unit: V·s²/m, V·s/m or V/m.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::M => "V·s²/m",
+            Self::B => "V·s/m",
+            Self::K => "V/m",
+        }
+    }
+}
+
+/// A plant coefficient outside the bounds (12): |value − estimate| > bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundViolation {
+    /// Which coefficient.
+    pub coefficient: Coefficient,
+    /// The plant's value, in [`Coefficient::unit`].
+    pub value: f64,
+    /// The controller's estimate (m̂, b̂ or k̂).
+    pub estimate: f64,
+    /// The bound (δm, δb or δk).
+    pub bound: f64,
+    /// By how much |value − estimate| exceeds the bound (> 0; NaN if the value is NaN).
+    pub excess: f64,
+}
+
+impl fmt::Display for BoundViolation {
+    /// E.g. `k = 5e-4 V/m differs from its estimate 400000 V/m by 400000 V/m, beyond the bound
+    /// δk = 200000 V/m of (12) by 200000 V/m`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let s = self.coefficient.symbol();
+        let u = self.coefficient.unit();
+        write!(
+            f,
+            "{s} = {} {u} differs from its estimate {} {u} by {} {u}, beyond the bound \
+             δ{s} = {} {u} of (12) by {} {u}",
+            Num::new(self.value),
+            Num::new(self.estimate),
+            Num::new((self.value - self.estimate).abs()),
+            Num::new(self.bound),
+            Num::new(self.excess),
+        )
+    }
+}
+
+/// The coefficients outside the bounds, in the order m, b, k (at most three; no allocation).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BoundViolations {
+    found: [Option<BoundViolation>; 3],
+}
+
+impl BoundViolations {
+    /// The violations, m before b before k.
+    pub fn iter(&self) -> impl Iterator<Item = &BoundViolation> {
+        self.found.iter().flatten()
+    }
+
+    /// True when every coefficient lies inside its bound.
+    pub fn is_empty(&self) -> bool {
+        self.found.iter().all(Option::is_none)
+    }
+
+    /// How many coefficients lie outside.
+    pub fn len(&self) -> usize {
+        self.iter().count()
+    }
+}
+
+/// Relative slack of the bound check, so that a plant drawn at the end of an interval
+/// (c ± δ, rounded) still counts as inside: 8 ulps of |estimate| + bound.
+const BOUND_SLACK: f64 = 8.0 * f64::EPSILON;
+
+/// Which coefficients of `plant` lie outside the bounds (12) around `estimate`:
+/// |m − m̂| ≤ δm, |b − b̂| ≤ δb, |k − k̂| ≤ δk. A difference within a few ulps of the bound
+/// counts as inside; a NaN coefficient is always outside.
+///
+/// Units: V·s²/m for m, V·s/m for b, V/m for k (plant, estimates and bounds alike).
+pub fn bound_violations(
+    plant: &PlantEstimate,
+    estimate: &PlantEstimate,
+    bounds: &Bounds,
+) -> BoundViolations {
+    let check = |coefficient, value: f64, estimate: f64, bound: f64| {
+        let excess = (value - estimate).abs() - bound;
+        let slack = BOUND_SLACK * (estimate.abs() + bound.abs());
+        (excess.is_nan() || excess > slack).then_some(BoundViolation {
+            coefficient,
+            value,
+            estimate,
+            bound,
+            excess,
+        })
+    };
+    BoundViolations {
+        found: [
+            check(Coefficient::M, plant.m, estimate.m, bounds.dm),
+            check(Coefficient::B, plant.b, estimate.b, bounds.db),
+            check(Coefficient::K, plant.k, estimate.k, bounds.dk),
+        ],
+    }
+}
+
+#[cfg(all(test, feature = "std"))]
+mod tests {
+    extern crate std;
+    use super::*;
+    use std::string::ToString;
+    use std::vec::Vec;
+
+    /// Table I: m̂ = 4e-4, b̂ = 16, k̂ = 4e5; δm = 2e-4, δb = 8, δk = 2e5.
+    fn table_one() -> LawConfig {
+        LawConfig::default()
+    }
+
+    #[test]
+    fn the_papers_exact_plant_is_inside_its_bounds() {
+        // Table I's exact values 5e-4, 20, 5e5 differ from the estimates by 1e-4, 4, 1e5.
+        let plant = PlantEstimate {
+            m: 5e-4,
+            b: 20.0,
+            k: 5e5,
+        };
+        assert!(table_one().bound_violations(&plant).is_empty());
+    }
+
+    #[test]
+    fn the_ends_of_each_interval_are_inside() {
+        let c = table_one();
+        let e = c.estimate;
+        let d = c.bounds;
+        for (sm, sb, sk) in [(-1.0, -1.0, -1.0), (1.0, 1.0, 1.0), (1.0, -1.0, 1.0)] {
+            let plant = PlantEstimate {
+                m: e.m + sm * d.dm,
+                b: e.b + sb * d.db,
+                k: e.k + sk * d.dk,
+            };
+            assert!(c.bound_violations(&plant).is_empty(), "{plant:?}");
+        }
+    }
+
+    #[test]
+    fn swapped_m_and_k_are_both_outside_by_hand_computed_amounts() {
+        // m = 5e5 against m̂ = 4e-4, δm = 2e-4: |m − m̂| = 499999.9996, excess 499999.9994.
+        // k = 5e-4 against k̂ = 4e5, δk = 2e5: |k − k̂| = 399999.9995, excess 199999.9995.
+        let plant = PlantEstimate {
+            m: 5e5,
+            b: 20.0,
+            k: 5e-4,
+        };
+        let v = table_one().bound_violations(&plant);
+        let found: Vec<_> = v.iter().collect();
+        assert_eq!(v.len(), 2);
+        assert_eq!(found[0].coefficient, Coefficient::M);
+        assert!((found[0].excess - 499_999.999_4).abs() < 1e-6, "{found:?}");
+        assert_eq!(found[1].coefficient, Coefficient::K);
+        assert!((found[1].excess - 199_999.999_5).abs() < 1e-6, "{found:?}");
+        assert_eq!(
+            found[1].to_string(),
+            "k = 5e-4 V/m differs from its estimate 400000 V/m by 400000 V/m, beyond the \
+             bound δk = 200000 V/m of (12) by 200000 V/m"
+        );
+    }
+
+    #[test]
+    fn a_damping_just_beyond_its_bound_is_named() {
+        // b = 24.5 against b̂ = 16, δb = 8: |b − b̂| = 8.5, excess 0.5.
+        let plant = PlantEstimate {
+            m: 4e-4,
+            b: 24.5,
+            k: 4e5,
+        };
+        let v = table_one().bound_violations(&plant);
+        let only: Vec<_> = v.iter().collect();
+        assert_eq!(only.len(), 1);
+        assert_eq!(only[0].coefficient, Coefficient::B);
+        assert!((only[0].excess - 0.5).abs() < 1e-12);
+        assert!(
+            only[0]
+                .to_string()
+                .contains("by 8.5 V·s/m, beyond the bound δb = 8 V·s/m of (12) by 0.5 V·s/m"),
+            "{}",
+            only[0]
+        );
+    }
+
+    #[test]
+    fn a_nan_coefficient_is_outside() {
+        let plant = PlantEstimate {
+            m: f64::NAN,
+            ..PlantEstimate::default()
+        };
+        assert_eq!(table_one().bound_violations(&plant).len(), 1);
     }
 }

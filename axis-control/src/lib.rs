@@ -13,8 +13,11 @@ pub mod sampled;
 pub mod stability;
 pub mod zoh;
 
-pub use config::{Bounds, LawConfig, PlantEstimate, TargetPerformance};
-pub use error::{ConfigError, ErrorKind};
+pub use config::{
+    BoundViolation, BoundViolations, Bounds, Coefficient, LawConfig, PlantEstimate,
+    TargetPerformance, bound_violations,
+};
+pub use error::{ConfigError, ErrorKind, Num};
 pub use output::{OutputLimits, OutputStage};
 pub use paper::{PaperLaw, PaperOutput};
 pub use sampled::{SampledConfig, SampledLaw};

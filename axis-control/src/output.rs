@@ -1,6 +1,6 @@
 //! The amplifier's output stage: range clamp and slew limit.
 
-use crate::error::{ConfigError, finite, positive};
+use crate::error::{ConfigError, below, finite, positive};
 
 /// The amplifier's voltage range and slew-rate limit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,13 +33,13 @@ impl OutputLimits {
     pub fn validate(&self) -> Result<(), ConfigError> {
         finite("limits.v_min", self.v_min)?;
         finite("limits.v_max", self.v_max)?;
-        positive("limits.slew_v_per_s", self.slew_v_per_s)?;
-        if self.v_min >= self.v_max {
-            return Err(ConfigError::Inconsistent {
-                what: "limits.v_min must be < limits.v_max",
-            });
-        }
-        Ok(())
+        positive("limits.slew_v_per_s", self.slew_v_per_s, "V/s")?;
+        below(
+            ("limits.v_min", self.v_min),
+            ("limits.v_max", self.v_max),
+            "V",
+            "",
+        )
     }
 
     /// Clamps `v` to [v_min, v_max]. NaN maps to the midpoint's nearest safe value, v_min.max(0).

@@ -93,18 +93,19 @@ impl Default for SampledConfig {
 impl SampledConfig {
     /// Checks the fields.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        in_range("rate_hz", self.rate_hz, 1.0, 1e7)?;
+        in_range("rate_hz", self.rate_hz, "Hz", 1.0, 1e7)?;
         let total = self.transport_delay_samples + self.sensor_delay_samples;
         if total > MAX_DELAY_SAMPLES {
             return Err(ConfigError::OutOfRange {
                 field: "transport_delay_samples + sensor_delay_samples",
                 value: total as f64,
-                min: 0.0,
+                unit: "samples",
+                min: f64::NEG_INFINITY,
                 max: MAX_DELAY_SAMPLES as f64,
             });
         }
-        in_range("sensor_noise_m", self.sensor_noise_m, 0.0, 1e-3)?;
-        positive("disturbance_jerk_psd", self.disturbance_jerk_psd)?;
+        in_range("sensor_noise_m", self.sensor_noise_m, "m", 0.0, 1e-3)?;
+        positive("disturbance_jerk_psd", self.disturbance_jerk_psd, "V²/s³")?;
         Ok(())
     }
 }
@@ -174,7 +175,7 @@ impl Design {
         let omega_c = libm::sqrt(k_c / est.m);
         let (phi, gamma) = zoh_second_order(est.m, est.b, k_c, dt);
         if gamma[0].is_nan() || gamma[0] <= 0.0 {
-            return Err(ConfigError::Inconsistent {
+            return Err(ConfigError::Design {
                 what: "the discretized model has no position response to the command",
             });
         }
@@ -276,7 +277,7 @@ fn steady_state_gain(f: &Mat<NQ>, r_meas: f64, q_rate: f64) -> Result<[f64; NQ],
     if k.iter().all(|v| v.is_finite()) {
         Ok(k)
     } else {
-        Err(ConfigError::Inconsistent {
+        Err(ConfigError::Design {
             what: "the disturbance observer's Riccati recursion did not converge",
         })
     }

@@ -286,7 +286,8 @@ pub fn check_zoh(
         return Err(ConfigError::OutOfRange {
             field: "transport_delay_samples",
             value: delay as f64,
-            min: 0.0,
+            unit: "samples",
+            min: f64::NEG_INFINITY,
             max: MAX_DELAY_SAMPLES as f64,
         }
         .into());

@@ -24,7 +24,7 @@ pub struct ZohLaw {
 impl ZohLaw {
     /// A zero-order-hold realization of `cfg` at `rate_hz`.
     pub fn new(cfg: LawConfig, rate_hz: f64) -> Result<Self, ConfigError> {
-        positive("rate_hz", rate_hz)?;
+        positive("rate_hz", rate_hz, "Hz")?;
         let law = PaperLaw::new(cfg)?;
         let dt = 1.0 / rate_hz;
         Ok(Self {

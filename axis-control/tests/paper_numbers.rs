@@ -35,17 +35,16 @@ fn gains_34_35_and_boundary_layer_30() {
 fn invalid_configurations_are_refused_with_the_field_named() {
     let mut c = LawConfig::default();
     c.target.alpha_per_s = 0.5;
+    let msg = c.validate().unwrap_err().to_string();
     assert!(
-        c.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("target.alpha_per_s = 0.5")
+        msg.starts_with("target.alpha_per_s = 0.5 /s must be < 0 ("),
+        "{msg}"
     );
     let mut c = LawConfig::default();
     c.bounds.dk = -1.0;
     assert_eq!(
         c.validate().unwrap_err().to_string(),
-        "bounds.dk = -1 must be > 0"
+        "bounds.dk = -1 V/m must be > 0"
     );
     let c = LawConfig {
         ks: f64::NAN,
@@ -63,15 +62,16 @@ fn invalid_configurations_are_refused_with_the_field_named() {
     );
     let mut c = LawConfig::default();
     c.limits.v_min = 200.0;
-    assert!(c.validate().is_err());
+    assert_eq!(
+        c.validate().unwrap_err().to_string(),
+        "limits.v_min = 200 V must be < limits.v_max = 120 V"
+    );
     let c = LawConfig {
         bias_v: 500.0,
         ..LawConfig::default()
     };
-    assert!(
-        c.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("bias_v = 500")
+    assert_eq!(
+        c.validate().unwrap_err().to_string(),
+        "bias_v = 500 V is outside [-20, 120] V"
     );
 }
