@@ -9,6 +9,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::field::{FieldError, Relation, check, finite};
+
 /// The paper's branches (33): v_h = g·(x_d − (c + a₁ x_d + a₂ x_d²)), with (a₁, a₂) taken from
 /// the forward or the backward branch.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -118,30 +120,36 @@ impl Default for PrandtlIshlinskii {
 
 impl PrandtlIshlinskii {
     /// Checks sizes, ordering and (for an invertible operator) positive partial sums.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         if self.thresholds.len() != self.weights.len() {
-            return Err(format!(
-                "hysteresis.thresholds has {} entries but hysteresis.weights has {}",
-                self.thresholds.len(),
-                self.weights.len()
-            ));
+            return Err(FieldError::Length {
+                field: "hysteresis.thresholds".into(),
+                len: self.thresholds.len(),
+                other: "hysteresis.weights".into(),
+                other_len: self.weights.len(),
+            });
         }
-        let mut prev = 0.0;
         for (i, r) in self.thresholds.iter().enumerate() {
-            if !(r.is_finite() && *r > prev) {
-                return Err(format!(
-                    "hysteresis.thresholds[{i}] = {r} must be finite and > {prev} (increasing, > 0)"
-                ));
+            let field = format!("hysteresis.thresholds[{i}]");
+            finite(&field, *r)?;
+            match i.checked_sub(1).and_then(|p| self.thresholds.get(p)) {
+                Some(prev) if *r <= *prev => {
+                    return Err(FieldError::Order {
+                        field,
+                        value: *r,
+                        unit: "",
+                        relation: Relation::Above,
+                        other: format!("hysteresis.thresholds[{}]", i - 1),
+                        other_value: *prev,
+                        why: "thresholds increase",
+                    });
+                }
+                Some(_) => {}
+                None => check(&field, *r, "", Relation::Above, 0.0)?,
             }
-            prev = *r;
         }
-        if let Some((i, w)) = self
-            .weights
-            .iter()
-            .enumerate()
-            .find(|(_, w)| !w.is_finite())
-        {
-            return Err(format!("hysteresis.weights[{i}] = {w} is not finite"));
+        for (i, w) in self.weights.iter().enumerate() {
+            finite(&format!("hysteresis.weights[{i}]"), *w)?;
         }
         Ok(())
     }
@@ -179,7 +187,7 @@ impl PrandtlIshlinskii {
     /// r'ᵢ = Σ_{j≤i} wⱼ (rᵢ − rⱼ), w'₀ = 1/w₀, w'ᵢ = −wᵢ / (W_i W_{i−1}) with W_i = Σ_{j≤i} wⱼ.
     /// Needs w₀ > 0 and every W_i > 0 (a monotone operator).
     pub fn inverse(&self) -> Result<Self, String> {
-        self.validate()?;
+        self.validate().map_err(|e| e.to_string())?;
         if self.linear_weight <= 0.0 {
             return Err(format!(
                 "hysteresis.linear_weight = {} must be > 0 for the operator to be invertible",

@@ -3,6 +3,7 @@
 // Index loops over small fixed-size matrices read like the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod field;
 pub mod hysteresis;
 pub mod integrate;
 pub mod pea;

@@ -8,9 +8,13 @@
 
 use std::path::Path;
 
-use axis_control::{LawConfig, SampledConfig};
+use toml::Spanned;
+use toml::de::DeValue;
+
+use axis_control::{BoundViolation, BoundViolations, LawConfig, PlantEstimate, SampledConfig};
 use serde::{Deserialize, Serialize};
 
+use crate::field::{FieldError, Relation, check};
 use crate::hysteresis::HysteresisSpec;
 use crate::pea::PeaParams;
 use crate::sensor::SensorSpec;
@@ -18,6 +22,9 @@ use crate::trajectory::Trajectory;
 
 /// The paper's scenario, embedded so the default run needs no file.
 pub const LIAW2005_TOML: &str = include_str!("../scenarios/liaw2005.toml");
+
+/// How messages name the embedded scenario.
+pub const LIAW2005_ORIGIN: &str = "models/scenarios/liaw2005.toml (embedded)";
 
 /// Numerical settings of the simulation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -59,7 +66,8 @@ pub struct Scenario {
     pub simulation: SimulationSpec,
 }
 
-/// A scenario could not be loaded.
+/// A scenario could not be loaded. Each message starts with the file and, where the fault sits
+/// at one place in it, the line (`scenario s.toml:40: …`).
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// The file could not be read.
@@ -70,42 +78,127 @@ pub enum ScenarioError {
         /// The cause.
         source: std::io::Error,
     },
-    /// The TOML does not match the format (the message names the key and line).
-    #[error("scenario {path}: {message}")]
+    /// The TOML does not match the format (unknown key, wrong type, missing field, bad syntax).
+    #[error("scenario {}: {message}", At(path, *line, *column))]
     Parse {
         /// The path.
         path: String,
-        /// toml's message.
+        /// Line of the fault, 1-based, when toml gives one.
+        line: Option<usize>,
+        /// Column of the fault, 1-based.
+        column: Option<usize>,
+        /// toml's message, which names the key.
         message: String,
     },
     /// A value is out of its allowed range.
-    #[error("scenario {path}: {message}")]
+    #[error("scenario {}: {source}", At(path, *line, None))]
     Invalid {
         /// The path.
         path: String,
+        /// Line of the field (or of its table when the field is not written out), 1-based.
+        line: Option<usize>,
         /// Which field, its value and its limit.
-        message: String,
+        source: Box<FieldError>,
     },
 }
 
-fn positive(field: &str, v: f64) -> Result<(), String> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(format!("{field} = {v} must be > 0"))
+/// `path`, `path:line` or `path:line:column`.
+struct At<'a>(&'a str, Option<usize>, Option<usize>);
+
+impl std::fmt::Display for At<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.1, self.2) {
+            (Some(l), Some(c)) => write!(f, "{}:{l}:{c}", self.0),
+            (Some(l), None) => write!(f, "{}:{l}", self.0),
+            _ => f.write_str(self.0),
+        }
     }
+}
+
+/// A plant coefficient of a scenario outside the bounds (12) around the law's estimates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantOutsideBounds {
+    /// Where the scenario came from.
+    pub origin: String,
+    /// Line of the coefficient in `[plant]`, 1-based, when known.
+    pub line: Option<usize>,
+    /// The coefficient, its value, estimate, bound and excess.
+    pub violation: BoundViolation,
+}
+
+impl std::fmt::Display for PlantOutsideBounds {
+    /// E.g. `scenario s.toml:8: plant.m (estimate law.estimate.m, bound law.bounds.dm):
+    /// m = 500000 V·s²/m differs from its estimate …`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = self.violation.coefficient.symbol();
+        write!(
+            f,
+            "scenario {}: plant.{s} (estimate law.estimate.{s}, bound law.bounds.d{s}): {}",
+            At(&self.origin, self.line, None),
+            self.violation
+        )
+    }
+}
+
+/// Line (1-based) and column (1-based, in characters) of byte offset `at` in `text`.
+fn line_col(text: &str, at: usize) -> (usize, usize) {
+    let before = text.get(..at).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+/// Line of the dotted `path` (`law.target.alpha_per_s`, `reference.moves[1].end_s`) in the TOML
+/// `text`: of the value itself, or of the deepest table on the path that is written out.
+fn line_of(text: &str, path: &str) -> Option<usize> {
+    let doc = toml::de::DeTable::parse(text).ok()?;
+    let mut node: Option<&Spanned<DeValue>> = None;
+    for segment in path.split('.') {
+        let (key, indices) = match segment.split_once('[') {
+            Some((k, rest)) => (k, rest),
+            None => (segment, ""),
+        };
+        let found = match node {
+            None => doc
+                .get_ref()
+                .iter()
+                .find(|(k, _)| k.get_ref().as_ref() == key)
+                .map(|(_, v)| v),
+            Some(n) => n.get_ref().get(key),
+        };
+        let Some(mut next) = found else { break };
+        for index in indices.split('[').filter(|i| !i.is_empty()) {
+            let Some(item) = index
+                .trim_end_matches(']')
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| next.get_ref().get(i))
+            else {
+                break;
+            };
+            next = item;
+        }
+        node = Some(next);
+    }
+    node.map(|n| line_col(text, n.span().start).0)
 }
 
 impl Scenario {
     /// Parses and validates TOML text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let s: Self = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            path: origin.into(),
-            message: e.to_string(),
+        let s: Self = toml::from_str(text).map_err(|e| {
+            let at = e.span().map(|r| line_col(text, r.start));
+            ScenarioError::Parse {
+                path: origin.into(),
+                line: at.map(|a| a.0),
+                column: at.map(|a| a.1),
+                message: e.message().trim_end().to_string(),
+            }
         })?;
-        s.validate().map_err(|message| ScenarioError::Invalid {
+        s.validate().map_err(|source| ScenarioError::Invalid {
             path: origin.into(),
-            message,
+            line: line_of(text, &source.field()),
+            source: Box::new(source),
         })?;
         Ok(s)
     }
@@ -121,37 +214,73 @@ impl Scenario {
 
     /// The embedded paper scenario.
     pub fn liaw2005() -> Result<Self, ScenarioError> {
-        Self::from_toml(LIAW2005_TOML, "models/scenarios/liaw2005.toml (embedded)")
+        Self::from_toml(LIAW2005_TOML, LIAW2005_ORIGIN)
     }
 
-    /// Checks every value; the message names the field, the value and the limit.
-    pub fn validate(&self) -> Result<(), String> {
-        positive("plant.m", self.plant.m)?;
-        positive("plant.b", self.plant.b)?;
-        positive("plant.k", self.plant.k)?;
-        self.law.validate().map_err(|e| format!("law.{e}"))?;
+    /// Checks every value; the error names the field, the value and the limit.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check("plant.m", self.plant.m, "V·s²/m", Relation::Above, 0.0)?;
+        check("plant.b", self.plant.b, "V·s/m", Relation::Above, 0.0)?;
+        check("plant.k", self.plant.k, "V/m", Relation::Above, 0.0)?;
+        self.law.validate().map_err(|source| FieldError::Config {
+            section: "law",
+            source,
+        })?;
         self.sampled
             .validate()
-            .map_err(|e| format!("sampled.{e}"))?;
+            .map_err(|source| FieldError::Config {
+                section: "sampled",
+                source,
+            })?;
         self.sensor.validate()?;
         if self.sampled.sensor_delay_samples != self.sensor.delay_samples {
-            return Err(format!(
-                "sampled.sensor_delay_samples = {} differs from sensor.delay_samples = {}: the law must be told the sensor's delay",
-                self.sampled.sensor_delay_samples, self.sensor.delay_samples
-            ));
+            return Err(FieldError::Mismatch {
+                field: "sampled.sensor_delay_samples".into(),
+                value: self.sampled.sensor_delay_samples as f64,
+                other: "sensor.delay_samples".into(),
+                other_value: self.sensor.delay_samples as f64,
+                why: "the law must be told the sensor's delay",
+            });
         }
         self.reference.validate()?;
         if let HysteresisSpec::PrandtlIshlinskii(p) = &self.hysteresis {
             p.validate()?;
         }
         let s = &self.simulation;
-        positive("simulation.rtol", s.rtol)?;
-        positive("simulation.atol_m", s.atol_m)?;
-        positive("simulation.h_max_s", s.h_max_s)?;
-        positive("simulation.max_substep_s", s.max_substep_s)?;
-        positive("simulation.trace_interval_s", s.trace_interval_s)?;
-        positive("simulation.rest_window_s", s.rest_window_s)?;
+        for (field, value, unit) in [
+            ("simulation.rtol", s.rtol, ""),
+            ("simulation.atol_m", s.atol_m, "m"),
+            ("simulation.h_max_s", s.h_max_s, "s"),
+            ("simulation.max_substep_s", s.max_substep_s, "s"),
+            ("simulation.trace_interval_s", s.trace_interval_s, "s"),
+            ("simulation.rest_window_s", s.rest_window_s, "s"),
+        ] {
+            check(field, value, unit, Relation::Above, 0.0)?;
+        }
         Ok(())
+    }
+
+    /// The plant coefficients (`[plant]`) outside the bounds (12) around the law's estimates
+    /// (`[law.estimate]`, `[law.bounds]`): |m − m̂| ≤ δm, |b − b̂| ≤ δb, |k − k̂| ≤ δk.
+    pub fn plant_violations(&self) -> BoundViolations {
+        self.law.bound_violations(&PlantEstimate {
+            m: self.plant.m,
+            b: self.plant.b,
+            k: self.plant.k,
+        })
+    }
+
+    /// [`Scenario::plant_violations`] with the scenario's name and the line of each coefficient
+    /// in `text` (the TOML the scenario was read from), for warnings.
+    pub fn plant_outside_bounds(&self, text: &str, origin: &str) -> Vec<PlantOutsideBounds> {
+        self.plant_violations()
+            .iter()
+            .map(|v| PlantOutsideBounds {
+                origin: origin.into(),
+                line: line_of(text, &format!("plant.{}", v.coefficient.symbol())),
+                violation: *v,
+            })
+            .collect()
     }
 }
 
@@ -176,16 +305,130 @@ mod tests {
         assert_eq!(s.reference.moves.len(), 2);
     }
 
+    /// Line (1-based) of the first line of the embedded scenario containing `needle`.
+    fn line_with(needle: &str) -> usize {
+        LIAW2005_TOML
+            .lines()
+            .position(|l| l.contains(needle))
+            .expect("needle in the embedded scenario")
+            + 1
+    }
+
     #[test]
-    fn bad_values_name_the_field() {
+    fn bad_values_name_the_file_line_field_value_and_limit() {
+        let line = line_with("alpha_per_s = -1.0");
         let bad = LIAW2005_TOML.replace("alpha_per_s = -1.0", "alpha_per_s = 2.0");
-        let e = Scenario::from_toml(&bad, "t").unwrap_err().to_string();
-        assert!(e.contains("target.alpha_per_s = 2"), "{e}");
+        let e = Scenario::from_toml(&bad, "s.toml").unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!(
+                "scenario s.toml:{line}: law.target.alpha_per_s = 2 /s must be < 0 ("
+            )),
+            "{e}"
+        );
+        assert!(!e.contains("e308"), "{e}");
+
+        let line = line_with("ks = 500.0");
         let bad = LIAW2005_TOML.replace("ks = 500.0", "ks = -1.0");
-        let e = Scenario::from_toml(&bad, "t").unwrap_err().to_string();
-        assert!(e.contains("ks = -1 must be > 0"), "{e}");
+        let e = Scenario::from_toml(&bad, "s.toml").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!("scenario s.toml:{line}: law.ks = -1 V·s/m must be > 0")
+        );
+
+        let line = line_with("dk = 2e5");
+        let bad = LIAW2005_TOML.replace("dk = 2e5", "dk = 5e5");
+        let e = Scenario::from_toml(&bad, "s.toml").unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!(
+                "scenario s.toml:{line}: law.bounds.dk = 500000 V/m must be < estimate.k = 400000 V/m"
+            )),
+            "{e}"
+        );
+
+        let line = line_with("rate_hz = 2000.0");
+        let bad = LIAW2005_TOML.replace("rate_hz = 2000.0", "rate_hz = 0.5");
+        let e = Scenario::from_toml(&bad, "s.toml").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!("scenario s.toml:{line}: sampled.rate_hz = 0.5 Hz is outside [1, 1e7] Hz")
+        );
+    }
+
+    #[test]
+    fn parse_errors_name_the_key_line_and_column() {
+        let line = line_with("ks = 500.0");
         let bad = LIAW2005_TOML.replace("ks = 500.0", "ks = 500.0\nkz = 1.0");
-        let e = Scenario::from_toml(&bad, "t").unwrap_err().to_string();
-        assert!(e.contains("kz"), "{e}");
+        let e = Scenario::from_toml(&bad, "s.toml").unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!(
+                "scenario s.toml:{}:1: unknown field `kz`",
+                line + 1
+            )),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "one line: {e}");
+        let bad = LIAW2005_TOML.replace("ks = 500.0", "ks = \"fast\"");
+        let e = Scenario::from_toml(&bad, "s.toml").unwrap_err().to_string();
+        assert!(e.starts_with(&format!("scenario s.toml:{line}:")), "{e}");
+    }
+
+    #[test]
+    fn array_entries_and_unwritten_fields_are_located() {
+        // The second move ends after the duration: the line of its end_s.
+        let bad = LIAW2005_TOML.replace("end_s = 0.65", "end_s = 0.9");
+        let line = line_with("end_s = 0.65");
+        let e = Scenario::from_toml(&bad, "s.toml").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "scenario s.toml:{line}: reference.moves[1].end_s = 0.9 s must be ≤ \
+                 reference.duration_s = 0.8 s"
+            )
+        );
+        // The delay sum is located at its first field.
+        let bad =
+            LIAW2005_TOML.replace("transport_delay_samples = 1", "transport_delay_samples = 9");
+        let line = line_with("transport_delay_samples = 1");
+        let e = Scenario::from_toml(&bad, "s.toml").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "scenario s.toml:{line}: sampled.transport_delay_samples + sensor_delay_samples = \
+                 9 samples must be ≤ 8 samples"
+            )
+        );
+        assert_eq!(
+            line_of(LIAW2005_TOML, "law.bounds.dvh_slope"),
+            Some(line_with("[law.bounds]"))
+        );
+        assert_eq!(line_of(LIAW2005_TOML, "nowhere.x"), None);
+    }
+
+    #[test]
+    fn plant_violations_name_each_coefficient_and_its_line() {
+        let s = Scenario::liaw2005().unwrap();
+        assert!(
+            s.plant_violations().is_empty(),
+            "Table I's plant is inside (12)"
+        );
+        // m and k swapped: both outside, b inside.
+        let swapped = LIAW2005_TOML
+            .replace("m = 5e-4", "m = 5e5")
+            .replace("k = 5e5", "k = 5e-4");
+        let s = Scenario::from_toml(&swapped, "s.toml").unwrap();
+        let found = s.plant_outside_bounds(&swapped, "s.toml");
+        assert_eq!(found.len(), 2);
+        let m_line = line_with("m = 5e-4");
+        assert_eq!(found[0].line, Some(m_line));
+        assert_eq!(
+            found[0].to_string(),
+            format!(
+                "scenario s.toml:{m_line}: plant.m (estimate law.estimate.m, bound law.bounds.dm): \
+                 m = 500000 V·s²/m differs from its estimate 4e-4 V·s²/m by 500000 V·s²/m, \
+                 beyond the bound δm = 2e-4 V·s²/m of (12) by 500000 V·s²/m"
+            )
+        );
+        assert_eq!(found[1].violation.coefficient.symbol(), "k");
+        assert_eq!(found[1].line, Some(line_with("k = 5e5")));
     }
 }

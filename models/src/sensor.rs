@@ -6,6 +6,10 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+use axis_control::sampled::MAX_DELAY_SAMPLES;
+
+use crate::field::{FieldError, Relation, check};
+
 /// Sensor description.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -40,27 +44,29 @@ impl Default for SensorSpec {
 }
 
 impl SensorSpec {
-    /// Checks the fields.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.noise_rms_m.is_finite() && self.noise_rms_m >= 0.0) {
-            return Err(format!(
-                "sensor.noise_rms_m = {} must be >= 0",
-                self.noise_rms_m
-            ));
-        }
-        if !(self.quantum_m.is_finite() && self.quantum_m >= 0.0) {
-            return Err(format!(
-                "sensor.quantum_m = {} must be >= 0",
-                self.quantum_m
-            ));
-        }
-        if self.delay_samples > 8 {
-            return Err(format!(
-                "sensor.delay_samples = {} exceeds 8",
-                self.delay_samples
-            ));
-        }
-        Ok(())
+    /// Checks the fields; the error names the field (`sensor.…`), its value and the limit.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check(
+            "sensor.noise_rms_m",
+            self.noise_rms_m,
+            "m",
+            Relation::AtLeast,
+            0.0,
+        )?;
+        check(
+            "sensor.quantum_m",
+            self.quantum_m,
+            "m",
+            Relation::AtLeast,
+            0.0,
+        )?;
+        check(
+            "sensor.delay_samples",
+            self.delay_samples as f64,
+            "samples",
+            Relation::AtMost,
+            MAX_DELAY_SAMPLES as f64,
+        )
     }
 }
 
@@ -75,12 +81,14 @@ pub struct Sensor {
 
 impl Sensor {
     /// A sensor; the delay line starts filled with `initial_m`.
-    pub fn new(spec: SensorSpec, initial_m: f64) -> Result<Self, String> {
+    pub fn new(spec: SensorSpec, initial_m: f64) -> Result<Self, FieldError> {
         spec.validate()?;
         let noise = if spec.noise_rms_m > 0.0 {
             Some(
-                Normal::new(0.0, spec.noise_rms_m)
-                    .map_err(|e| format!("sensor.noise_rms_m: {e}"))?,
+                Normal::new(0.0, spec.noise_rms_m).map_err(|_| FieldError::NotFinite {
+                    field: "sensor.noise_rms_m".into(),
+                    value: spec.noise_rms_m,
+                })?,
             )
         } else {
             None

@@ -4,6 +4,8 @@
 use axis_control::Reference;
 use serde::{Deserialize, Serialize};
 
+use crate::field::{FieldError, Relation, check, finite};
+
 /// One quintic move from the previous position to `to_m` over [start_s, end_s].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -109,43 +111,64 @@ impl Trajectory {
     }
 
     /// Checks times are finite, ordered, within the duration and the moves do not overlap.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
-            return Err(format!(
-                "reference.duration_s = {} must be > 0",
-                self.duration_s
-            ));
-        }
-        if !self.start_m.is_finite() {
-            return Err(format!(
-                "reference.start_m = {} is not finite",
-                self.start_m
-            ));
-        }
-        let mut t_prev = 0.0;
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check(
+            "reference.duration_s",
+            self.duration_s,
+            "s",
+            Relation::Above,
+            0.0,
+        )?;
+        finite("reference.start_m", self.start_m)?;
+        let mut prev: Option<(String, f64)> = None;
         for (i, m) in self.moves.iter().enumerate() {
-            if !(m.start_s.is_finite() && m.end_s.is_finite() && m.to_m.is_finite()) {
-                return Err(format!("reference.moves[{i}] has a non-finite value"));
+            let at = |name: &str| format!("reference.moves[{i}].{name}");
+            finite(&at("start_s"), m.start_s)?;
+            finite(&at("end_s"), m.end_s)?;
+            finite(&at("to_m"), m.to_m)?;
+            let order = |field: String, value, relation, other: String, other_value, why| {
+                if Relation::holds(relation, value, other_value) {
+                    Ok(())
+                } else {
+                    Err(FieldError::Order {
+                        field,
+                        value,
+                        unit: "s",
+                        relation,
+                        other,
+                        other_value,
+                        why,
+                    })
+                }
+            };
+            match &prev {
+                Some((field, end)) => order(
+                    at("start_s"),
+                    m.start_s,
+                    Relation::AtLeast,
+                    field.clone(),
+                    *end,
+                    "moves are in time order and do not overlap",
+                )?,
+                None => check(&at("start_s"), m.start_s, "s", Relation::AtLeast, 0.0)?,
             }
-            if m.start_s < t_prev {
-                return Err(format!(
-                    "reference.moves[{i}].start_s = {} must be >= {} (moves are in time order and do not overlap)",
-                    m.start_s, t_prev
-                ));
-            }
-            if m.end_s <= m.start_s {
-                return Err(format!(
-                    "reference.moves[{i}].end_s = {} must be > start_s = {}",
-                    m.end_s, m.start_s
-                ));
-            }
-            if m.end_s > self.duration_s {
-                return Err(format!(
-                    "reference.moves[{i}].end_s = {} exceeds duration_s = {}",
-                    m.end_s, self.duration_s
-                ));
-            }
-            t_prev = m.end_s;
+            order(
+                at("end_s"),
+                m.end_s,
+                Relation::Above,
+                at("start_s"),
+                m.start_s,
+                "",
+            )?;
+            order(
+                at("end_s"),
+                m.end_s,
+                Relation::AtMost,
+                "reference.duration_s".into(),
+                self.duration_s,
+                "",
+            )?;
+            prev = Some((at("end_s"), m.end_s));
         }
         Ok(())
     }

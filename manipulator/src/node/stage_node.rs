@@ -438,7 +438,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
                 delay_samples: config.sensor.delay_samples,
                 seed: config.sensor.seed.wrapping_add(i as u64),
             };
-            let sensor = Sensor::new(spec, physics.position_m(i)).map_err(NodeError::Sensor)?;
+            let sensor = Sensor::new(spec, physics.position_m(i))
+                .map_err(|e| NodeError::Sensor(e.to_string()))?;
             axes.push(AxisRt {
                 index,
                 hardware_min_v: d.hardware_min_v,

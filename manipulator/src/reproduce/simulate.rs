@@ -6,6 +6,7 @@ use std::time::Instant;
 use axis_control::paper::Switching;
 use axis_control::stability::{StabilityError, check_sampled, check_zoh};
 use axis_control::{ConfigError, PaperLaw, SampledController, SampledLaw, ZohLaw};
+use models::field::FieldError;
 use models::hysteresis::{HysteresisSpec, PrandtlIshlinskii};
 use models::integrate::{Dopri5, IntegrateError, Tolerance, rk4_substeps};
 use models::pea::PeaParams;
@@ -90,9 +91,9 @@ pub enum ReproduceError {
     /// The ODE solver failed.
     #[error("integration failed")]
     Integrate(#[from] IntegrateError),
-    /// A model could not be built.
+    /// A scenario field (or a command-line override of one) is out of its range.
     #[error("{0}")]
-    Model(String),
+    Field(#[from] FieldError),
     /// The closed loop left the physical range during the run.
     #[error("the closed loop diverged at t = {t_s} s: |x| = {x_m:e} m")]
     Diverged {
@@ -188,7 +189,7 @@ pub fn prepare(
     if let Some(d) = settings.delay_samples {
         s.sampled.transport_delay_samples = d;
     }
-    s.validate().map_err(ReproduceError::Model)?;
+    s.validate()?;
     let radius = match law {
         LawKind::Continuous => None,
         LawKind::Zoh => Some(
@@ -338,7 +339,7 @@ fn run_sampled(s: &Scenario, law: &mut impl SampledController) -> Result<Vec<Row
     let traj = &s.reference;
     let dt = 1.0 / s.sampled.rate_hz;
     let substeps = (dt / s.simulation.max_substep_s).ceil().max(1.0) as usize;
-    let mut sensor = Sensor::new(s.sensor, 0.0).map_err(ReproduceError::Model)?;
+    let mut sensor = Sensor::new(s.sensor, 0.0)?;
     let bias = s.law.bias_v;
     let delay = s.sampled.transport_delay_samples;
     let lead = law.reference_lead_samples() as f64;
