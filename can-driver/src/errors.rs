@@ -52,8 +52,39 @@ pub enum ErrorKind {
     InvalidArgument,
 }
 
-/// The shell commands that create a virtual CAN interface on Linux.
+/// The shell commands that create the virtual CAN interface `vcan0` on Linux.
 pub const VCAN_HINT: &str = "create it with: sudo modprobe vcan && sudo ip link add dev vcan0 type vcan && sudo ip link set up vcan0";
+
+/// What to do about a missing or unusable interface named `iface`: for a virtual interface
+/// (`vcan…`) the commands that create it, for any other the command that brings a CAN adapter
+/// up with its bit rate (1 Mbit/s, the protocol's default arbitration rate).
+pub fn interface_hint(iface: &str) -> String {
+    if iface.starts_with("vcan") {
+        format!(
+            "create it with: sudo modprobe vcan && sudo ip link add dev {iface} type vcan && \
+             sudo ip link set up {iface}"
+        )
+    } else {
+        format!(
+            "check that the CAN adapter is connected and its driver loaded (`ip link show {iface}`), \
+             then bring it up with its bit rate: sudo ip link set {iface} up type can bitrate 1000000 \
+             (for a virtual bus use a vcan interface, e.g. --iface vcan0)"
+        )
+    }
+}
+
+/// How to make `iface` carry CAN FD frames: the MTU for a `vcan…` interface, the data bit rate
+/// and `fd on` for a hardware adapter.
+pub fn fd_hint(iface: &str) -> String {
+    if iface.starts_with("vcan") {
+        format!("sudo ip link set {iface} mtu 72")
+    } else {
+        format!(
+            "sudo ip link set {iface} down && \
+             sudo ip link set {iface} up type can bitrate 1000000 dbitrate 5000000 fd on"
+        )
+    }
+}
 
 /// Errors of this crate.
 #[derive(Debug, Clone, thiserror::Error)]
@@ -170,8 +201,8 @@ pub enum Error {
         iface: String,
         /// Operating-system error.
         source: Arc<io::Error>,
-        /// How to create the interface.
-        hint: &'static str,
+        /// How to create or bring up the interface ([`interface_hint`]).
+        hint: String,
     },
     /// An operating-system I/O error.
     #[error("I/O error on {iface} while {during}: {source}")]
@@ -247,6 +278,16 @@ impl Error {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hints_follow_the_interface_kind() {
+        assert!(interface_hint("vcan1").contains("ip link add dev vcan1 type vcan"));
+        assert!(
+            interface_hint("can0").contains("sudo ip link set can0 up type can bitrate 1000000")
+        );
+        assert_eq!(fd_hint("vcan0"), "sudo ip link set vcan0 mtu 72");
+        assert!(fd_hint("can1").contains("ip link set can1 up type can bitrate 1000000 dbitrate"));
+    }
 
     #[test]
     fn messages_name_field_value_and_limit() {

@@ -68,7 +68,7 @@ impl AsyncSocketCanTransport {
     ///
     /// Outside a tokio runtime this gives [`Error::NoAsyncRuntime`]; a missing
     /// interface (or a kernel without CAN) gives [`Error::InterfaceUnavailable`], whose
-    /// message says how to create `vcan0`.
+    /// message says what to do ([`crate::errors::interface_hint`]).
     ///
     /// # Panics
     ///
@@ -239,14 +239,14 @@ mod tests {
     }
 
     #[tokio::test]
-    async fn missing_interface_says_how_to_create_vcan0() {
-        let e = AsyncSocketCanTransport::open("flexstage-no-such-if0")
+    async fn missing_interface_says_how_to_create_it() {
+        let e = AsyncSocketCanTransport::open("vcan97")
             .map(|_| ())
             .unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InterfaceUnavailable, "{e}");
         assert!(
             e.to_string()
-                .contains("sudo ip link add dev vcan0 type vcan"),
+                .contains("sudo ip link add dev vcan97 type vcan"),
             "{e}"
         );
     }

@@ -67,7 +67,7 @@ use socketcan::{
 use super::bus_error::{BusError, ERR_MASK_ALL};
 use super::clock::{Clock, MonotonicClock};
 use super::{Received, RxEvent, Transport};
-use crate::errors::{Error, VCAN_HINT};
+use crate::errors::{Error, fd_hint, interface_hint};
 use crate::frame::{Frame, ReceiveFilter};
 use crate::ids::CanId;
 
@@ -198,7 +198,7 @@ pub(super) fn open_error(iface: &str, e: io::Error) -> Error {
         Error::InterfaceUnavailable {
             iface: iface.to_owned(),
             source: Arc::new(e),
-            hint: VCAN_HINT,
+            hint: interface_hint(iface),
         }
     } else {
         io_error(iface, "opening the socket", e)
@@ -224,8 +224,9 @@ pub(super) fn wants_fd(config: &SocketCanConfig) -> Result<bool, Error> {
             if mtu.is_some() && mtu != Some(CANFD_MTU) {
                 return Err(Error::FdUnsupported {
                     transport: format!(
-                        "socketcan {iface} (MTU {}; set it with: ip link set {iface} mtu 72)",
-                        mtu.unwrap_or(0)
+                        "socketcan {iface} (MTU {}; CAN FD needs 72: {})",
+                        mtu.unwrap_or(0),
+                        fd_hint(iface)
                     ),
                 });
             }
@@ -437,7 +438,8 @@ impl SocketCanTransport {
     }
 
     /// Opens and configures a socket. A missing interface (or a kernel without CAN)
-    /// gives [`Error::InterfaceUnavailable`], whose message says how to create `vcan0`.
+    /// gives [`Error::InterfaceUnavailable`], whose message says how to create a `vcan…` interface
+    /// or bring a hardware one up with its bit rate ([`crate::errors::interface_hint`]).
     pub fn open_with(config: SocketCanConfig) -> Result<Self, Error> {
         let iface = config.iface.clone();
         let sock = if wants_fd(&config)? {
@@ -752,15 +754,35 @@ mod tests {
     use crate::errors::ErrorKind;
 
     #[test]
-    fn missing_interface_says_how_to_create_vcan0() {
-        let e = SocketCanTransport::open("flexstage-no-such-if0").unwrap_err();
+    fn a_missing_vcan_interface_says_how_to_create_it() {
+        let e = SocketCanTransport::open("vcan97").unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InterfaceUnavailable, "{e}");
         let msg = e.to_string();
         assert!(
-            msg.contains("sudo modprobe vcan && sudo ip link add dev vcan0 type vcan && sudo ip link set up vcan0"),
+            msg.starts_with("CAN interface vcan97 is unavailable"),
             "{msg}"
         );
-        assert!(msg.contains("flexstage-no-such-if0"), "{msg}");
+        assert!(
+            msg.contains("sudo modprobe vcan && sudo ip link add dev vcan97 type vcan && sudo ip link set up vcan97"),
+            "{msg}"
+        );
+        assert!(!msg.contains("bitrate"), "{msg}");
+    }
+
+    #[test]
+    fn a_missing_hardware_interface_says_how_to_bring_it_up() {
+        let e = SocketCanTransport::open("can97").unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::InterfaceUnavailable, "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with("CAN interface can97 is unavailable"),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("sudo ip link set can97 up type can bitrate 1000000"),
+            "{msg}"
+        );
+        assert!(!msg.contains("type vcan"), "{msg}");
     }
 
     #[test]
