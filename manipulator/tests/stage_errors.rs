@@ -177,3 +177,72 @@ fn malformed_xml_is_a_parse_error_not_a_panic() {
         Err(StageError::Urdf(_) | StageError::Xml(_))
     ));
 }
+
+/// Line (1-based) of the first line of `text` containing `needle`.
+fn line_of(text: &str, needle: &str) -> u32 {
+    text.lines()
+        .position(|l| l.contains(needle))
+        .expect("needle in the fixture") as u32
+        + 1
+}
+
+#[test]
+fn file_errors_name_the_file_line_and_column() {
+    use manipulator::stage::StageFileError;
+
+    // An extension attribute: the position of the attribute itself.
+    let text = edited("k_v_per_m=\"5.0e5\"", "k_v_per_m=\"-5.0e5\"");
+    let e: StageFileError = PlanarStage::from_urdf_text(&text, "s.urdf").unwrap_err();
+    let pos = e.pos.expect("position");
+    assert_eq!(pos.line, line_of(&text, "k_v_per_m=\"-5.0e5\""));
+    let col = text
+        .lines()
+        .nth(pos.line as usize - 1)
+        .unwrap()
+        .find("k_v_per_m")
+        .unwrap()
+        + 1;
+    assert_eq!(pos.column as usize, col);
+    let msg = e.to_string();
+    assert!(
+        msg.starts_with(&format!(
+            "s.urdf:{}:{col}: <flexstage:actuator (joint `act_1`)>",
+            pos.line
+        )) && msg.contains("`k_v_per_m` = `-5.0e5`: must be > 0"),
+        "{msg}"
+    );
+
+    // A planar check after parsing: the element of the joint it names.
+    let marker = "<joint name=\"hinge_a1\" type=\"revolute\">";
+    let start = FLEXSTAGE_3PRR_URDF.find(marker).expect("hinge_a1");
+    let text = format!(
+        "{}{}",
+        &FLEXSTAGE_3PRR_URDF[..start],
+        FLEXSTAGE_3PRR_URDF[start..].replacen("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 1 1\"/>", 1)
+    );
+    let e = PlanarStage::from_urdf_text(&text, "s.urdf").unwrap_err();
+    assert!(matches!(*e.source, StageError::NotPlanar { .. }), "{e}");
+    assert_eq!(e.pos.map(|p| p.line), Some(line_of(&text, marker)));
+    assert!(
+        e.to_string()
+            .contains("revolute axis (0, -0.707107, 0.707107) is not along z"),
+        "{e}"
+    );
+
+    // Broken XML: roxmltree's position.
+    let text = FLEXSTAGE_3PRR_URDF.replacen("<joint name=\"act_2\"", "<joint name=\"act_2\"<", 1);
+    let e = PlanarStage::from_urdf_text(&text, "s.urdf").unwrap_err();
+    assert!(matches!(*e.source, StageError::Xml(_)), "{e}");
+    assert_eq!(
+        e.pos.map(|p| p.line),
+        Some(line_of(&text, "<joint name=\"act_2\"<"))
+    );
+
+    // A file that is not there.
+    let e = PlanarStage::from_urdf_file(std::path::Path::new("/nonexistent/s.urdf")).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("/nonexistent/s.urdf: cannot read the file"),
+        "{e}"
+    );
+}

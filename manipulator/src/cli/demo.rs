@@ -17,7 +17,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use crate::node::{NodeConfig, PhysicsModel, StageNode};
 use crate::planner::Plan;
 use crate::runtime::{Controller, RuntimeConfig, prepare};
-use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
 
 /// The shipped plan the demo runs by default.
 const DEFAULT_PLAN: &str = include_str!("../../../models/plans/quintic_50um.toml");
@@ -57,22 +56,11 @@ pub struct DemoArgs {
 /// Simulated seconds allowed for the bus bring-up before the demo gives up.
 const STARTUP_LIMIT_S: f64 = 10.0;
 
-/// The stage description at `path`, or the embedded 3-PRR stage.
-fn load_stage(path: Option<&std::path::Path>) -> Result<PlanarStage> {
-    let urdf = match path {
-        Some(p) => {
-            std::fs::read_to_string(p).with_context(|| format!("reading stage {}", p.display()))?
-        }
-        None => FLEXSTAGE_3PRR_URDF.to_string(),
-    };
-    PlanarStage::from_urdf_str(&urdf).context("loading the stage")
-}
-
 /// Runs the demo.
 pub fn run(args: &DemoArgs) -> Result<()> {
-    let stage = load_stage(args.stage.as_deref())?;
+    let stage = super::load_stage("--stage", args.stage.as_deref())?;
     let sim_stage = match &args.sim_stage {
-        Some(p) => load_stage(Some(p))?,
+        Some(p) => super::load_stage("--sim-stage", Some(p))?,
         None => stage.clone(),
     };
     let plan = match &args.plan {

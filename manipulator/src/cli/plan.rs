@@ -26,7 +26,6 @@ use crate::kinematics::{AxisVector, PlanarKinematics};
 use crate::mechanism::{RapierMapper, SolverConfig};
 use crate::planner::{AxisTrajectory, Plan, PlanStats, plan_motion};
 use crate::plot::{Panel, write_png};
-use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
 use crate::staged::write_staged;
 
 /// Which mapping produces the written axis references.
@@ -85,13 +84,7 @@ struct Summary<'a> {
 
 /// Runs `flexstage plan`.
 pub fn run(args: &PlanArgs) -> Result<()> {
-    let urdf = match &args.stage {
-        Some(p) => {
-            std::fs::read_to_string(p).with_context(|| format!("reading stage {}", p.display()))?
-        }
-        None => FLEXSTAGE_3PRR_URDF.to_string(),
-    };
-    let stage = PlanarStage::from_urdf_str(&urdf).context("loading the stage")?;
+    let stage = super::load_stage("--stage", args.stage.as_deref())?;
     let kin = PlanarKinematics::new(&stage);
     let plan = Plan::from_file(&args.plan)?;
 

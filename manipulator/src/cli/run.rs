@@ -20,7 +20,6 @@ use crate::runtime::{
     BusLayout, Controller, RealtimeConfig, RunState, RuntimeConfig, StopReason, prepare,
     run_realtime,
 };
-use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
 
 use super::positive_f64;
 
@@ -69,13 +68,7 @@ pub struct RunArgs {
 
 /// Runs `flexstage run`.
 pub fn run(args: &RunArgs) -> Result<()> {
-    let urdf = match &args.stage {
-        Some(p) => {
-            std::fs::read_to_string(p).with_context(|| format!("reading stage {}", p.display()))?
-        }
-        None => FLEXSTAGE_3PRR_URDF.to_string(),
-    };
-    let stage = PlanarStage::from_urdf_str(&urdf).context("loading the stage")?;
+    let stage = super::load_stage("--stage", args.stage.as_deref())?;
     let plan = Plan::from_file(&args.plan)?;
     let node = NodeId::new(args.node)
         .with_context(|| format!("node id {} is outside 1..=127", args.node))?;
@@ -109,10 +102,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
         SocketCanTransport::open(&args.iface).with_context(|| format!("opening {}", args.iface))?;
     if !args.classical && !transport.supports_fd() {
         bail!(
-            "{} is classical CAN; the packed layout needs CAN FD (`ip link set {} mtu 72`), \
+            "{} is classical CAN; the packed layout needs CAN FD (`{}`), \
              or run with --classical --rate 1000 --jerk-psd 1 --target-hz 250",
             args.iface,
-            args.iface
+            can_driver::errors::fd_hint(&args.iface)
         );
     }
     let mut ctl = Controller::new(prep, transport, &args.out)?;

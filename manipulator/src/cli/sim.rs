@@ -17,7 +17,6 @@ use anyhow::{Context, Result, bail};
 use can_driver::{SocketCanTransport, Transport};
 
 use crate::node::{NodeConfig, PhysicsModel, StageNode, StuckSensor};
-use crate::stage::{PlanarStage, Stage};
 
 /// Arguments of `flexstage sim`.
 #[derive(Debug, Clone, clap::Args)]
@@ -153,20 +152,10 @@ pub fn load_config(args: &SimArgs) -> Result<NodeConfig> {
     Ok(config)
 }
 
-/// The stage: `--stage` or the shipped one.
-pub fn load_stage(args: &SimArgs) -> Result<PlanarStage> {
-    let stage = match &args.stage {
-        Some(path) => Stage::from_urdf_file(path)
-            .with_context(|| format!("loading stage {}", path.display()))?,
-        None => Stage::shipped().context("loading the shipped stage")?,
-    };
-    PlanarStage::new(stage).context("checking the stage for the planar solver")
-}
-
 /// Runs `flexstage sim`.
 pub fn run(args: &SimArgs) -> Result<()> {
     let config = load_config(args)?;
-    let stage = load_stage(args)?;
+    let stage = super::load_stage("--stage", args.stage.as_deref())?;
     if args.iface.is_empty() {
         bail!("--iface must name a CAN interface");
     }
@@ -174,9 +163,9 @@ pub fn run(args: &SimArgs) -> Result<()> {
         .with_context(|| format!("opening CAN interface {}", args.iface))?;
     if config.packed_readings && !transport.supports_fd() {
         bail!(
-            "{} is classical CAN; packed readings need CAN FD (`ip link set {} mtu 72`)",
+            "{} is classical CAN; packed readings need CAN FD (`{}`)",
             args.iface,
-            args.iface
+            can_driver::errors::fd_hint(&args.iface)
         );
     }
     let mut node = StageNode::for_stage(transport, &stage, config)

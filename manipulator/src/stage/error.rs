@@ -1,13 +1,18 @@
 //! Typed errors of stage loading.
 
+use axis_control::Num;
 use thiserror::Error;
 
 /// Why a stage description could not be loaded.
 ///
-/// Every variant names the element, joint or link at fault, so a user can find it in the file.
+/// Every variant names the element, joint or link at fault, so a user can find it in the file;
+/// [`StageFileError`] adds the file and the line.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum StageError {
+    /// The file could not be read.
+    #[error("cannot read the file: {0}")]
+    Read(String),
     /// `urdf-rs` rejected the file (malformed XML or a missing mandatory URDF element).
     #[error("URDF parse error: {0}")]
     Urdf(String),
@@ -101,7 +106,10 @@ pub enum StageError {
     },
     /// At the zero configuration the cut frame of a loop closure does not meet its link frame.
     #[error(
-        "loop closure at joint `{joint}` does not close at the zero configuration: gap {gap_m:e} m, {angle_rad:e} rad"
+        "loop closure at joint `{joint}` does not close at the zero configuration: gap {} m, {} rad \
+         (at most 1e-9 m and 1e-9 rad)",
+        Num::new(*gap_m),
+        Num::new(*angle_rad)
     )]
     LoopNotClosed {
         /// The cut joint.
@@ -118,4 +126,56 @@ pub enum StageError {
         /// The actuator joint of the leg.
         joint: String,
     },
+}
+
+impl StageError {
+    /// The joint the error is about, when it names one (directly, or as the joint an element
+    /// sits in: "flexstage:actuator (joint `act_1`)").
+    pub fn joint(&self) -> Option<&str> {
+        match self {
+            Self::MissingStiffness { joint }
+            | Self::ActuatorNotPrismatic { joint, .. }
+            | Self::NotPlanar { joint, .. }
+            | Self::LoopNotClosed { joint, .. }
+            | Self::SingularLeg { joint } => Some(joint),
+            Self::BadAttribute { element, .. } | Self::MissingAttribute { element, .. } => element
+                .split_once("(joint `")
+                .and_then(|(_, rest)| rest.split_once('`'))
+                .map(|(name, _)| name),
+            _ => None,
+        }
+    }
+}
+
+/// Line and column (1-based) of a place in a stage file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TextPos {
+    /// Line, 1-based.
+    pub line: u32,
+    /// Column, 1-based.
+    pub column: u32,
+}
+
+/// A stage description that could not be loaded: which file, where in it (when the fault sits
+/// in one element or attribute), and why. Displays as `FILE:LINE:COLUMN: message`.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("{origin}{}: {source}", At(*pos))]
+pub struct StageFileError {
+    /// The file's path, or the name of an embedded description.
+    pub origin: String,
+    /// Where in the file, when known.
+    pub pos: Option<TextPos>,
+    /// What is wrong.
+    pub source: Box<StageError>,
+}
+
+struct At(Option<TextPos>);
+
+impl std::fmt::Display for At {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(p) => write!(f, ":{}:{}", p.line, p.column),
+            None => Ok(()),
+        }
+    }
 }

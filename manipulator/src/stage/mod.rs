@@ -28,7 +28,7 @@
 mod error;
 mod planar;
 
-pub use error::StageError;
+pub use error::{StageError, StageFileError, TextPos};
 pub use planar::{ActuatorParams, PlanarLeg, PlanarStage};
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
@@ -157,12 +157,93 @@ fn iso_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
     )
 }
 
+/// A [`StageError`] and, when the fault sits in one element or attribute, where.
+#[derive(Debug)]
+struct Located {
+    error: StageError,
+    pos: Option<TextPos>,
+}
+
+impl From<StageError> for Located {
+    fn from(error: StageError) -> Self {
+        Self { error, pos: None }
+    }
+}
+
+impl StageError {
+    /// This error at byte offset `at` of `doc`'s text.
+    fn at_offset(self, doc: &roxmltree::Document, at: usize) -> Located {
+        let p = doc.text_pos_at(at);
+        Located {
+            error: self,
+            pos: Some(TextPos {
+                line: p.row,
+                column: p.col,
+            }),
+        }
+    }
+
+    /// This error at element (or other node) `n`.
+    fn at(self, n: &roxmltree::Node) -> Located {
+        self.at_offset(n.document(), n.range().start)
+    }
+
+    /// This error at attribute `name` of `n` if it is written there, else at `n`.
+    fn at_attr(self, n: &roxmltree::Node, name: &str) -> Located {
+        match n.attribute_node(name) {
+            Some(a) => self.at_offset(n.document(), a.range().start),
+            None => self.at(n),
+        }
+    }
+}
+
+/// The `<joint name="…">` element of `doc`.
+fn joint_element<'a, 'i>(
+    doc: &'a roxmltree::Document<'i>,
+    name: &str,
+) -> Option<roxmltree::Node<'a, 'i>> {
+    doc.root_element()
+        .children()
+        .find(|c| c.has_tag_name("joint") && c.attribute("name") == Some(name))
+}
+
+/// Where `e` sits in `doc`, found from the joint it names: the joint's element, or for a loop
+/// closure that does not close, its `<flexstage:loop_closure>` element.
+fn locate(doc: &roxmltree::Document, e: &StageError) -> Option<TextPos> {
+    let joint = e.joint()?;
+    let loop_closure = matches!(e, StageError::LoopNotClosed { .. })
+        .then(|| {
+            doc.root_element().children().find(|c| {
+                c.tag_name().namespace() == Some(FLEXSTAGE_NS)
+                    && c.tag_name().name() == "loop_closure"
+                    && c.attribute("joint") == Some(joint)
+            })
+        })
+        .flatten();
+    let node = loop_closure.or_else(|| joint_element(doc, joint))?;
+    e.clone().at(&node).pos
+}
+
 impl Stage {
-    /// Loads a stage from a file.
-    pub fn from_urdf_file(path: &std::path::Path) -> Result<Self, StageError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| StageError::Urdf(format!("cannot read {}: {e}", path.display())))?;
-        Self::from_urdf_str(&text)
+    /// Loads a stage from a file; the error names the file and, where it can, the line.
+    pub fn from_urdf_file(path: &std::path::Path) -> Result<Self, StageFileError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| StageFileError {
+            origin: origin.clone(),
+            pos: None,
+            source: Box::new(StageError::Read(e.to_string())),
+        })?;
+        Self::from_urdf_text(&text, &origin)
+    }
+
+    /// Parses URDF text; `origin` names it in the error, which also gives the line and column
+    /// where the fault sits in one element or attribute.
+    pub fn from_urdf_text(text: &str, origin: &str) -> Result<Self, StageFileError> {
+        Self::parse(text).map_err(|l| StageFileError {
+            origin: origin.into(),
+            pos: l.pos,
+            source: Box::new(l.error),
+        })
     }
 
     /// The shipped 3-PRR stage ([`FLEXSTAGE_3PRR_URDF`]).
@@ -172,9 +253,27 @@ impl Stage {
 
     /// Parses a stage from URDF text (two passes: `urdf-rs`, then `roxmltree` for the extensions).
     pub fn from_urdf_str(text: &str) -> Result<Self, StageError> {
+        Self::parse(text).map_err(|l| l.error)
+    }
+
+    fn parse(text: &str) -> Result<Self, Located> {
+        // XML syntax first: roxmltree says where the file breaks.
+        let doc = roxmltree::Document::parse(text).map_err(|e| {
+            let p = e.pos();
+            Located {
+                error: StageError::Xml(e.to_string()),
+                pos: Some(TextPos {
+                    line: p.row,
+                    column: p.col,
+                }),
+            }
+        })?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| StageError::Urdf(e.to_string()))?;
-        let doc = roxmltree::Document::parse(text).map_err(|e| StageError::Xml(e.to_string()))?;
         let ext = extensions::read(&doc)?;
+        let joint_at = |e: StageError, name: &str| match joint_element(&doc, name) {
+            Some(n) => e.at(&n),
+            None => e.into(),
+        };
 
         let links: Vec<LinkInfo> = robot
             .links
@@ -200,9 +299,15 @@ impl Stage {
         for j in &robot.joints {
             for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
                 if !link_names.contains_key(link.as_str()) {
-                    return Err(StageError::UnknownLink {
+                    let e = StageError::UnknownLink {
                         referenced_by: format!("joint `{}` ({role})", j.name),
                         link: link.clone(),
+                    };
+                    let el = joint_element(&doc, &j.name)
+                        .and_then(|n| n.children().find(|c| c.has_tag_name(role)));
+                    return Err(match el {
+                        Some(n) => e.at_attr(&n, "link"),
+                        None => joint_at(e, &j.name),
                     });
                 }
             }
@@ -215,26 +320,38 @@ impl Stage {
             let axis = Vector3::from(j.axis.xyz.0);
             let norm = axis.norm();
             if kind != JointKind::Fixed && !(norm.is_finite() && norm > 0.0) {
-                return Err(StageError::BadAttribute {
+                let [x, y, z] = j.axis.xyz.0;
+                let e = StageError::BadAttribute {
                     element: format!("axis (joint `{}`)", j.name),
                     attribute: "xyz".into(),
-                    value: format!("{:?}", j.axis.xyz.0),
+                    value: format!("{x} {y} {z}"),
                     reason: "axis must be a non-zero vector".into(),
+                };
+                let el = joint_element(&doc, &j.name)
+                    .and_then(|n| n.children().find(|c| c.has_tag_name("axis")));
+                return Err(match el {
+                    Some(n) => e.at_attr(&n, "xyz"),
+                    None => joint_at(e, &j.name),
                 });
             }
             let je = ext.joints.get(j.name.as_str());
             let flexure = je.and_then(|e| e.flexure);
             let actuator = je.and_then(|e| e.actuator.clone());
             if actuator.is_some() && kind != JointKind::Prismatic {
-                return Err(StageError::ActuatorNotPrismatic {
+                let e = StageError::ActuatorNotPrismatic {
                     joint: j.name.clone(),
                     joint_type: kind.name().into(),
+                };
+                return Err(match joint_element(&doc, &j.name) {
+                    Some(n) => e.at_attr(&n, "type"),
+                    None => e.into(),
                 });
             }
             if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && flexure.is_none() {
-                return Err(StageError::MissingStiffness {
+                let e = StageError::MissingStiffness {
                     joint: j.name.clone(),
-                });
+                };
+                return Err(joint_at(e, &j.name));
             }
             joints.push(JointInfo {
                 name: j.name.clone(),
@@ -253,34 +370,40 @@ impl Stage {
         }
         for name in ext.joints.keys() {
             if !joints.iter().any(|j| j.name == *name) {
-                return Err(StageError::UnknownJoint {
-                    referenced_by: "a flexstage extension element".into(),
-                    joint: (*name).to_string(),
-                });
+                return Err(joint_at(
+                    StageError::UnknownJoint {
+                        referenced_by: "a flexstage extension element".into(),
+                        joint: (*name).to_string(),
+                    },
+                    name,
+                ));
             }
         }
 
         let (platform, tool) = ext.stage;
         for (role, link) in [("platform", &platform), ("tool", &tool)] {
             if !link_names.contains_key(link.as_str()) {
-                return Err(StageError::UnknownLink {
+                let e = StageError::UnknownLink {
                     referenced_by: format!("<flexstage:stage {role}=…>"),
                     link: link.clone(),
-                });
+                };
+                return Err(e.at_attr(&ext.stage_node, role));
             }
         }
-        for lc in &ext.loops {
+        for (lc, n) in ext.loops.iter().zip(&ext.loop_nodes) {
             if !joints.iter().any(|j| j.name == lc.joint) {
-                return Err(StageError::UnknownJoint {
+                let e = StageError::UnknownJoint {
                     referenced_by: "<flexstage:loop_closure>".into(),
                     joint: lc.joint.clone(),
-                });
+                };
+                return Err(e.at_attr(n, "joint"));
             }
             if !link_names.contains_key(lc.link.as_str()) {
-                return Err(StageError::UnknownLink {
+                let e = StageError::UnknownLink {
                     referenced_by: format!("<flexstage:loop_closure joint=\"{}\">", lc.joint),
                     link: lc.link.clone(),
-                });
+                };
+                return Err(e.at_attr(n, "link"));
             }
         }
 
@@ -290,8 +413,13 @@ impl Stage {
             *parent_count.entry(j.child.as_str()).or_default() += 1;
         }
         if let Some((link, _)) = parent_count.iter().find(|(_, n)| **n > 1) {
-            return Err(StageError::Topology {
+            let e = StageError::Topology {
                 reason: format!("link `{link}` is the child of more than one joint"),
+            };
+            // At the second joint that claims it.
+            return Err(match joints.iter().filter(|j| j.child == *link).nth(1) {
+                Some(j) => joint_at(e, &j.name),
+                None => e.into(),
             });
         }
         let roots: Vec<&str> = links
@@ -304,7 +432,8 @@ impl Stage {
             _ => {
                 return Err(StageError::Topology {
                     reason: format!("expected one root link, found {roots:?}"),
-                });
+                }
+                .into());
             }
         };
 
@@ -359,9 +488,13 @@ impl Stage {
 }
 
 mod extensions {
-    //! Second XML pass: the `flexstage` extension elements.
+    //! Second XML pass: the `flexstage` extension elements. Every error carries the position of
+    //! the element or attribute at fault.
 
-    use super::{ActuatorParams, FLEXSTAGE_NS, Flexure, LoopClosure, StageError, iso_from_xyz_rpy};
+    use super::{
+        ActuatorParams, FLEXSTAGE_NS, Flexure, Located, LoopClosure, StageError, iso_from_xyz_rpy,
+    };
+    use roxmltree::Node;
     use std::collections::HashMap;
 
     #[derive(Default)]
@@ -370,77 +503,89 @@ mod extensions {
         pub actuator: Option<ActuatorParams>,
     }
 
-    pub(super) struct Extensions<'a> {
+    pub(super) struct Extensions<'a, 'i> {
         pub stage: (String, String),
+        /// The `<flexstage:stage>` element, for positions.
+        pub stage_node: Node<'a, 'i>,
         pub loops: Vec<LoopClosure>,
+        /// The `<flexstage:loop_closure>` element of each of `loops`, for positions.
+        pub loop_nodes: Vec<Node<'a, 'i>>,
         pub joints: HashMap<&'a str, JointExt>,
     }
 
-    fn is_ext(n: &roxmltree::Node) -> bool {
+    fn is_ext(n: &Node) -> bool {
         n.is_element() && n.tag_name().namespace() == Some(FLEXSTAGE_NS)
     }
 
-    fn attr<'a>(n: &roxmltree::Node<'a, '_>, el: &str, a: &str) -> Result<&'a str, StageError> {
-        n.attribute(a).ok_or_else(|| StageError::MissingAttribute {
-            element: el.to_string(),
-            attribute: a.to_string(),
+    fn attr<'a>(n: &Node<'a, '_>, el: &str, a: &str) -> Result<&'a str, Located> {
+        n.attribute(a).ok_or_else(|| {
+            StageError::MissingAttribute {
+                element: el.to_string(),
+                attribute: a.to_string(),
+            }
+            .at(n)
         })
     }
 
-    fn num(raw: &str, el: &str, a: &str) -> Result<f64, StageError> {
-        let bad = |reason: &str| StageError::BadAttribute {
+    fn bad(n: &Node, el: &str, a: &str, raw: &str, reason: &str) -> Located {
+        StageError::BadAttribute {
             element: el.to_string(),
             attribute: a.to_string(),
             value: raw.to_string(),
             reason: reason.to_string(),
-        };
-        let v: f64 = raw.trim().parse().map_err(|_| bad("not a number"))?;
+        }
+        .at_attr(n, a)
+    }
+
+    /// Attribute `a` of `n` as a finite number.
+    fn num(n: &Node, el: &str, a: &str) -> Result<f64, Located> {
+        let raw = attr(n, el, a)?;
+        let v: f64 = raw
+            .trim()
+            .parse()
+            .map_err(|_| bad(n, el, a, raw, "not a number"))?;
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(bad("not finite"))
+            Err(bad(n, el, a, raw, "not finite"))
         }
     }
 
-    fn positive(n: &roxmltree::Node, el: &str, a: &str) -> Result<f64, StageError> {
-        let raw = attr(n, el, a)?;
-        let v = num(raw, el, a)?;
+    fn positive(n: &Node, el: &str, a: &str) -> Result<f64, Located> {
+        let v = num(n, el, a)?;
         if v > 0.0 {
             Ok(v)
         } else {
-            Err(StageError::BadAttribute {
-                element: el.into(),
-                attribute: a.into(),
-                value: raw.into(),
-                reason: "must be > 0".into(),
-            })
+            Err(bad(n, el, a, attr(n, el, a)?, "must be > 0"))
         }
     }
 
-    fn triple(raw: Option<&str>, el: &str, a: &str) -> Result<[f64; 3], StageError> {
-        let Some(raw) = raw else {
+    fn triple(n: &Node, el: &str, a: &str) -> Result<[f64; 3], Located> {
+        let Some(raw) = n.attribute(a) else {
             return Ok([0.0; 3]);
         };
         let parts: Vec<&str> = raw.split_whitespace().collect();
         if parts.len() != 3 {
-            return Err(StageError::BadAttribute {
-                element: el.into(),
-                attribute: a.into(),
-                value: raw.into(),
-                reason: "expected three numbers".into(),
-            });
+            return Err(bad(n, el, a, raw, "expected three numbers"));
         }
         let mut out = [0.0; 3];
         for (o, p) in out.iter_mut().zip(parts) {
-            *o = num(p, el, a)?;
+            *o = p
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite())
+                .ok_or_else(|| bad(n, el, a, raw, "expected three finite numbers"))?;
         }
         Ok(out)
     }
 
-    pub(super) fn read<'a>(doc: &'a roxmltree::Document) -> Result<Extensions<'a>, StageError> {
+    pub(super) fn read<'a, 'i>(
+        doc: &'a roxmltree::Document<'i>,
+    ) -> Result<Extensions<'a, 'i>, Located> {
         let robot = doc.root_element();
         let mut stage = Vec::new();
         let mut loops = Vec::new();
+        let mut loop_nodes = Vec::new();
         let mut joints: HashMap<&'a str, JointExt> = HashMap::new();
 
         for n in robot.children().filter(is_ext) {
@@ -448,8 +593,11 @@ mod extensions {
                 "stage" => {
                     let el = "flexstage:stage";
                     stage.push((
-                        attr(&n, el, "platform")?.to_string(),
-                        attr(&n, el, "tool")?.to_string(),
+                        (
+                            attr(&n, el, "platform")?.to_string(),
+                            attr(&n, el, "tool")?.to_string(),
+                        ),
+                        n,
                     ));
                 }
                 "loop_closure" => {
@@ -461,15 +609,15 @@ mod extensions {
                         .find(|c| c.is_element() && c.tag_name().name() == "origin");
                     let el_o = format!("origin of loop_closure `{joint}`");
                     let origin = match origin {
-                        Some(o) => iso_from_xyz_rpy(
-                            triple(o.attribute("xyz"), &el_o, "xyz")?,
-                            triple(o.attribute("rpy"), &el_o, "rpy")?,
-                        ),
+                        Some(o) => {
+                            iso_from_xyz_rpy(triple(&o, &el_o, "xyz")?, triple(&o, &el_o, "rpy")?)
+                        }
                         None => {
                             return Err(StageError::MissingAttribute {
                                 element: format!("flexstage:loop_closure joint=\"{joint}\""),
                                 attribute: "<origin> child".into(),
-                            });
+                            }
+                            .at(&n));
                         }
                     };
                     loops.push(LoopClosure {
@@ -477,11 +625,13 @@ mod extensions {
                         link,
                         origin,
                     });
+                    loop_nodes.push(n);
                 }
                 other => {
                     return Err(StageError::UnknownExtension {
                         element: other.to_string(),
-                    });
+                    }
+                    .at(&n));
                 }
             }
         }
@@ -499,73 +649,72 @@ mod extensions {
                     "flexure" => {
                         let el = format!("flexstage:flexure (joint `{name}`)");
                         let stiffness = positive(&n, &el, "stiffness")?;
-                        let damping = match n.attribute("damping") {
-                            Some(raw) => {
-                                let d = num(raw, &el, "damping")?;
-                                if d < 0.0 {
-                                    return Err(StageError::BadAttribute {
-                                        element: el,
-                                        attribute: "damping".into(),
-                                        value: raw.into(),
-                                        reason: "must be >= 0".into(),
-                                    });
-                                }
-                                d
+                        let damping = if n.has_attribute("damping") {
+                            let d = num(&n, &el, "damping")?;
+                            if d < 0.0 {
+                                return Err(bad(
+                                    &n,
+                                    &el,
+                                    "damping",
+                                    attr(&n, &el, "damping")?,
+                                    "must be >= 0",
+                                ));
                             }
-                            None => 0.0,
+                            d
+                        } else {
+                            0.0
                         };
                         entry.flexure = Some(Flexure { stiffness, damping });
                     }
                     "actuator" => {
                         let el = format!("flexstage:actuator (joint `{name}`)");
-                        let rest_raw = attr(&n, &el, "rest_extension_m")?;
                         let p = ActuatorParams {
-                            rest_extension_m: num(rest_raw, &el, "rest_extension_m")?,
+                            rest_extension_m: num(&n, &el, "rest_extension_m")?,
                             max_acceleration_m_per_s2: positive(
                                 &n,
                                 &el,
                                 "max_acceleration_m_per_s2",
                             )?,
                             k_v_per_m: positive(&n, &el, "k_v_per_m")?,
-                            b_v_s_per_m: num(attr(&n, &el, "b_v_s_per_m")?, &el, "b_v_s_per_m")?,
-                            m_v_s2_per_m: num(attr(&n, &el, "m_v_s2_per_m")?, &el, "m_v_s2_per_m")?,
-                            voltage_min_v: num(
-                                attr(&n, &el, "voltage_min_v")?,
-                                &el,
-                                "voltage_min_v",
-                            )?,
-                            voltage_max_v: num(
-                                attr(&n, &el, "voltage_max_v")?,
-                                &el,
-                                "voltage_max_v",
-                            )?,
+                            b_v_s_per_m: num(&n, &el, "b_v_s_per_m")?,
+                            m_v_s2_per_m: num(&n, &el, "m_v_s2_per_m")?,
+                            voltage_min_v: num(&n, &el, "voltage_min_v")?,
+                            voltage_max_v: num(&n, &el, "voltage_max_v")?,
                         };
                         if p.voltage_max_v <= p.voltage_min_v {
-                            return Err(StageError::BadAttribute {
-                                element: el,
-                                attribute: "voltage_max_v".into(),
-                                value: p.voltage_max_v.to_string(),
-                                reason: "must exceed voltage_min_v".into(),
-                            });
+                            return Err(bad(
+                                &n,
+                                &el,
+                                "voltage_max_v",
+                                attr(&n, &el, "voltage_max_v")?,
+                                &format!("must exceed voltage_min_v = {}", p.voltage_min_v),
+                            ));
                         }
                         entry.actuator = Some(p);
                     }
                     other => {
                         return Err(StageError::UnknownExtension {
                             element: other.to_string(),
-                        });
+                        }
+                        .at(&n));
                     }
                 }
             }
         }
 
-        let stage = match stage.len() {
-            1 => stage.remove(0),
-            found => return Err(StageError::StageElement { found }),
-        };
+        if stage.len() != 1 {
+            let e = StageError::StageElement { found: stage.len() };
+            return Err(match stage.get(1) {
+                Some((_, second)) => e.at(second),
+                None => e.at(&robot),
+            });
+        }
+        let (stage, stage_node) = stage.remove(0);
         Ok(Extensions {
             stage,
+            stage_node,
             loops,
+            loop_nodes,
             joints,
         })
     }

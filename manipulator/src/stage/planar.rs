@@ -1,6 +1,7 @@
 //! The planar 3-DOF view of a stage: three P-R-R legs between the base and the platform.
 
-use super::{JointInfo, JointKind, Stage, StageError};
+use super::{JointInfo, JointKind, Stage, StageError, StageFileError, locate};
+use axis_control::Num;
 use nalgebra::{Isometry3, Vector2, Vector3};
 
 /// Tolerance for "in plane" checks on unit vectors (dimensionless).
@@ -78,6 +79,16 @@ pub struct PlanarStage {
     pub tool_home: Isometry3<f64>,
 }
 
+/// A unit vector as `(x, y, z)` with six significant digits, round-off below 1e-12 shown as 0.
+struct Xyz<'a>(&'a Vector3<f64>);
+
+impl std::fmt::Display for Xyz<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let c = |v: f64| Num::new(if v.abs() < 1e-12 { 0.0 } else { v });
+        write!(f, "({}, {}, {})", c(self.0.x), c(self.0.y), c(self.0.z))
+    }
+}
+
 fn yaw_only(iso: &Isometry3<f64>) -> bool {
     (iso.rotation * Vector3::z() - Vector3::z()).norm() < PLANAR_TOL
 }
@@ -105,6 +116,32 @@ impl PlanarStage {
     /// Parses URDF text and checks it for the planar solver.
     pub fn from_urdf_str(text: &str) -> Result<Self, StageError> {
         Self::new(Stage::from_urdf_str(text)?)
+    }
+
+    /// Parses URDF text and checks it for the planar solver; `origin` names the text in the
+    /// error, which also gives the line and column of the element at fault where there is one
+    /// (for the planar checks, the element of the joint they name).
+    pub fn from_urdf_text(text: &str, origin: &str) -> Result<Self, StageFileError> {
+        let stage = Stage::from_urdf_text(text, origin)?;
+        Self::new(stage).map_err(|source| StageFileError {
+            origin: origin.into(),
+            pos: roxmltree::Document::parse(text)
+                .ok()
+                .and_then(|doc| locate(&doc, &source)),
+            source: Box::new(source),
+        })
+    }
+
+    /// Reads a stage file and checks it for the planar solver; errors as
+    /// [`PlanarStage::from_urdf_text`].
+    pub fn from_urdf_file(path: &std::path::Path) -> Result<Self, StageFileError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| StageFileError {
+            origin: origin.clone(),
+            pos: None,
+            source: Box::new(StageError::Read(e.to_string())),
+        })?;
+        Self::from_urdf_text(&text, &origin)
     }
 
     /// Checks a stage for the planar 3-PRR solver and extracts its legs.
@@ -137,13 +174,13 @@ impl PlanarStage {
                 JointKind::Revolute if (world_axis.z.abs() - 1.0).abs() > PLANAR_TOL => {
                     return Err(StageError::NotPlanar {
                         joint: j.name.clone(),
-                        reason: format!("revolute axis {world_axis:?} is not along z"),
+                        reason: format!("revolute axis {} is not along z", Xyz(&world_axis)),
                     });
                 }
                 JointKind::Prismatic if world_axis.z.abs() > PLANAR_TOL => {
                     return Err(StageError::NotPlanar {
                         joint: j.name.clone(),
-                        reason: format!("prismatic axis {world_axis:?} leaves the x-y plane"),
+                        reason: format!("prismatic axis {} leaves the x-y plane", Xyz(&world_axis)),
                     });
                 }
                 JointKind::Other => {
