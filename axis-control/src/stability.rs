@@ -15,7 +15,7 @@
 //! is stable only while T (k_s + d/Δ)/m̂ < 2.
 
 use crate::config::{LawConfig, PlantEstimate};
-use crate::error::ConfigError;
+use crate::error::{ConfigError, Num};
 use crate::linalg::{Mat, spectral_radius, zoh_second_order};
 use crate::sampled::{MAX_DELAY_SAMPLES, SampledConfig, SampledLaw};
 use crate::zoh::ZohLaw;
@@ -33,9 +33,13 @@ pub enum StabilityError {
     Config(#[from] ConfigError),
     /// The σ-loop gain condition of the zero-order-hold law fails.
     #[error(
-        "{law} law at {rate_hz} Hz: sigma-loop condition T*(ks + d/Delta)/m_hat < 2 fails: \
-         T*(ks + d/Delta)/m_hat = {value:.4} (T = {dt_s:e} s, ks = {ks}, d/Delta = {d_over_delta:.4}, m_hat = {m_hat}); \
-         the rate would have to be at least {min_rate_hz:.4e} Hz"
+        "{law} law at {} Hz: sigma-loop condition T*(ks + d/Delta)/m_hat < 2 fails: \
+         T*(ks + d/Delta)/m_hat = {value:.4} (T = {} s, ks = {}, d/Delta = {d_over_delta:.4}, m_hat = {}); \
+         the rate would have to be at least {min_rate_hz:.4e} Hz",
+        Num::new(*rate_hz),
+        Num::new(*dt_s),
+        Num::new(*ks),
+        Num::new(*m_hat)
     )]
     SigmaLoopGain {
         /// Which law.
@@ -57,8 +61,12 @@ pub enum StabilityError {
     },
     /// The sampled closed loop has an eigenvalue on or outside the unit circle.
     #[error(
-        "{law} law at {rate_hz} Hz: closed-loop spectral radius {radius:.6} >= 1 (must be < 1) \
-         for the plant m = {m:e} V*s^2/m, b = {b} V*s/m, k = {k:e} V/m ({which})"
+        "{law} law at {} Hz: closed-loop spectral radius {radius:.6} >= 1 (must be < 1) \
+         for the plant m = {} V*s^2/m, b = {} V*s/m, k = {} V/m ({which})",
+        Num::new(*rate_hz),
+        Num::new(*m),
+        Num::new(*b),
+        Num::new(*k)
     )]
     Unstable {
         /// Which law.
