@@ -206,6 +206,15 @@ pub fn bus_load(config: &BusLoadConfig) -> Result<BusLoadReport, Error> {
         }
         Some(data_bps) => {
             positive("fd_data_bitrate_bps", data_bps)?;
+            if data_bps < nominal {
+                return Err(Error::InvalidArgument {
+                    name: "fd_data_bitrate_bps",
+                    reason: format!(
+                        "{data_bps} bit/s is below the arbitration bit rate {nominal} bit/s; \
+                         the CAN FD data phase runs at least as fast"
+                    ),
+                });
+            }
             let nodes = config.axes.div_ceil(MAX_AXES);
             for kind in [MessageKind::PackedCommands, MessageKind::PackedReadings] {
                 let bits = fd_frame_bits(IdFormat::Standard, kind.data_len())?;
@@ -281,6 +290,22 @@ impl fmt::Display for BusLoadReport {
 mod tests {
     //! Expected values are derived by hand from ISO 11898-1 field lengths.
     use super::*;
+
+    #[test]
+    fn a_data_phase_slower_than_arbitration_is_refused() {
+        let e = bus_load(&BusLoadConfig {
+            axes: 3,
+            rate_hz: 1000.0,
+            bitrate_bps: 1e6,
+            fd_data_bitrate_bps: Some(5e5),
+        })
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "invalid argument fd_data_bitrate_bps: 500000 bit/s is below the arbitration bit rate \
+             1000000 bit/s; the CAN FD data phase runs at least as fast"
+        );
+    }
 
     #[test]
     fn classical_standard_8_bytes_is_111_to_135_bits() {
