@@ -15,10 +15,10 @@ pub struct MonitorArgs {
     #[arg(long, value_name = "IFACE")]
     pub iface: String,
     /// Stop after this many frames.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::at_least::<u64>(1), allow_hyphen_values = true)]
     pub frames: Option<u64>,
     /// Stop after this many seconds.
-    #[arg(long, value_name = "S", value_parser = super::positive_f64)]
+    #[arg(long, value_name = "S", value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub seconds: Option<f64>,
 }
 
@@ -26,16 +26,16 @@ pub struct MonitorArgs {
 #[derive(Debug, clap::Args)]
 pub struct BusLoadArgs {
     /// Axes on the stage node.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::at_least::<usize>(1), allow_hyphen_values = true)]
     pub axes: usize,
     /// Control-loop rate, Hz.
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub rate: f64,
     /// Nominal (arbitration) bit rate, bit/s.
-    #[arg(long, value_name = "BPS", default_value_t = 1_000_000.0)]
+    #[arg(long, value_name = "BPS", default_value_t = 1_000_000.0, value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub bitrate: f64,
-    /// CAN FD data-phase bit rate, bit/s: selects the packed FD layout.
-    #[arg(long = "fd-data-bitrate", value_name = "BPS")]
+    /// CAN FD data-phase bit rate, bit/s: selects the packed FD layout (at least `--bitrate`).
+    #[arg(long = "fd-data-bitrate", value_name = "BPS", value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub fd_data_bitrate: Option<f64>,
 }
 
@@ -70,6 +70,9 @@ pub fn monitor(args: &MonitorArgs) -> Result<()> {
 
 /// Runs `flexstage bus-load`: prints the table, fails when the layout does not fit.
 pub fn bus_load_cmd(args: &BusLoadArgs) -> Result<()> {
+    if let Some(fd) = args.fd_data_bitrate {
+        super::check_fd_bitrates(args.bitrate, fd)?;
+    }
     let report = bus_load(&BusLoadConfig {
         axes: args.axes,
         rate_hz: args.rate,

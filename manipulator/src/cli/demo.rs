@@ -7,16 +7,18 @@
 //! the loop sets it to k·T, the controller sends SYNC, the node samples and answers, the
 //! controller computes and sends its commands, and the node stores them for SYNC k+1.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use axis_control::{Coefficient, Num, PlantEstimate, bound_violations};
 use can_driver::{BusConfig, InProcessBus, ManualClock};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::node::{NodeConfig, PhysicsModel, StageNode};
 use crate::planner::Plan;
 use crate::runtime::{Controller, RuntimeConfig, prepare};
+use crate::stage::{PlanarStage, actuator_attribute_pos};
 
 /// The shipped plan the demo runs by default.
 const DEFAULT_PLAN: &str = include_str!("../../../models/plans/quintic_50um.toml");
@@ -31,7 +33,7 @@ pub struct DemoArgs {
     #[arg(long, value_name = "URDF")]
     pub stage: Option<PathBuf>,
     /// Control loop rate, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 2000.0, value_parser = super::positive_f64)]
+    #[arg(long, value_name = "HZ", default_value_t = 2000.0, value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub rate: f64,
     /// Stage physics: `coupled` (each PEA on the rapier mechanism) or `uncoupled` (per-axis
     /// PEAs); default coupled, or the `--stage-config` file's model.
@@ -51,6 +53,69 @@ pub struct DemoArgs {
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "out/demo")]
     pub out: PathBuf,
+    /// Refuse to run (exit non-zero, write nothing) when a drive constant of `--sim-stage` lies
+    /// outside the bounds (12) the controller derives from `--stage` and `--uncertainty`;
+    /// without it that is a warning.
+    #[arg(long, requires = "sim_stage")]
+    pub strict: bool,
+}
+
+/// Each drive constant (m, b, k of eq. (8)) of the simulated stage outside the bounds (12) the
+/// controller derives from the stage it tunes with, one line each, in the words of `reproduce`:
+/// `--sim-stage FILE:LINE:COL: axis `act_1`: k = … differs from its estimate …`.
+fn sim_stage_outside_bounds(
+    stage: &PlanarStage,
+    sim_stage: &PlanarStage,
+    config: &RuntimeConfig,
+    sim_path: &Path,
+) -> Vec<String> {
+    let text = std::fs::read_to_string(sim_path).unwrap_or_default();
+    let mut lines = Vec::new();
+    for (i, leg) in stage.legs.iter().enumerate() {
+        let Some(sim) = sim_stage
+            .legs
+            .iter()
+            .find(|s| s.actuator == leg.actuator)
+            .or_else(|| sim_stage.legs.get(i))
+        else {
+            continue;
+        };
+        let law = config.law.law_config(&leg.drive);
+        let plant = PlantEstimate {
+            m: sim.drive.m_v_s2_per_m,
+            b: sim.drive.b_v_s_per_m,
+            k: sim.drive.k_v_per_m,
+        };
+        for v in bound_violations(&plant, &law.estimate, &law.bounds).iter() {
+            let attribute = match v.coefficient {
+                Coefficient::M => "m_v_s2_per_m",
+                Coefficient::B => "b_v_s_per_m",
+                Coefficient::K => "k_v_per_m",
+            };
+            let at = actuator_attribute_pos(&text, &sim.actuator, attribute)
+                .map_or_else(String::new, |p| format!(":{}:{}", p.line, p.column));
+            lines.push(format!(
+                "--sim-stage {}{at}: axis `{}` {attribute}: {v}",
+                sim_path.display(),
+                sim.actuator
+            ));
+        }
+    }
+    lines
+}
+
+/// How the bounds follow from `--uncertainty`, for the warning's heading.
+fn bounds_origin(config: &RuntimeConfig) -> String {
+    let l = &config.law;
+    if l.dm_fraction == l.db_fraction && l.db_fraction == l.dk_fraction {
+        format!(
+            "the --stage constants ± {} % (--uncertainty {})",
+            Num::new(100.0 * l.dm_fraction),
+            Num::new(l.dm_fraction)
+        )
+    } else {
+        "the --stage constants".into()
+    }
 }
 
 /// Simulated seconds allowed for the bus bring-up before the demo gives up.
@@ -73,6 +138,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         ..RuntimeConfig::default()
     };
     args.law.apply(&mut config);
+    if let Some(path) = &args.sim_stage {
+        let lines = sim_stage_outside_bounds(&stage, &sim_stage, &config, path);
+        let heading = format!(
+            "the simulated stage lies outside the bounds (12) around {} that the law is designed \
+             and checked for, so its robustness does not cover it",
+            bounds_origin(&config)
+        );
+        super::reproduce::bounds_check(&heading, &lines, args.strict)?;
+    }
     let prep = prepare(&plan, &stage, &config).context("refused before motion")?;
 
     let clock = ManualClock::new();

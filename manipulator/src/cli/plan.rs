@@ -49,7 +49,7 @@ pub struct PlanArgs {
     #[arg(long, value_name = "URDF")]
     pub stage: Option<PathBuf>,
     /// Sample rate of the axis references, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 10_000.0)]
+    #[arg(long, value_name = "HZ", default_value_t = 10_000.0, value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub rate: f64,
     /// Mapping used for the written axis references.
     #[arg(long, value_enum, default_value = "analytic")]

@@ -2,9 +2,12 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
+use axis_control::sampled::MAX_DELAY_SAMPLES;
 use indicatif::{ProgressBar, ProgressStyle};
-use models::scenario::Scenario;
+use models::scenario::{
+    LIAW2005_ORIGIN, LIAW2005_TOML, PlantOutsideBounds, Scenario, ScenarioError,
+};
 
 use crate::reproduce::{LawKind, RunSettings, Summary, output, run, sweep};
 
@@ -18,22 +21,37 @@ pub struct ReproduceArgs {
     #[arg(long, value_enum, default_value = "continuous")]
     pub law: LawKind,
     /// Loop rate for the zoh and sampled laws, Hz (default: the scenario's sampled.rate_hz).
-    #[arg(long, value_name = "HZ", value_parser = super::positive_f64)]
+    #[arg(long, value_name = "HZ", value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub rate: Option<f64>,
     /// Transport delay, samples (default: the scenario's sampled.transport_delay_samples).
-    #[arg(long, value_name = "SAMPLES")]
+    #[arg(
+        long,
+        value_name = "SAMPLES",
+        value_parser = super::whole::<usize>(0, MAX_DELAY_SAMPLES as u64),
+        allow_hyphen_values = true
+    )]
     pub delay: Option<usize>,
     /// Sensor noise RMS, m (default: the scenario's sensor.noise_rms_m).
-    #[arg(long = "noise-m", value_name = "RMS", value_parser = super::non_negative_f64)]
+    #[arg(long = "noise-m", value_name = "RMS", value_parser = super::non_negative_f64(), allow_hyphen_values = true)]
     pub noise_m: Option<f64>,
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "out/reproduce")]
     pub out: PathBuf,
+    /// Refuse to run (exit non-zero, write nothing) when the scenario's `[plant]` lies outside
+    /// the bounds (12) around `[law.estimate]`; without it that is a warning.
+    #[arg(long)]
+    pub strict: bool,
     /// Also run N plants drawn inside the bounds (12) and report the worst case.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::at_least::<usize>(1), allow_hyphen_values = true)]
     pub sweep: Option<usize>,
     /// Seed of the sweep's draw.
-    #[arg(long, default_value_t = 2005)]
+    #[arg(
+        long,
+        default_value_t = 2005,
+        requires = "sweep",
+        value_parser = super::at_least::<u64>(0),
+        allow_hyphen_values = true
+    )]
     pub seed: u64,
 }
 
@@ -93,12 +111,60 @@ pub fn table(s: &Summary) -> String {
     t
 }
 
+/// Warns of each plant coefficient outside the bounds (12), or with `strict` refuses.
+///
+/// The lines are the same for `reproduce` and `demo`: a heading naming what is outside what, then
+/// one line per coefficient.
+pub(crate) fn bounds_check(heading: &str, lines: &[String], strict: bool) -> Result<()> {
+    if lines.is_empty() {
+        return Ok(());
+    }
+    if strict {
+        bail!("refused (--strict): {heading}: {}", lines.join("; "));
+    }
+    eprintln!("warning: {heading} (--strict refuses):");
+    for l in lines {
+        eprintln!("warning:   {l}");
+    }
+    Ok(())
+}
+
+/// The heading of the bounds warning: what a plant outside (12) means for the law.
+pub(crate) const OUTSIDE_BOUNDS: &str = "the plant lies outside the bounds (12) the law is designed \
+                                         and checked for, so its robustness does not cover it";
+
 /// Runs the command.
 pub fn run_cmd(args: &ReproduceArgs) -> Result<()> {
-    let scenario = match &args.scenario {
-        Some(p) => Scenario::load(p)?,
-        None => Scenario::liaw2005()?,
+    if args.law == LawKind::Continuous {
+        for (given, option) in [
+            (args.rate.is_some(), "--rate"),
+            (args.delay.is_some(), "--delay"),
+        ] {
+            if given {
+                bail!(
+                    "{option} applies to --law zoh and --law sampled; --law continuous (the \
+                     default) integrates the paper's law and has no loop rate or delay"
+                );
+            }
+        }
+    }
+    let (text, origin) = match &args.scenario {
+        Some(p) => (
+            std::fs::read_to_string(p).map_err(|source| ScenarioError::Io {
+                path: p.display().to_string(),
+                source,
+            })?,
+            p.display().to_string(),
+        ),
+        None => (LIAW2005_TOML.to_string(), LIAW2005_ORIGIN.to_string()),
     };
+    let scenario = Scenario::from_toml(&text, &origin)?;
+    let outside: Vec<String> = scenario
+        .plant_outside_bounds(&text, &origin)
+        .iter()
+        .map(PlantOutsideBounds::to_string)
+        .collect();
+    bounds_check(OUTSIDE_BOUNDS, &outside, args.strict)?;
     let settings = RunSettings {
         rate_hz: args.rate,
         delay_samples: args.delay,

@@ -36,30 +36,30 @@ pub struct RunArgs {
     #[arg(long, value_name = "URDF")]
     pub stage: Option<PathBuf>,
     /// Control loop rate, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 2000.0, value_parser = positive_f64)]
+    #[arg(long, value_name = "HZ", default_value_t = 2000.0, value_parser = positive_f64(), allow_hyphen_values = true)]
     pub rate: f64,
     /// Arbitration bit rate of the bus, bit/s (vcan has none; the load check uses this).
-    #[arg(long, value_name = "BPS", default_value_t = 1e6, value_parser = positive_f64)]
+    #[arg(long, value_name = "BPS", default_value_t = 1e6, value_parser = positive_f64(), allow_hyphen_values = true)]
     pub bitrate: f64,
     /// CAN FD data bit rate of the packed layout, bit/s (the interface must be CAN FD
     /// capable: `ip link set vcan0 mtu 72`).
-    #[arg(long, value_name = "BPS", default_value_t = 5e6, value_parser = positive_f64)]
+    #[arg(long, value_name = "BPS", default_value_t = 5e6, value_parser = positive_f64(), allow_hyphen_values = true)]
     pub fd_data_bitrate: f64,
     /// Classical CAN: one frame per axis and direction. At 1 Mbit/s this carries three axes
     /// up to about 1.2 kHz; pair it with `--rate 1000 --jerk-psd 1 --target-hz 250`.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "fd_data_bitrate")]
     pub classical: bool,
     /// Law tuning.
     #[command(flatten)]
     pub law: super::law::LawArgs,
     /// Node id of the stage.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::whole::<u8>(1, 127), allow_hyphen_values = true)]
     pub node: u8,
     /// Consecutive missed readings of an axis ridden through (command held); one more stops.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = super::at_least::<u32>(0), allow_hyphen_values = true)]
     pub max_missed: u32,
     /// Largest tolerated tracking error of any axis, µm.
-    #[arg(long, value_name = "UM", default_value_t = 5.0, value_parser = positive_f64)]
+    #[arg(long, value_name = "UM", default_value_t = 5.0, value_parser = positive_f64(), allow_hyphen_values = true)]
     pub max_error_um: f64,
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "out/run")]
@@ -68,6 +68,9 @@ pub struct RunArgs {
 
 /// Runs `flexstage run`.
 pub fn run(args: &RunArgs) -> Result<()> {
+    if !args.classical {
+        super::check_fd_bitrates(args.bitrate, args.fd_data_bitrate)?;
+    }
     let stage = super::load_stage("--stage", args.stage.as_deref())?;
     let plan = Plan::from_file(&args.plan)?;
     let node = NodeId::new(args.node)

@@ -31,21 +31,21 @@ pub struct SimArgs {
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Node id, 1..=127 (overrides the config).
-    #[arg(long, value_name = "ID")]
+    #[arg(long, value_name = "ID", value_parser = super::whole::<u8>(1, 127), allow_hyphen_values = true)]
     pub node_id: Option<u8>,
     /// Physics model: coupled (rapier) or uncoupled (per-axis PEA) (overrides the config).
     #[arg(long, value_name = "MODEL", value_parser = parse_model)]
     pub physics: Option<PhysicsModel>,
     /// Rapier solver substeps of the coupled model (overrides the config; 8 with
     /// `--pgs-iterations 4` is ≈ 5× cheaper than the default 32 × 8, for real time at kHz rates).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::at_least::<usize>(1), allow_hyphen_values = true)]
     pub solver_substeps: Option<usize>,
     /// Rapier PGS iterations per substep (overrides the config).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::at_least::<usize>(1), allow_hyphen_values = true)]
     pub pgs_iterations: Option<usize>,
     /// Longest RK4 substep of the uncoupled model, s (overrides the config; default 5e-6,
     /// 2e-5 is 4× cheaper, for real time under emulation).
-    #[arg(long, value_name = "S", value_parser = super::positive_f64)]
+    #[arg(long, value_name = "S", value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub rk4_substep: Option<f64>,
     /// Go operational at boot, without waiting for NMT start.
     #[arg(long)]
@@ -56,19 +56,19 @@ pub struct SimArgs {
     #[arg(long)]
     pub packed_readings: bool,
     /// Probability that a reading frame is dropped, 0..=1.
-    #[arg(long, value_name = "P", value_parser = super::non_negative_f64)]
+    #[arg(long, value_name = "P", value_parser = super::non_negative_f64(), allow_hyphen_values = true)]
     pub drop_rate: Option<f64>,
     /// Extra delay of every reading, s.
-    #[arg(long, value_name = "S", value_parser = super::non_negative_f64)]
+    #[arg(long, value_name = "S", value_parser = super::non_negative_f64(), allow_hyphen_values = true)]
     pub reading_delay: Option<f64>,
     /// A stuck sensor: AXIS:CYCLE (the axis holds its reading after that cycle).
-    #[arg(long, value_name = "AXIS:CYCLE", value_parser = parse_stuck)]
+    #[arg(long, value_name = "AXIS:CYCLE", value_parser = parse_stuck, allow_hyphen_values = true)]
     pub stuck_sensor: Option<StuckSensor>,
     /// Send nothing at all from this cycle on.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::at_least::<u64>(0), allow_hyphen_values = true)]
     pub silent_after: Option<u64>,
     /// Stop after this many seconds.
-    #[arg(long, value_name = "S", value_parser = super::positive_f64)]
+    #[arg(long, value_name = "S", value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub seconds: Option<f64>,
     /// Exit when an NMT stop arrives (for scripted runs).
     #[arg(long)]
@@ -145,6 +145,26 @@ pub fn load_config(args: &SimArgs) -> Result<NodeConfig> {
     }
     if let Some(n) = args.silent_after {
         config.faults.silent_after_cycles = Some(n);
+    }
+    // Options of the other physics model would otherwise be ignored without a word.
+    let (model, unused) = match config.physics.model {
+        PhysicsModel::Coupled => (
+            "coupled",
+            vec![("--rk4-substep", args.rk4_substep.is_some())],
+        ),
+        PhysicsModel::Uncoupled => (
+            "uncoupled",
+            vec![
+                ("--solver-substeps", args.solver_substeps.is_some()),
+                ("--pgs-iterations", args.pgs_iterations.is_some()),
+            ],
+        ),
+    };
+    for (option, _) in unused.iter().filter(|(_, given)| *given) {
+        eprintln!(
+            "warning: {option} does not apply to the {model} physics model and is ignored \
+             (--solver-substeps and --pgs-iterations are for coupled, --rk4-substep for uncoupled)"
+        );
     }
     config
         .validate()

@@ -1,5 +1,6 @@
 //! `--sweep N`: the same run on N plants drawn uniformly inside the bounds (12).
 
+use axis_control::{Bounds, PlantEstimate};
 use models::pea::PeaParams;
 use models::scenario::Scenario;
 use rand::rngs::StdRng;
@@ -55,6 +56,23 @@ pub struct SweepReport {
     pub cases: Vec<SweepCase>,
 }
 
+/// One plant drawn uniformly inside the bounds (12) around `e`: m̂ ± δm, b̂ ± δb (not below 0),
+/// k̂ ± δk, so [`axis_control::bound_violations`] finds nothing in it.
+pub fn draw_plant(rng: &mut StdRng, e: &PlantEstimate, b: &Bounds) -> PeaParams {
+    let mut draw = |c: f64, d: f64| {
+        if d > 0.0 {
+            rng.random_range(c - d..=c + d)
+        } else {
+            c
+        }
+    };
+    PeaParams {
+        m: draw(e.m, b.dm),
+        b: draw(e.b, b.db).max(0.0),
+        k: draw(e.k, b.dk),
+    }
+}
+
 /// Runs `law` on `n` plants drawn inside (12) around the estimates. The scenario's own checks
 /// (including the stability check at its vertices) run first, so a refused configuration
 /// fails the whole sweep before any plant is drawn.
@@ -69,22 +87,9 @@ pub fn sweep(
     // Checks once, before any plant is drawn: a refused configuration fails the whole sweep.
     let prepared = prepare(scenario, law, settings)?;
     let mut rng = StdRng::seed_from_u64(seed);
-    let e = scenario.law.estimate;
-    let b = scenario.law.bounds;
-    let mut draw = |c: f64, d: f64| {
-        if d > 0.0 {
-            rng.random_range(c - d..=c + d)
-        } else {
-            c
-        }
-    };
     let mut cases = Vec::with_capacity(n);
     for i in 0..n {
-        let plant = PeaParams {
-            m: draw(e.m, b.dm),
-            b: draw(e.b, b.db).max(0.0),
-            k: draw(e.k, b.dk),
-        };
+        let plant = draw_plant(&mut rng, &scenario.law.estimate, &scenario.law.bounds);
         let out = PeaParamsOut {
             m: plant.m,
             b: plant.b,
@@ -126,4 +131,32 @@ pub fn sweep(
         worst_plant: worst.map(|c| c.plant),
         cases,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_drawn_plant_is_inside_the_bounds() {
+        let law = axis_control::LawConfig::default();
+        // Table I, and a box whose damping interval reaches below 0 (b is then clamped to 0).
+        let wide = Bounds {
+            db: 20.0,
+            ..law.bounds
+        };
+        let mut rng = StdRng::seed_from_u64(2005);
+        for bounds in [law.bounds, wide] {
+            for _ in 0..20_000 {
+                let p = draw_plant(&mut rng, &law.estimate, &bounds);
+                let plant = PlantEstimate {
+                    m: p.m,
+                    b: p.b,
+                    k: p.k,
+                };
+                let v = axis_control::bound_violations(&plant, &law.estimate, &bounds);
+                assert!(v.is_empty(), "{p:?}: {:?}", v.iter().collect::<Vec<_>>());
+            }
+        }
+    }
 }

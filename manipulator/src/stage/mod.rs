@@ -171,28 +171,19 @@ impl From<StageError> for Located {
 }
 
 impl StageError {
-    /// This error at byte offset `at` of `doc`'s text.
-    fn at_offset(self, doc: &roxmltree::Document, at: usize) -> Located {
-        let p = doc.text_pos_at(at);
-        Located {
-            error: self,
-            pos: Some(TextPos {
-                line: p.row,
-                column: p.col,
-            }),
-        }
-    }
-
     /// This error at element (or other node) `n`.
     fn at(self, n: &roxmltree::Node) -> Located {
-        self.at_offset(n.document(), n.range().start)
+        Located {
+            error: self,
+            pos: Some(pos_at(n.document(), n.range().start)),
+        }
     }
 
     /// This error at attribute `name` of `n` if it is written there, else at `n`.
     fn at_attr(self, n: &roxmltree::Node, name: &str) -> Located {
-        match n.attribute_node(name) {
-            Some(a) => self.at_offset(n.document(), a.range().start),
-            None => self.at(n),
+        Located {
+            error: self,
+            pos: Some(attr_pos(n, name)),
         }
     }
 }
@@ -222,6 +213,33 @@ fn locate(doc: &roxmltree::Document, e: &StageError) -> Option<TextPos> {
         .flatten();
     let node = loop_closure.or_else(|| joint_element(doc, joint))?;
     e.clone().at(&node).pos
+}
+
+/// Where attribute `attribute` of the `<flexstage:actuator>` of joint `joint` is written in the
+/// URDF `text` (for messages about a drive constant, e.g. `m_v_s2_per_m`).
+pub fn actuator_attribute_pos(text: &str, joint: &str, attribute: &str) -> Option<TextPos> {
+    let doc = roxmltree::Document::parse(text).ok()?;
+    let actuator = joint_element(&doc, joint)?.children().find(|c| {
+        c.tag_name().namespace() == Some(FLEXSTAGE_NS) && c.tag_name().name() == "actuator"
+    })?;
+    Some(attr_pos(&actuator, attribute))
+}
+
+/// Line and column of byte offset `at` of `doc`'s text.
+fn pos_at(doc: &roxmltree::Document, at: usize) -> TextPos {
+    let p = doc.text_pos_at(at);
+    TextPos {
+        line: p.row,
+        column: p.col,
+    }
+}
+
+/// Where attribute `name` of `n` is written, or `n` itself when it has no such attribute.
+fn attr_pos(n: &roxmltree::Node, name: &str) -> TextPos {
+    let at = n
+        .attribute_node(name)
+        .map_or(n.range().start, |a| a.range().start);
+    pos_at(n.document(), at)
 }
 
 impl Stage {
