@@ -46,6 +46,7 @@
 //!
 //! Cycles count the SYNCs the node has handled since it started: the first SYNC is cycle 0.
 
+use axis_control::Num;
 use serde::{Deserialize, Serialize};
 
 use super::NodeError;
@@ -241,7 +242,12 @@ fn check_range(field: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), Node
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {
-        Err(bad(field, v, &format!("must be within [{lo}, {hi}]")))
+        let limit = if v < lo { lo } else { hi };
+        Err(bad(
+            field,
+            Num::beside(v, limit),
+            &format!("must be within [{}, {}]", Num::new(lo), Num::new(hi)),
+        ))
     }
 }
 
@@ -249,7 +255,7 @@ fn check_positive(field: &'static str, v: f64) -> Result<(), NodeError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(bad(field, v, "must be a finite number > 0"))
+        Err(bad(field, Num::new(v), "must be a finite number > 0"))
     }
 }
 
