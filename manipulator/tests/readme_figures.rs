@@ -266,6 +266,8 @@ fn the_quoted_refusals_are_what_the_program_prints() {
             &out("z"),
         ],
         1,
-        "T*(ks + d/Delta)/m_hat = 158.2 … must be < 2; the rate would have to be at least 7.9e5 Hz",
+        "sigma-loop condition T*(ks + d/Delta)/m_hat < 2 fails: T*(ks + d/Delta)/m_hat = 158.2459 \
+         (T = 1e-4 s, ks = 500, d/Delta = 132.9834, m_hat = 4e-4); the rate would have to be at \
+         least 7.9123e5 Hz",
     );
 }

@@ -29,7 +29,6 @@ use crate::mechanism::{RapierMapper, SolverConfig};
 use crate::output_dir::OutputDir;
 use crate::planner::{AxisTrajectory, Plan, PlanStats, plan_motion};
 use crate::plot::{Panel, si_text, write_png};
-use crate::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
 
 /// Which mapping produces the written axis references.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -52,7 +51,7 @@ pub struct PlanArgs {
     #[arg(long, value_name = "URDF")]
     pub stage: Option<PathBuf>,
     /// Sample rate of the axis references, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 10_000.0)]
+    #[arg(long, value_name = "HZ", default_value_t = 10_000.0, value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub rate: f64,
     /// Mapping used for the written axis references.
     #[arg(long, value_enum, default_value = "analytic")]
@@ -92,13 +91,7 @@ struct Summary<'a> {
 /// Runs `flexstage plan`.
 pub fn run(args: &PlanArgs) -> Result<()> {
     let out = OutputDir::check(&args.out, "plan", args.force)?;
-    let urdf = match &args.stage {
-        Some(p) => {
-            std::fs::read_to_string(p).with_context(|| format!("reading stage {}", p.display()))?
-        }
-        None => FLEXSTAGE_3PRR_URDF.to_string(),
-    };
-    let stage = PlanarStage::from_urdf_str(&urdf).context("loading the stage")?;
+    let stage = super::load_stage("--stage", args.stage.as_deref())?;
     let kin = PlanarKinematics::new(&stage);
     let plan = Plan::from_file(&args.plan)?;
 
