@@ -26,8 +26,13 @@ fn scratch(name: &str) -> PathBuf {
 
 /// Runs the binary from the repository root; returns (exit code, stdout + stderr).
 fn flexstage(args: &[&str]) -> (i32, String) {
+    flexstage_in(&root(), args)
+}
+
+/// Runs the binary in `dir`; returns (exit code, stdout + stderr).
+fn flexstage_in(dir: &Path, args: &[&str]) -> (i32, String) {
     let o = Command::new(BIN)
-        .current_dir(root())
+        .current_dir(dir)
         .args(args)
         .output()
         .unwrap();
@@ -229,7 +234,11 @@ fn max_rate(bus_load: &str) -> f64 {
 
 /// A quoted message is printed by the program as quoted, and the README holds the quote.
 fn quoted(args: &[&str], exit: i32, quote: &str) {
-    let (code, text) = flexstage(args);
+    quoted_in(&root(), args, exit, quote);
+}
+
+fn quoted_in(dir: &Path, args: &[&str], exit: i32, quote: &str) {
+    let (code, text) = flexstage_in(dir, args);
     assert_eq!(code, exit, "{args:?}: {text}");
     for piece in quote.split('…') {
         assert!(
@@ -270,4 +279,73 @@ fn the_quoted_refusals_are_what_the_program_prints() {
          (T = 1e-4 s, ks = 500, d/Delta = 132.9834, m_hat = 4e-4); the rate would have to be at \
          least 7.9123e5 Hz",
     );
+
+    // The files the README's examples name, made from the shipped ones by one change each, in
+    // a scratch directory so the messages read `s.urdf` and `s.toml` as quoted.
+    let urdf = std::fs::read_to_string(root().join("models/stages/flexstage_3prr.urdf")).unwrap();
+    let first_k = |value: &str| urdf.replacen("k_v_per_m=\"5.0e5\"", value, 1);
+    std::fs::write(dir.join("s.urdf"), first_k("k_v_per_m=\"-8.0e5\"")).unwrap();
+    quoted_in(
+        &dir,
+        &["demo", "--sim-stage", "s.urdf", "--out", "d1"],
+        1,
+        "--sim-stage: s.urdf:28:84: <flexstage:actuator (joint `act_1`)> attribute `k_v_per_m` = \
+         `-8.0e5`: must be > 0",
+    );
+    std::fs::write(dir.join("s.urdf"), first_k("k_v_per_m=\"8.0e5\"")).unwrap();
+    quoted_in(
+        &dir,
+        &["demo", "--sim-stage", "s.urdf", "--strict", "--out", "d2"],
+        1,
+        "--sim-stage s.urdf:28:84: axis `act_1` k_v_per_m: k = 800000 V/m differs from its \
+         estimate 500000 V/m by 300000 V/m, beyond the bound δk = 150000 V/m of (12) by 150000 V/m",
+    );
+    let scenario = std::fs::read_to_string(root().join("models/scenarios/liaw2005.toml")).unwrap();
+    let alpha = scenario.replace("alpha_per_s = -1.0", "alpha_per_s = 2");
+    assert_ne!(alpha, scenario);
+    std::fs::write(dir.join("s.toml"), alpha).unwrap();
+    quoted_in(
+        &dir,
+        &["reproduce", "--scenario", "s.toml", "--out", "r1"],
+        1,
+        "scenario s.toml:34: law.target.alpha_per_s = 2 /s must be < 0 (the pole of the \
+         compensator (14); Δ of (30) needs α < 0)",
+    );
+    let swapped = scenario
+        .replacen("m = 5e-4", "m = @", 1)
+        .replacen("k = 5e5", "k = 5e-4", 1)
+        .replacen("m = @", "m = 5e5", 1);
+    std::fs::write(dir.join("s.toml"), swapped).unwrap();
+    quoted_in(
+        &dir,
+        &[
+            "reproduce",
+            "--scenario",
+            "s.toml",
+            "--strict",
+            "--out",
+            "r2",
+        ],
+        1,
+        "scenario s.toml:7: plant.m (estimate law.estimate.m, bound law.bounds.dm): m = 500000 \
+         V·s²/m differs from its estimate 4e-4 V·s²/m by 500000 V·s²/m, beyond the bound δm = \
+         2e-4 V·s²/m of (12) by 500000 V·s²/m",
+    );
+    quoted(
+        &[
+            "reproduce",
+            "--law",
+            "sampled",
+            "--rate",
+            "-5",
+            "--out",
+            &out("n"),
+        ],
+        2,
+        "--rate -5 must be a finite number > 0",
+    );
+    // Nothing was written by any refusal.
+    for d in ["d1", "d2", "r1", "r2", "p", "z", "n"] {
+        assert!(!dir.join(d).exists(), "{d} was written");
+    }
 }
