@@ -217,6 +217,26 @@ fn the_rate_range_of_the_defaults_is_what_the_preflight_does() {
     ]);
     assert_eq!(code, 0, "{text}");
     let classical_max = max_rate(&text);
+    // Above the bus's figure demo refuses the load, and a faster bus named with --bitrate /
+    // --fd-data-bitrate lets it through to the next check.
+    let (code, text) = flexstage(&["demo", "--rate", "3000", "--out", &out]);
+    assert_eq!(code, 1, "{text}");
+    assert!(
+        text.contains("bus load") && text.contains("2970.9 Hz"),
+        "{text}"
+    );
+    let (code, text) = flexstage(&[
+        "demo",
+        "--rate",
+        "3000",
+        "--bitrate",
+        "2000000",
+        "--fd-data-bitrate",
+        "8000000",
+        "--out",
+        &out,
+    ]);
+    assert!(!text.contains("bus load"), "{code}: {text}");
     assert_readme_has(&[
         format!(
             "The stability check accepts these from 1.75 kHz (at 1.7 kHz a vertex of the box \

@@ -18,7 +18,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use crate::node::{NodeConfig, PhysicsModel, StageNode};
 use crate::output_dir::OutputDir;
 use crate::planner::Plan;
-use crate::runtime::{Controller, RuntimeConfig, prepare};
+use crate::runtime::{BusLayout, Controller, RuntimeConfig, prepare};
 use crate::stage::{PlanarStage, actuator_attribute_pos};
 
 /// The shipped plan the demo runs by default.
@@ -48,6 +48,13 @@ pub struct DemoArgs {
     /// physics, faults). Default: the node defaults with an 8 × 4 rapier solver.
     #[arg(long, value_name = "FILE")]
     pub stage_config: Option<PathBuf>,
+    /// Arbitration bit rate the bus-load check assumes, bit/s (the in-process bus carries the
+    /// frames without one; at the defaults the packed layout fits three axes up to 2971 Hz).
+    #[arg(long, value_name = "BPS", default_value_t = 1e6, value_parser = super::positive_f64(), allow_hyphen_values = true)]
+    pub bitrate: f64,
+    /// CAN FD data bit rate the bus-load check assumes for the packed layout, bit/s.
+    #[arg(long, value_name = "BPS", default_value_t = 5e6, value_parser = super::positive_f64(), allow_hyphen_values = true)]
+    pub fd_data_bitrate: f64,
     /// Law tuning.
     #[command(flatten)]
     pub law: super::law::LawArgs,
@@ -139,8 +146,13 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         Some(p) => Plan::from_file(p)?,
         None => Plan::from_toml_str(DEFAULT_PLAN).context("the embedded plan")?,
     };
+    super::check_fd_bitrates(args.bitrate, args.fd_data_bitrate)?;
     let mut config = RuntimeConfig {
         rate_hz: args.rate,
+        bitrate_bps: args.bitrate,
+        layout: BusLayout::Fd {
+            data_bitrate_bps: args.fd_data_bitrate,
+        },
         log_iface: "inproc0".into(),
         ..RuntimeConfig::default()
     };
