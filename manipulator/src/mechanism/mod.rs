@@ -456,6 +456,16 @@ impl RapierMapper {
         self.model.loop_gap_m()
     }
 
+    /// Axis (slider joint) velocities after the last step, m/s.
+    pub fn axis_velocities(&self) -> AxisVector {
+        self.model.axis_state().1
+    }
+
+    /// The tool pose of the last step (home before the first), m, m, rad.
+    pub fn last_pose(&self) -> ToolVector {
+        self.last
+    }
+
     /// Maps a whole tool path (sampled at the mapper's `dt`) to axis positions.
     ///
     /// Before the first sample the platform is brought from home to the first pose over

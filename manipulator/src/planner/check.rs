@@ -2,7 +2,7 @@
 //! streamed samples ([`check_samples`], [`check_motion`]) or stored ones ([`map_and_check`],
 //! [`plan_motion`]).
 
-use super::extrema::check_continuous;
+use super::extrema::{Extrema, check_continuous};
 use super::sampler::{PlanSampler, ToolSample};
 use super::{
     AxisTrajectory, Infeasibility, LimitKind, MIN_PERIODS_PER_MOVE, Plan, PlanError, PlanStats,
@@ -149,6 +149,7 @@ impl<'a> Checker<'a> {
                 stroke_usage_max: 0.0,
                 voltage_range_v: (f64::INFINITY, f64::NEG_INFINITY),
                 inverse_condition_min: f64::INFINITY,
+                notable_times_s: Vec::new(),
             },
         }
     }
@@ -229,19 +230,40 @@ impl<'a> Checker<'a> {
     }
 }
 
-/// Checks a plan at its sampler's rate: every limit in continuous time ([`check_continuous`],
-/// so a limit refuses a plan at every rate alike), the rate's conditions ([`check_rate`]), then
-/// every sample once, in order, storing none;
-/// `visit` sees each checked sample with its axis references. Returns the plan's figures (the
-/// extrema are the continuous ones), or the first refusal.
+/// The checks that need no sample: every limit in continuous time ([`check_continuous`], so a
+/// limit refuses a plan at every rate alike), then the rate's conditions ([`check_rate`]).
+/// Returns the plan's continuous extrema.
+pub fn check_plan(
+    sampler: &PlanSampler,
+    stage: &PlanarStage,
+    kin: &PlanarKinematics,
+) -> Result<Extrema, PlanError> {
+    let extrema = check_continuous(sampler, stage, kin).map_err(PlanError::Infeasible)?;
+    check_rate(sampler)?;
+    Ok(extrema)
+}
+
+/// Checks a plan at its sampler's rate: [`check_plan`], then every sample once, in order,
+/// storing none; `visit` sees each checked sample with its axis references. Returns the
+/// plan's figures (the extrema are the continuous ones), or the first refusal.
 pub fn check_samples(
     sampler: &PlanSampler,
     stage: &PlanarStage,
     kin: &PlanarKinematics,
+    visit: impl FnMut(&ToolSample, &AxisState),
+) -> Result<PlanStats, PlanError> {
+    let extrema = check_plan(sampler, stage, kin)?;
+    check_each_sample(sampler, stage, kin, extrema, visit)
+}
+
+/// The sample pass of [`check_samples`] for a plan that passed [`check_plan`] with `extrema`.
+pub fn check_each_sample(
+    sampler: &PlanSampler,
+    stage: &PlanarStage,
+    kin: &PlanarKinematics,
+    extrema: Extrema,
     mut visit: impl FnMut(&ToolSample, &AxisState),
 ) -> Result<PlanStats, PlanError> {
-    let extrema = check_continuous(sampler, stage, kin).map_err(PlanError::Infeasible)?;
-    check_rate(sampler)?;
     let mut checker = Checker::new(
         stage,
         kin,
@@ -258,6 +280,7 @@ pub fn check_samples(
     stats.max_axis_acceleration_m_per_s2 = extrema.max_axis_acceleration_m_per_s2;
     stats.stroke_usage_max = extrema.stroke_usage_max;
     stats.voltage_range_v = extrema.voltage_range_v;
+    stats.notable_times_s = extrema.notable_times_s;
     Ok(stats)
 }
 

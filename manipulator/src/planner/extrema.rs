@@ -44,7 +44,7 @@ const PER_AXIS: usize = 4;
 const CHANNELS: usize = 3 * PER_AXIS + 3 * 2;
 
 /// The continuous extrema of a checked plan.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Extrema {
     /// Largest |q̇| over all axes and all times, m/s.
     pub max_axis_velocity_m_per_s: f64,
@@ -54,6 +54,9 @@ pub struct Extrema {
     pub stroke_usage_max: f64,
     /// Lowest and highest estimated drive voltage, V.
     pub voltage_range_v: (f64, f64),
+    /// Plan times (s, ascending) where some piece starts or ends, or some axis position peaks
+    /// within a piece: the instants a cross-check must cover. O(pieces) entries.
+    pub notable_times_s: Vec<f64>,
 }
 
 /// One limited quantity: its limit kind, joint, allowed range and unit.
@@ -339,6 +342,7 @@ pub fn check_continuous(
     let probe = Probe { stage, kin };
     let chans = channels(stage);
     let mut whole = vec![Range::default(); chans.len()];
+    let mut notable = Vec::new();
     for piece in sampler.pieces() {
         let mut ranges = vec![Range::default(); chans.len()];
         let n = grid_size(piece);
@@ -381,6 +385,13 @@ pub fn check_continuous(
         if let Some(f) = first {
             return Err(f);
         }
+        notable.push(piece.t0);
+        for (ch, r) in chans.iter().zip(&ranges) {
+            if ch.limit == LimitKind::Stroke {
+                notable.extend([r.max.1, r.min.1]);
+            }
+        }
+        notable.push(piece.t0 + piece.law.duration_s());
         for (w, r) in whole.iter_mut().zip(&ranges) {
             if r.max.0 > w.max.0 {
                 w.max = r.max;
@@ -390,15 +401,18 @@ pub fn check_continuous(
             }
         }
     }
-    Ok(extrema(&whole, &chans))
+    notable.sort_by(f64::total_cmp);
+    notable.dedup();
+    Ok(extrema(&whole, &chans, notable))
 }
 
-fn extrema(whole: &[Range], chans: &[Channel]) -> Extrema {
+fn extrema(whole: &[Range], chans: &[Channel], notable_times_s: Vec<f64>) -> Extrema {
     let mut e = Extrema {
         max_axis_velocity_m_per_s: 0.0,
         max_axis_acceleration_m_per_s2: 0.0,
         stroke_usage_max: 0.0,
         voltage_range_v: (f64::INFINITY, f64::NEG_INFINITY),
+        notable_times_s,
     };
     for (r, ch) in whole.iter().zip(chans) {
         if r.max.0 < r.min.0 {

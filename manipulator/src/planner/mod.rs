@@ -45,7 +45,10 @@ mod plan;
 mod sampler;
 mod timing;
 
-pub use check::{CheckedPlan, check_motion, check_rate, check_samples, plan_motion, sample_tool};
+pub use check::{
+    CheckedPlan, check_each_sample, check_motion, check_plan, check_rate, check_samples,
+    plan_motion, sample_tool,
+};
 pub use extrema::{Extrema, check_continuous};
 
 pub use plan::{
@@ -352,6 +355,9 @@ pub struct PlanStats {
     pub voltage_range_v: (f64, f64),
     /// Lowest inverse condition number of the Jacobian along the path.
     pub inverse_condition_min: f64,
+    /// The instants a cross-check must cover ([`Extrema::notable_times_s`]), s.
+    #[serde(skip)]
+    pub notable_times_s: Vec<f64>,
 }
 
 /// A planned, checked motion.

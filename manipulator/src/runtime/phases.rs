@@ -271,6 +271,7 @@ mod tests {
                 stroke_usage_max: 0.0,
                 voltage_range_v: (0.0, 0.0),
                 inverse_condition_min: 1.0,
+                notable_times_s: Vec::new(),
             },
         };
         for &m in flags {
