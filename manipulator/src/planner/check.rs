@@ -23,22 +23,31 @@ pub struct CheckedPlan {
     pub stats: PlanStats,
 }
 
+/// A limit violated at sample `s`: the value, the allowed range, their unit.
+fn at_sample(
+    s: &ToolSample,
+    limit: LimitKind,
+    axis: String,
+    value: f64,
+    allowed: (f64, f64),
+    unit: &'static str,
+) -> Box<Infeasibility> {
+    Box::new(Infeasibility {
+        limit,
+        axis,
+        time_s: s.t,
+        peak_time_s: s.t,
+        segment: 0,
+        segment_kind: "",
+        value,
+        allowed,
+        unit,
+        pose: [s.pose.x, s.pose.y, s.pose.z],
+    })
+}
+
 fn kin_err(e: KinematicsError, s: &ToolSample, axes: &[&str; 3]) -> Box<Infeasibility> {
-    let pose = [s.pose.x, s.pose.y, s.pose.z];
-    let at = |limit, axis, value, allowed, unit| {
-        Box::new(Infeasibility {
-            limit,
-            axis,
-            time_s: s.t,
-            peak_time_s: s.t,
-            segment: 0,
-            segment_kind: "",
-            value,
-            allowed,
-            unit,
-            pose,
-        })
-    };
+    let at = |limit, axis, value, allowed, unit| at_sample(s, limit, axis, value, allowed, unit);
     match e {
         KinematicsError::OutOfLimit {
             joint,
@@ -184,20 +193,8 @@ impl<'a> Checker<'a> {
         state: &AxisState,
     ) -> Result<(), Box<Infeasibility>> {
         let (q, qd, qdd) = (state.q[i], state.qd[i], state.qdd[i]);
-        // The violation of a limit on this axis: the value, the allowed range, their unit.
         let violation = |limit, value, allowed, unit| {
-            Box::new(Infeasibility {
-                limit,
-                axis: name.to_string(),
-                time_s: s.t,
-                peak_time_s: s.t,
-                segment: 0,
-                segment_kind: "",
-                value,
-                allowed,
-                unit,
-                pose: [s.pose.x, s.pose.y, s.pose.z],
-            })
+            at_sample(s, limit, name.to_string(), value, allowed, unit)
         };
         let vmax = leg.velocity_limit_m_per_s;
         if qd.abs() > vmax {
