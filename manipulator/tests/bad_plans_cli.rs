@@ -130,3 +130,26 @@ fn empty_plans_and_plans_without_motion_are_refused() {
         refused_everywhere(name, text, "2000", &["no motion"]);
     }
 }
+
+#[test]
+fn a_nan_component_is_named_with_its_value() {
+    for (name, text, key) in [
+        (
+            "nan-target",
+            "[[segment]]\ntype = \"quintic\"\nto = { x_m = 1e-6, y_m = nan }\nduration_s = 0.02\n",
+            "segment 1 (quintic): to.y_m = NaN must be a finite number",
+        ),
+        (
+            "nan-centre",
+            "[[segment]]\ntype = \"circle\"\ncenter = { x_m = nan, y_m = 0.0 }\nturns = 1.0\n",
+            "segment 1 (circle): center.x_m = NaN must be a finite number",
+        ),
+        (
+            "inf-start",
+            "start = { theta_rad = inf }\n[[segment]]\ntype = \"dwell\"\nduration_s = 0.1\n",
+            "plan start.theta_rad = inf must be a finite number",
+        ),
+    ] {
+        refused_everywhere(name, text, "2000", &[key]);
+    }
+}

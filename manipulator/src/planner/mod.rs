@@ -211,6 +211,14 @@ pub enum PlanError {
         /// What is wrong.
         reason: String,
     },
+    /// A component of the plan's start pose is not a finite number.
+    #[error("plan start.{field} = {value} must be a finite number")]
+    InvalidStart {
+        /// The component (`x_m`, `y_m` or `theta_rad`).
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
     /// The sampling rate is not usable.
     #[error("invalid sample rate {rate_hz} Hz: {reason}")]
     InvalidRate {

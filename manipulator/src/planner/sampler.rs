@@ -48,6 +48,11 @@ fn start_pose(plan: &Plan) -> ToolVector {
 /// plan's duration, s.
 fn compile(plan: &Plan) -> Result<(Vec<Piece>, f64), PlanError> {
     let mut pose = start_pose(plan);
+    for (field, value) in [("x_m", pose.x), ("y_m", pose.y), ("theta_rad", pose.z)] {
+        if !value.is_finite() {
+            return Err(PlanError::InvalidStart { field, value });
+        }
+    }
     let defaults = plan.limits.or(&SegmentLimits::DEFAULT);
     let mut pieces = Vec::new();
     let mut t0 = 0.0;

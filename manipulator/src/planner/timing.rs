@@ -277,13 +277,18 @@ fn path_rate_limits(g: &Geometry, lim: &[f64; 4]) -> (f64, f64) {
     (sd, sdd)
 }
 
+/// The components of a segment's target, named as in the file.
+fn target_fields(to: &ToolVector) -> [(&'static str, f64); 3] {
+    [("to.x_m", to.x), ("to.y_m", to.y), ("to.theta_rad", to.z)]
+}
+
 fn finite(seg: usize, kind: &'static str, vals: &[(&str, f64)]) -> Result<(), PlanError> {
     for (name, v) in vals {
         if !v.is_finite() {
             return Err(PlanError::InvalidSegment {
                 segment: seg,
                 kind,
-                reason: format!("{name} must be a finite number"),
+                reason: format!("{name} = {v} must be a finite number"),
             });
         }
     }
@@ -349,7 +354,7 @@ pub(super) fn pieces_for(
             let kind = "quintic";
             let lim = limits(&q.limits, defaults, index, kind)?;
             let to = target(pose, &q.to);
-            finite(index, kind, &[("to", to.sum())])?;
+            finite(index, kind, &target_fields(&to))?;
             let g = Geometry::Line { from: *pose, to };
             match q.duration_s {
                 Some(d) if d.is_finite() && d > 0.0 => {
@@ -369,7 +374,7 @@ pub(super) fn pieces_for(
             let kind = "line";
             let lim = limits(&l.limits, defaults, index, kind)?;
             let to = target(pose, &l.to);
-            finite(index, kind, &[("to", to.sum())])?;
+            finite(index, kind, &target_fields(&to))?;
             timed(Geometry::Line { from: *pose, to }, &lim, false)
                 .into_iter()
                 .collect()
@@ -381,7 +386,8 @@ pub(super) fn pieces_for(
                 index,
                 kind,
                 &[
-                    ("center", a.center.x_m + a.center.y_m),
+                    ("center.x_m", a.center.x_m),
+                    ("center.y_m", a.center.y_m),
                     ("sweep_rad", a.sweep_rad),
                     ("theta_to_rad", a.theta_to_rad.unwrap_or(0.0)),
                 ],
@@ -412,7 +418,8 @@ pub(super) fn pieces_for(
                 index,
                 kind,
                 &[
-                    ("center", c.center.x_m + c.center.y_m),
+                    ("center.x_m", c.center.x_m),
+                    ("center.y_m", c.center.y_m),
                     ("turns", c.turns),
                     ("rotation_amplitude_rad", c.rotation_amplitude_rad),
                 ],
@@ -443,7 +450,8 @@ pub(super) fn pieces_for(
                 index,
                 kind,
                 &[
-                    ("center", s.center.x_m + s.center.y_m),
+                    ("center.x_m", s.center.x_m),
+                    ("center.y_m", s.center.y_m),
                     ("turns", s.turns),
                     ("end_radius_m", s.end_radius_m),
                     ("start_angle_rad", s.start_angle_rad),
