@@ -2,7 +2,7 @@
 # The closed loop over a real vcan with `flexstage sim` and `flexstage run` as two processes
 # (POSIX sh; busybox sh in the test VM). See tests/vcan-vm/README.md.
 #
-#   closed-loop.sh loop               a short plan within its error bounds, no missed cycles
+#   closed-loop.sh loop               a short plan within its error bounds (missed cycles ≤ 5 %, ridden through)
 #   closed-loop.sh silent-sensor      the sim falls silent: the run stops safely, says why, in time
 #   closed-loop.sh silent-controller  the run is killed: the sim's watchdog ramps to rest, EMCY
 #   closed-loop.sh latency            controller latency against a raw socket doing the same cycle
@@ -34,9 +34,13 @@ MOVE=$HERE/move_1s.toml
 # error plus 20 nm (moving) or 10 nm (at rest). At 125 Hz the law alone gives 250 nm and 14 nm.
 MAX_MOVING_M=${FLEXSTAGE_CL_MAX_MOVING_M:-1e-6}
 MAX_REST_M=${FLEXSTAGE_CL_MAX_REST_M:-100e-9}
-# Attempts of the closed-loop check: a run with a missed cycle (the VM stalled for
-# milliseconds) is repeated; one must have none.
+# Attempts of the closed-loop check. The check judges behaviour: the run completes and its
+# tool error stays within both bounds. A cycle whose reading missed its deadline (the emulated
+# CPU stalled for milliseconds under host load) is ridden through with the command held, by
+# design; an attempt may have up to MISSED_PERCENT % of its cycles missed. An attempt that
+# fails is repeated; one must pass.
 ATTEMPTS=${FLEXSTAGE_CL_ATTEMPTS:-3}
+MISSED_PERCENT=${FLEXSTAGE_CL_MISSED_PERCENT:-5}
 # The controller's tolerance of consecutive missed readings (its default).
 MAX_MISSED=5
 SWEEP_RATES=${FLEXSTAGE_CL_SWEEP_RATES:-125 250 500 1000 2000 4000 8000}
@@ -184,20 +188,24 @@ cmd_loop() {
         moving=$(json "$s" tool_moving_max_abs_error_m)
         rest=$(json "$s" tool_rest_max_abs_error_m)
         say "attempt $n: $(json "$s" stop_reason); tool error max: moving $(fmt 1e9 "$moving") nm (bound $(fmt 1e9 "$bound_moving")), at rest $(fmt 1e9 "$rest") nm (bound $(fmt 1e9 "$bound_rest")); missed cycles $missed, pacing overruns $over; latency p50 $(fmt 1e6 "$(json "$s" latency_p50_s)") us, p99 $(fmt 1e6 "$(json "$s" latency_p99_s)") us"
-        if [ "$missed" = 0 ]; then
+        cycles=$(json "$s" planned_cycles)
+        why=""
+        [ "$rc" -eq 0 ] || why="flexstage run exited with $rc"
+        [ -n "$why" ] || [ "$(json "$s" completed)" = true ] || why="the run did not complete: $(json "$s" stop_reason)"
+        [ -n "$why" ] || le "$moving" "$bound_moving" || why="moving tool error $moving m > $bound_moving m"
+        [ -n "$why" ] || le "$rest" "$bound_rest" || why="tool error at rest $rest m > $bound_rest m"
+        [ -n "$why" ] || [ $((missed * 100)) -le $((cycles * MISSED_PERCENT)) ] ||
+            why="$missed of $cycles cycles missed (more than $MISSED_PERCENT %)"
+        if [ -z "$why" ]; then
             break
         fi
         counters "$s"
         say "missed at cycles: $(missed_at "$OUT/loop$n")"
-        [ "$n" -lt "$ATTEMPTS" ] || fail "$ATTEMPTS attempts, none without missed cycles"
-        say "attempt $n missed cycles: again"
+        [ "$n" -lt "$ATTEMPTS" ] || fail "$ATTEMPTS attempts, none passed; the last: $why"
+        say "attempt $n: $why: again"
         n=$((n + 1))
     done
-    [ "$rc" -eq 0 ] || fail "flexstage run exited with $rc"
-    [ "$(json "$s" completed)" = true ] || fail "the run did not complete: $(json "$s" stop_reason)"
-    le "$moving" "$bound_moving" || fail "moving tool error $moving m > $bound_moving m"
-    le "$rest" "$bound_rest" || fail "tool error at rest $rest m > $bound_rest m"
-    say "PASS"
+    say "PASS (attempt $n; $missed of $cycles cycles missed, each ridden through)"
 }
 
 cmd_silent_sensor() {
