@@ -802,3 +802,47 @@ fn cantools_decodes_candump_lines_of_rust_frames() {
     assert!(text.contains("Voltage_1: -12.5 V"), "{text}");
     assert!(text.contains("AxisMask: 2"), "{text}");
 }
+
+#[test]
+fn every_bit_no_dbc_signal_covers_is_refused_when_set() {
+    // The DBC is the truth for where the reserved bits are: any bit that no active signal
+    // covers must be 0, and a frame with it set must be refused (not decoded, not ignored).
+    // For PACKED_* frames the bits of an absent axis must be 0 as well (DBC comment, rule 1).
+    let db = dbc();
+    let mut rng = StdRng::seed_from_u64(0xDBC0_0003);
+    let mut refused = 0usize;
+    for dm in messages(&db) {
+        for _ in 0..8 {
+            let (data, raws) = random_dbc_frame(&db, dm.msg, &mut rng);
+            let mux = mux_signal(dm.msg).map(|s| extract_raw(&data, s));
+            let mut must_be_zero: BTreeSet<usize> = (0..data.len() * 8).collect();
+            for s in active(dm.msg, mux) {
+                let absent_axis = dm.msg.name.starts_with("PACKED_")
+                    && s.name.rsplit_once('_').is_some_and(|(_, i)| {
+                        i.parse::<u32>()
+                            .is_ok_and(|i| raws["AxisMask"] & (1 << i) == 0)
+                    });
+                if !absent_axis {
+                    for b in bit_positions(s) {
+                        must_be_zero.remove(&b);
+                    }
+                }
+            }
+            for bit in must_be_zero {
+                let mut d = data.clone();
+                d[bit / 8] |= 1 << (bit % 8);
+                let f = frame_for(&dm, &d);
+                assert!(
+                    Message::decode(&f).is_err(),
+                    "{}: bit {bit} (byte {}) is reserved but {f} was accepted",
+                    dm.msg.name,
+                    bit / 8
+                );
+                refused += 1;
+            }
+        }
+    }
+    // PACKED_READINGS alone has 15 reserved bytes (3, 10-11, 36-47) = 120 bits per frame.
+    assert!(refused >= 8 * 120, "{refused}");
+    println!("{refused} frames with a reserved bit set, all refused");
+}

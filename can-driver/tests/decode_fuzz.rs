@@ -102,6 +102,17 @@ fn valid_message(rng: &mut StdRng) -> Message {
     }
 }
 
+/// A decoder that accepts a frame must account for every bit of it: re-encoding what it
+/// decoded gives the same frame back, so no reserved bit or out-of-range field was silently
+/// dropped and no two frames decode to the same message. (The proptests below show the other
+/// direction, decode ∘ encode.)
+fn assert_canonical(m: &Message, f: &Frame) {
+    let back = m
+        .encode()
+        .unwrap_or_else(|e| panic!("{f} decoded to {m:?}, which does not encode: {e}"));
+    assert_eq!(&back, f, "{f} decoded to {m:?}, which encodes differently");
+}
+
 #[test]
 fn decoder_survives_arbitrary_frames() {
     let mut rng = StdRng::seed_from_u64(0x00F0_22ED);
@@ -111,7 +122,10 @@ fn decoder_survives_arbitrary_frames() {
     for _ in 0..ARBITRARY_FRAMES {
         let f = random_frame(&mut rng);
         let key = match Message::decode(&f) {
-            Ok(m) => format!("ok {}", m.kind()),
+            Ok(m) => {
+                assert_canonical(&m, &f);
+                format!("ok {}", m.kind())
+            }
             Err(e) => format!("{:?}", e.kind()),
         };
         *outcomes.entry(key).or_default() += 1;
@@ -130,7 +144,10 @@ fn decoder_survives_arbitrary_frames() {
             Frame::new(f.id(), &d).unwrap()
         };
         let key = match Message::decode(&g) {
-            Ok(m) => format!("ok {} (mutated)", m.kind()),
+            Ok(m) => {
+                assert_canonical(&m, &g);
+                format!("ok {} (mutated)", m.kind())
+            }
             Err(e) => format!("{:?} (mutated)", e.kind()),
         };
         *outcomes.entry(key).or_default() += 1;
@@ -145,7 +162,8 @@ fn decoder_survives_arbitrary_frames() {
     for (k, n) in &outcomes {
         println!("  {k:<40} {n}");
     }
-    assert_eq!(decoded, ARBITRARY_FRAMES + MUTATED_FRAMES);
+    // Every frame went through exactly one outcome (a frame the loop skipped would be lost).
+    assert_eq!(outcomes.values().sum::<usize>(), decoded);
     // The arbitrary stream must reach the decoder's success path for several kinds.
     let ok_kinds = outcomes.keys().filter(|k| k.starts_with("ok ")).count();
     assert!(ok_kinds >= 5, "{outcomes:?}");
