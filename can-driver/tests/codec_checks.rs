@@ -1,0 +1,152 @@
+//! Field checks of the codec with hand-derived values: the status-bit test every safety
+//! decision above the codec relies on, and what a refused axis byte reports.
+#![allow(clippy::unwrap_used)]
+
+use can_driver::protocol::{AxisCommand, AxisStatus};
+use can_driver::{AxisIndex, Error, Frame, Message, NodeId};
+
+#[test]
+fn status_contains_means_all_of_the_bits_are_set() {
+    // 0xA1 = WatchdogExpired | AxisFault | SensorValid (bits 7, 5, 0).
+    let s = AxisStatus::from_bits(0xA1);
+    assert!(s.contains(AxisStatus::WATCHDOG_EXPIRED));
+    assert!(s.contains(AxisStatus::AXIS_FAULT));
+    assert!(s.contains(AxisStatus::SENSOR_VALID));
+    assert!(s.contains(AxisStatus::AXIS_FAULT | AxisStatus::WATCHDOG_EXPIRED));
+    assert!(s.contains(0), "the empty set is always contained");
+    assert!(!s.contains(AxisStatus::OUTPUT_ENABLED));
+    assert!(!s.contains(AxisStatus::SAFE_STOP));
+    // All of the bits, not any of them: SensorValid is set, OutputEnabled is not.
+    assert!(!s.contains(AxisStatus::SENSOR_VALID | AxisStatus::OUTPUT_ENABLED));
+    assert!(!AxisStatus::from_bits(0).contains(AxisStatus::AXIS_FAULT));
+    assert!(AxisStatus::from_bits(0xFF).contains(0xFF));
+}
+
+#[test]
+fn an_axis_byte_past_the_last_axis_is_refused_with_the_range() {
+    let f = Message::AxisCommand(AxisCommand {
+        node: NodeId::new(3).unwrap(),
+        axis: AxisIndex::new(2).unwrap(),
+        seq: 9,
+        voltage_v: 1.0,
+    })
+    .encode()
+    .unwrap();
+    let mut d = f.data().to_vec();
+    d[0] = 6; // axes are 0-5 (protocol docs, DBC VAL_ table of Axis)
+    let g = Frame::new(f.id(), &d).unwrap();
+    match Message::decode(&g) {
+        Err(Error::RawOutOfRange {
+            field,
+            raw,
+            min,
+            max,
+        }) => assert_eq!((field, raw, min, max), ("Axis", 6, 0, 5)),
+        other => panic!("{other:?}"),
+    }
+    d[0] = 5;
+    assert!(Message::decode(&Frame::new(f.id(), &d).unwrap()).is_ok());
+}
+
+#[test]
+fn the_sequence_streams_are_per_node_and_axis_for_axis_frames_and_per_node_for_packed() {
+    use can_driver::protocol::{
+        AxisReading, ErrorRegister, Heartbeat, NodeState, PackedCommands, PackedReadings, StreamId,
+    };
+    use can_driver::{AxisMask, MAX_AXES, MessageKind};
+    let node = NodeId::new(7).unwrap();
+    let axis = AxisIndex::new(4).unwrap();
+    let cases = [
+        (
+            Message::AxisReading(AxisReading {
+                node,
+                axis,
+                seq: 11,
+                status: AxisStatus::from_bits(0),
+                applied_seq: 3,
+                position_m: 0.0,
+            }),
+            Some((MessageKind::AxisReading, Some(axis), 11)),
+        ),
+        (
+            Message::AxisCommand(AxisCommand {
+                node,
+                axis,
+                seq: 12,
+                voltage_v: 0.0,
+            }),
+            Some((MessageKind::AxisCommand, Some(axis), 12)),
+        ),
+        (
+            Message::PackedReadings(PackedReadings {
+                node,
+                seq: 13,
+                applied_seq: 1,
+                samples: [None; MAX_AXES],
+            }),
+            Some((MessageKind::PackedReadings, None, 13)),
+        ),
+        (
+            Message::PackedCommands(PackedCommands {
+                node,
+                seq: 14,
+                voltages_v: [None; MAX_AXES],
+            }),
+            Some((MessageKind::PackedCommands, None, 14)),
+        ),
+        (
+            Message::Heartbeat(Heartbeat {
+                node,
+                state: NodeState::Operational,
+                counter: 15,
+                enabled: AxisMask::NONE,
+                error_register: ErrorRegister::default(),
+            }),
+            Some((MessageKind::Heartbeat, None, 15)),
+        ),
+    ];
+    for (m, want) in cases {
+        let want = want.map(|(kind, axis, seq)| (StreamId { kind, node, axis }, seq));
+        assert_eq!(m.sequence(), want, "{m:?}");
+    }
+}
+
+#[test]
+fn config_values_are_unsigned_or_signed_as_the_dbc_says() {
+    use can_driver::CanId;
+    // flexstage.dbc, CONFIG_WRITE (0x600 + node): LoopRate m1 is 32|32@1+ (unsigned),
+    // VoltageMin m5 is 32|32@1- (signed). The same bytes FF FF FF FF are 4294967295 Hz (out
+    // of its range [1, 100000]) for one and −1 µV for the other.
+    let id = CanId::standard(0x601).unwrap();
+    let f = Frame::new(id, &[1, 0xFF, 7, 0, 0xFF, 0xFF, 0xFF, 0xFF]).unwrap();
+    match Message::decode(&f) {
+        Err(Error::RawOutOfRange { field, raw, .. }) => {
+            assert_eq!((field, raw), ("LoopRate", 4_294_967_295))
+        }
+        other => panic!("{other:?}"),
+    }
+    let f = Frame::new(id, &[5, 0, 7, 0, 0xFF, 0xFF, 0xFF, 0xFF]).unwrap();
+    match Message::decode(&f) {
+        Ok(Message::ConfigWrite(w)) => assert!((w.parameter.value() + 1e-6).abs() < 1e-15),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn bytes_of_an_absent_packed_axis_are_refused_with_status_and_position() {
+    use can_driver::CanId;
+    // PACKED_READINGS of node 1 (0x281): mask 0b000001 (axis 0 only); axis 1 is absent but its
+    // status byte (4 + 1) is 0x21 and its position (bytes 16-19) is 5: the error reports both,
+    // the status above the 32 position bits: 0x21_0000_0005.
+    let mut d = [0u8; 48];
+    d[1] = 0b1;
+    d[5] = 0x21;
+    d[16] = 5;
+    let f = Frame::new_fd(CanId::standard(0x281).unwrap(), &d, true).unwrap();
+    match Message::decode(&f) {
+        Err(Error::Reserved { field, raw }) => {
+            assert_eq!((field, raw), ("Position_1", 0x21_0000_0005))
+        }
+        other => panic!("{other:?}"),
+    }
+}
