@@ -86,6 +86,55 @@ fn watchdog_ramps_to_rest_within_the_configured_periods_and_sends_emcy() {
 }
 
 #[test]
+fn one_silent_axis_trips_the_watchdog_while_the_others_are_commanded() {
+    // As above (watchdog 4 periods = 2 ms at 2 kHz), but only axis 1 falls silent after cycle
+    // 19; axes 0 and 2 are commanded every cycle. The watchdog is per axis: axis 1 expires at
+    // 11.5 ms (cycle 23), the node faults and every axis ramps to rest, with one EMCY, for axis 1.
+    let mut c = quiet_config();
+    c.command_watchdog_periods = 4;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    for _ in 0..20 {
+        h.cycle(Some([65.0; 3]));
+    }
+    let last_cmd = h.period * 19;
+    let mut seen = Vec::new();
+    for _ in 0..10 {
+        h.clock.set(h.now());
+        h.send(Message::Sync(can_driver::protocol::Sync { cycle: h.cycle }));
+        seen.extend(h.poll());
+        // Polled at t = cycle · 0.5 ms.
+        if h.cycle == 22 {
+            assert_eq!(h.node.state(), NodeState::Operational, "not before 11.5 ms");
+        }
+        if h.cycle == 23 {
+            assert_eq!(h.node.state(), NodeState::Fault, "axis 1 silent 2 ms");
+        }
+        h.command(0, 65.0);
+        h.command(2, 65.0);
+        seen.extend(h.poll());
+        h.cycle += 1;
+    }
+    let e = emergencies(&seen);
+    assert_eq!(e.len(), 1, "one EMCY, for the silent axis: {e:?}");
+    let (at, e) = e[0];
+    assert_eq!(e.code, FaultCode::COMMAND_WATCHDOG);
+    assert_eq!(e.axis.map(|a| a.get()), Some(1));
+    assert_eq!(at, last_cmd + Duration::from_millis(2));
+    assert_eq!(e.data, 2000, "silence in µs");
+    let r = readings(&seen);
+    let late: Vec<_> = r.iter().filter(|r| r.status.contains(AxisStatus::SAFE_STOP)).collect();
+    assert!(!late.is_empty());
+    for r in late {
+        assert_eq!(
+            r.status.contains(AxisStatus::WATCHDOG_EXPIRED),
+            r.axis.get() == 1,
+            "only the silent axis is marked expired: {r:?}"
+        );
+    }
+}
+
+#[test]
 fn fault_reset_returns_to_operational_with_axes_disabled() {
     let mut c = quiet_config();
     c.command_watchdog_periods = 2;

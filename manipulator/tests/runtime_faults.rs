@@ -263,6 +263,31 @@ fn position_outside_the_stroke_stops() {
 }
 
 #[test]
+fn position_below_the_stroke_stops_too() {
+    // The other end of the stroke: an offset of −(stroke length + 10 µm) puts every reported
+    // position below the lower end, wherever in the stroke the axis is.
+    let out = out_dir("stroke-low");
+    let stage = PlanarStage::shipped().unwrap();
+    let (lo, hi) = stage.legs[0].stroke_m;
+    let c = RuntimeConfig {
+        max_tracking_error_m: 1.0,
+        ..classical_1khz()
+    };
+    let faults = Faults {
+        offset_m: lo - hi - 1e-5,
+        offset_from: 50,
+        ..Faults::default()
+    };
+    let (s, _) = rig(SHORT_PLAN, &c, faults, &out).run();
+    assert!(
+        s.stop_reason.starts_with("stroke limit")
+            && s.stop_reason.contains(&stage.legs[0].actuator),
+        "{}",
+        s.stop_reason
+    );
+}
+
+#[test]
 fn stop_flag_stops_safely() {
     let out = out_dir("ctrlc");
     let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);

@@ -233,3 +233,56 @@ fn a_node_whose_reading_seq_is_offset_from_the_cycle_is_followed() {
     assert_eq!(s.missed_cycles, 0);
     assert_eq!(s.late_readings, 0);
 }
+
+/// The summary's figures recomputed a second way, from `trace.csv` (one row per cycle, full
+/// precision): max and RMS of the tool error and of each axis's error, per phase, and the
+/// sample counts. A summary that reported the RMS as the max, mixed phases or axes, or counted
+/// a phase's samples in another fails here.
+#[test]
+fn summary_figures_equal_those_recomputed_from_the_trace() {
+    let out = out_dir("summary-vs-trace");
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
+    assert!(s.completed, "{}", s.stop_reason);
+    let text = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // (max |e|, RMS, count) over the rows of `phase` with a value in column `c`.
+    let figures = |phase: &str, c: usize| {
+        let v: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[col("phase")] == phase && !r[c].is_empty())
+            .map(|r| r[c].parse::<f64>().unwrap())
+            .collect();
+        let max = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let rms = (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+        (max, rms, v.len() as u64)
+    };
+    let close = |what: &str, got: Option<f64>, want: f64| {
+        let got = got.unwrap_or_else(|| panic!("{what}: none"));
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs() + 1e-18,
+            "{what}: summary {got:e}, from the trace {want:e}"
+        );
+    };
+    let tool = col("tool_err_m");
+    let (max, rms, n) = figures("moving", tool);
+    assert!(n > 0 && max > rms, "a moving window with a peak above its RMS");
+    close("tool moving max", s.tool_moving_max_abs_error_m, max);
+    close("tool moving rms", s.tool_moving_rms_error_m, rms);
+    assert_eq!(s.moving_samples, n);
+    let (max, rms, n) = figures("rest", tool);
+    close("tool rest max", s.tool_rest_max_abs_error_m, max);
+    close("tool rest rms", s.tool_rest_rms_error_m, rms);
+    assert_eq!(s.rest_samples, n);
+    for (i, a) in s.axes.iter().enumerate() {
+        let c = col(&format!("{a}_err_m"));
+        let (max, rms, _) = figures("moving", c);
+        close(&format!("{a} moving max"), s.axis_moving_max_abs_error_m[i], max);
+        close(&format!("{a} moving rms"), s.axis_moving_rms_error_m[i], rms);
+        let (max, rms, _) = figures("rest", c);
+        close(&format!("{a} rest max"), s.axis_rest_max_abs_error_m[i], max);
+        close(&format!("{a} rest rms"), s.axis_rest_rms_error_m[i], rms);
+    }
+}

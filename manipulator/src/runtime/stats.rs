@@ -201,7 +201,93 @@ impl Decimator {
 
 #[cfg(test)]
 mod tests {
-    use super::{ErrorStat, Phase, PhaseErrors};
+    use std::time::Duration;
+
+    use super::{Decimator, ErrorStat, LatencyHistogram, Phase, PhaseErrors};
+
+    fn us(x: f64) -> Duration {
+        Duration::from_secs_f64(x * 1e-6)
+    }
+
+    #[test]
+    fn latency_quantiles_by_hand() {
+        let h = LatencyHistogram::default();
+        assert_eq!((h.count(), h.max_s(), h.quantile_s(0.5)), (0, 0.0, 0.0));
+
+        // 1.5 µs (bin 1, upper edge 2 µs), 2.5 µs (edge 3 µs), 10.2 µs (edge 11 µs) and 25 ms
+        // (past the 20 ms of bins: overflow). Rank = ceil(q · 4), at least 1.
+        let mut h = LatencyHistogram::default();
+        for l in [us(10.2), us(1.5), Duration::from_millis(25), us(2.5)] {
+            h.add(l);
+        }
+        assert_eq!(h.count(), 4);
+        assert_eq!(h.max_s(), 0.025);
+        let q = |q: f64| (h.quantile_s(q) * 1e9).round() / 1e3; // µs, to the ns
+        assert_eq!(q(0.0), 2.0);
+        assert_eq!(q(-1.0), 2.0, "q is clamped to [0, 1]");
+        assert_eq!(q(0.25), 2.0);
+        assert_eq!(q(0.26), 3.0);
+        assert_eq!(q(0.5), 3.0);
+        assert_eq!(q(0.75), 11.0);
+        assert_eq!(q(0.76), 25_000.0, "the overflow bin reports the maximum");
+        assert_eq!(q(1.0), 25_000.0);
+        assert_eq!(q(2.0), 25_000.0);
+
+        // Just under 20 ms is the last bin (edge 20 ms, capped at the maximum); 20 ms itself
+        // overflows.
+        let mut h = LatencyHistogram::default();
+        h.add(us(19_999.5));
+        assert!(
+            (h.quantile_s(1.0) - 0.019_999_5).abs() < 1e-12,
+            "the bin edge is capped at the maximum"
+        );
+        h.add(us(19_999.2));
+        assert!((h.quantile_s(0.5) - 0.019_999_5).abs() < 1e-12);
+        let mut h = LatencyHistogram::default();
+        h.add(us(20_000.5));
+        h.add(Duration::from_millis(21));
+        assert_eq!(h.quantile_s(0.5), 0.021, "past 20 ms is the overflow bin");
+
+        // All-zero latencies report 0, not the first bin's edge.
+        let mut h = LatencyHistogram::default();
+        for _ in 0..3 {
+            h.add(Duration::ZERO);
+        }
+        assert_eq!((h.quantile_s(0.5), h.quantile_s(1.0)), (0.0, 0.0));
+        // A zero and a 0.4 µs sample: both in bin 0, whose edge 1 µs is capped at 0.4 µs.
+        h.add(us(0.4));
+        assert!((h.quantile_s(1.0) - 0.4e-6).abs() < 1e-15);
+    }
+
+    fn decimated(capacity: usize, n: u32) -> (Vec<f64>, u64) {
+        let mut d = Decimator::new(capacity);
+        for i in 0..n {
+            d.push(f64::from(i), -f64::from(i));
+        }
+        for (x, y) in d.points() {
+            assert_eq!(*y, -*x, "x and y stay paired");
+        }
+        (d.points().iter().map(|p| p.0).collect(), d.seen())
+    }
+
+    #[test]
+    fn the_decimator_keeps_every_stride_th_point_by_hand() {
+        // Capacity 4: full at 0..=3; at 4 it halves to [0, 2] (stride 2) and takes 4; at 8 it
+        // halves to [0, 4] (stride 4) and takes 8; at 16 to [0, 8] (stride 8).
+        assert_eq!(decimated(4, 4), (vec![0.0, 1.0, 2.0, 3.0], 4));
+        assert_eq!(decimated(4, 5), (vec![0.0, 2.0, 4.0], 5));
+        assert_eq!(decimated(4, 8), (vec![0.0, 2.0, 4.0, 6.0], 8));
+        assert_eq!(decimated(4, 13), (vec![0.0, 4.0, 8.0, 12.0], 13));
+        assert_eq!(decimated(4, 17), (vec![0.0, 8.0, 16.0], 17));
+        // Capacity 3: at 3 it halves to [0, 2] (stride 2) but 3 is not a multiple of 2, so 3
+        // is dropped; at 6 it halves to [0, 4] (stride 4) and 6 is dropped.
+        assert_eq!(decimated(3, 4), (vec![0.0, 2.0], 4));
+        assert_eq!(decimated(3, 5), (vec![0.0, 2.0, 4.0], 5));
+        assert_eq!(decimated(3, 7), (vec![0.0, 4.0], 7));
+        assert_eq!(decimated(3, 9), (vec![0.0, 4.0, 8.0], 9));
+        // A capacity below 2 is taken as 2.
+        assert_eq!(decimated(0, 3), (vec![0.0, 2.0], 3));
+    }
 
     #[test]
     fn an_empty_window_has_no_figures_not_zeros() {

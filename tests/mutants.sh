@@ -1,0 +1,192 @@
+#!/usr/bin/env bash
+# Mutation testing of the safety-critical modules with cargo-mutants.
+#
+#   bash tests/mutants.sh --full            every module below (slow: see README "Mutation testing")
+#   bash tests/mutants.sh --changed [BASE]  only modules whose file changed since BASE
+#                                           (default: the last tag, else HEAD~20)
+#   bash tests/mutants.sh --sample N [K]    shard K (default 0) of N of every module's mutants
+#                                           (round-robin over cargo-mutants' sorted list: a fixed,
+#                                           reproducible selection of about 1/N of them)
+#   bash tests/mutants.sh --list            count the mutants per module, run nothing
+#   bash tests/mutants.sh --report          only gather the existing mutants.out/<module>/ into
+#                                           the summary (after runs of single modules)
+#   ... --only NAME[,NAME]                  restrict any mode to the named modules
+#
+# Always `--in-place` (one job): a copied tree would rebuild every dependency per run. The run
+# mutates the working tree, so do not edit or build the sources while it runs. cargo-mutants
+# restores each file after each mutant; after an interrupted run check `git diff`.
+#
+# Output: mutants.out/<module>/ (cargo-mutants' own output: outcomes.json, caught.txt,
+# missed.txt, unviable.txt, timeout.txt, logs) and the summary mutants.out/mutants-report.md,
+# which is printed at the end. Exit status: 0 if nothing was missed and nothing timed out,
+# 2 otherwise, 1 on a setup error.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+MODE=full
+BASE=""
+SHARDS=1
+SHARD_K=0
+ONLY=""
+while [ $# -gt 0 ]; do
+    case $1 in
+    --full) MODE=full ;;
+    --list) MODE=list ;;
+    --report) MODE=report ;;
+    --changed)
+        MODE=changed
+        if [ $# -gt 1 ] && [[ $2 != --* ]]; then BASE=$2; shift; fi
+        ;;
+    --sample)
+        MODE=sample
+        SHARDS=${2:?--sample needs N}
+        shift
+        if [ $# -gt 1 ] && [[ $2 =~ ^[0-9]+$ ]]; then SHARD_K=$2; shift; fi
+        ;;
+    --only) ONLY=${2:?--only needs a module name}; shift ;;
+    -h | --help) sed -n '2,21p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    *) echo "mutants.sh: unknown argument $1" >&2; exit 1 ;;
+    esac
+    shift
+done
+
+if ! cargo mutants --version >/dev/null 2>&1; then
+    echo "cargo-mutants missing: installing it (cargo install --locked cargo-mutants)"
+    cargo install --locked cargo-mutants
+fi
+
+# Exclusions for every module, each with its reason (also in .cargo/mutants.toml, so a manual
+# `cargo mutants` run skips the same):
+COMMON_EXCLUDES=(
+    # Display / Debug impls only format text; the tests that matter check the field values,
+    # and a test pinning every word of a message would block improving the message.
+    'impl .*Display for'
+    'impl .*Debug for'
+)
+# Benchmarks (benches/), binaries (src/bin/, src/main.rs, src/cli/) and plotting (plot.rs) are
+# not in the module list below at all: they are not safety checks, and their mutants would
+# only measure how much of the CLI the integration tests drive.
+
+# Modules, in priority order: name | crate | file | extra exclude-re ('' for none; ';'-separated)
+# | test selection ('' = all of the crate's targets). The selection is passed with --cargo-arg to
+# the build as well as to the test run, so a mutant rebuilds only the test binaries that cover
+# its file (manipulator has ~25; building them all costs ~30 s per mutant).
+MODULES=(
+    # axis-control: the law and its stability check. All its tests take ~1 s: run them all.
+    "ac-sampled|axis-control|axis-control/src/sampled.rs||"
+    "ac-stability|axis-control|axis-control/src/stability.rs||"
+    "ac-output|axis-control|axis-control/src/output.rs||"
+    "ac-paper|axis-control|axis-control/src/paper.rs||"
+    "ac-config|axis-control|axis-control/src/config.rs||"
+    # error.rs: the validation helpers (finite, positive, ...). ConfigError::kind only
+    # classifies an error for its message.
+    "ac-error|axis-control|axis-control/src/error.rs|ConfigError::kind|"
+    # can-driver: the codec and the sequence tracker. The vcan tests need a vcan interface
+    # (skipped without one) and time the bus: only the unit tests, the DBC, fuzz and rule tests.
+    # FaultCode::name is log text: it names an EMCY code in messages and `monitor` output
+    # (the codes themselves are constants the DBC test checks).
+    "cd-protocol|can-driver|can-driver/src/protocol.rs|FaultCode::name|--lib --test=dbc_agreement --test=decode_fuzz --test=codec_checks"
+    "cd-sequence|can-driver|can-driver/src/sequence.rs||--lib --test=sequence_rules --test=dbc_agreement"
+    # manipulator: watchdog, limits and faults of the stage node; the controller's safety
+    # checks; statistics; the planner's limit checks; kinematics; the output directory.
+    "mp-stage-node|manipulator|manipulator/src/node/stage_node.rs||--lib --test=node_faults --test=node_protocol --test=node_coupled --test=node_physics"
+    "mp-output-dir|manipulator|manipulator/src/output_dir.rs||--lib --test=output_dir"
+    "mp-stats|manipulator|manipulator/src/runtime/stats.rs||--lib --test=runtime_record --test=runtime_loop"
+    "mp-summary|manipulator|manipulator/src/runtime/summary.rs||--lib --test=runtime_record --test=runtime_loop"
+    "mp-plan-check|manipulator|manipulator/src/planner/check.rs||--lib --test=plan_limits --test=planner"
+    "mp-plan-extrema|manipulator|manipulator/src/planner/extrema.rs||--lib --test=plan_limits --test=planner"
+    "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics"
+    "mp-controller|manipulator|manipulator/src/runtime/controller.rs||--lib --test=runtime_faults --test=runtime_loop --test=runtime_startup --test=runtime_preflight"
+)
+
+if [ "$MODE" = changed ]; then
+    if [ -z "$BASE" ]; then
+        BASE=$(git describe --tags --abbrev=0 2>/dev/null || echo HEAD~20)
+    fi
+    CHANGED=$(git diff --name-only "$BASE" -- || { echo "mutants.sh: bad base $BASE" >&2; exit 1; })
+    echo "changed since $BASE:"; echo "$CHANGED" | sed 's/^/  /'
+fi
+
+OUT=mutants.out
+mkdir -p "$OUT"
+REPORT=$OUT/mutants-report.md
+{
+    echo "# Mutation testing report"
+    echo
+    echo "Commit \`$(git rev-parse --short HEAD)\`$(git diff --quiet || echo ' (with uncommitted changes)'), $(date -u '+%Y-%m-%d %H:%M UTC'), mode \`$MODE\`$([ "$MODE" = sample ] && echo " shard $SHARD_K/$SHARDS")$([ "$MODE" = changed ] && echo " since \`$BASE\`"), cargo-mutants $(cargo mutants --version | awk '{print $2}')."
+    echo
+    echo "| module | file | caught | missed | unviable | timeout | caught/viable | time |"
+    echo "|---|---|---:|---:|---:|---:|---:|---:|"
+} >"$REPORT"
+MISSED_ALL=""
+STATUS=0
+T_ALL=$SECONDS
+tot_c=0 tot_m=0 tot_u=0 tot_t=0
+for entry in "${MODULES[@]}"; do
+    IFS='|' read -r name crate file extra tests <<<"$entry"
+    if [ -n "$ONLY" ] && [[ ",$ONLY," != *",$name,"* ]]; then continue; fi
+    if [ "$MODE" = changed ] && ! grep -qxF "$file" <<<"$CHANGED"; then continue; fi
+    [ -f "$file" ] || { echo "mutants.sh: $file does not exist (module $name): update MODULES" >&2; exit 1; }
+    # Test timeout: cargo-mutants' own, 5 x the unmutated run but at least 20 s (a mutant
+    # that makes a loop wait forever on a zero deadline then costs 20 s, not minutes).
+    args=(--in-place -p "$crate" -f "$file" --minimum-test-timeout 20 --build-timeout 600 --no-shuffle)
+    for re in "${COMMON_EXCLUDES[@]}"; do args+=(-E "$re"); done
+    if [ -n "$extra" ]; then
+        IFS=';' read -ra ex <<<"$extra"
+        for re in "${ex[@]}"; do args+=(-E "$re"); done
+    fi
+    if [ "$MODE" = list ]; then
+        printf '%-16s %4d mutants  %s\n' "$name" "$(cargo mutants "${args[@]}" --list | wc -l)" "$file"
+        continue
+    fi
+    [ "$MODE" = sample ] && args+=(--shard "$SHARD_K/$SHARDS" --sharding round-robin)
+    d=$OUT/$name/mutants.out
+    if [ "$MODE" = report ]; then
+        [ -d "$d" ] || continue
+        dt=$(cat "$OUT/$name/seconds" 2>/dev/null || echo "?")
+    else
+        rm -rf "${OUT:?}/$name"
+        for w in $tests; do args+=("--cargo-arg=$w"); done
+        echo; echo "=== $name: cargo mutants ${args[*]} -o $OUT/$name"
+        t0=$SECONDS
+        rc=0
+        cargo mutants "${args[@]}" -o "$OUT/$name" || rc=$?
+        dt=$((SECONDS - t0))
+        echo "$dt" >"$OUT/$name/seconds"
+        # A mutant that fails a proptest makes proptest write a regressions file beside the
+        # test: remove the untracked ones (they record mutants, not bugs).
+        git ls-files --others --exclude-standard -- '*.proptest-regressions' | xargs -r rm -f
+        # 0: all caught; 2: some missed; 3: some timed out; 4: the unmutated tree fails.
+        case $rc in
+        0 | 2 | 3) ;;
+        *) echo "mutants.sh: cargo mutants failed ($rc) for $name: see $d/debug.log" >&2; STATUS=1 ;;
+        esac
+    fi
+    count() { if [ -f "$d/$1" ]; then grep -c . "$d/$1" || true; else echo 0; fi; }
+    c=$(count caught.txt) m=$(count missed.txt) u=$(count unviable.txt) t=$(count timeout.txt)
+    tot_c=$((tot_c + c)) tot_m=$((tot_m + m)) tot_u=$((tot_u + u)) tot_t=$((tot_t + t))
+    v=$((c + m + t))
+    pct=$([ $v -gt 0 ] && echo "$((100 * c / v)) %" || echo "n/a")
+    echo "| $name | \`$file\` | $c | $m | $u | $t | $pct | ${dt} s |" >>"$REPORT"
+    if [ "$m" -gt 0 ] || [ "$t" -gt 0 ]; then
+        [ $STATUS -eq 0 ] && STATUS=2
+        MISSED_ALL+=$'\n'"### $name"$'\n\n'"$(cat "$d/missed.txt" "$d/timeout.txt" 2>/dev/null | sed 's/^/- /')"$'\n'
+    fi
+done
+[ "$MODE" = list ] && exit 0
+v=$((tot_c + tot_m + tot_t))
+{
+    echo "| **total** | | $tot_c | $tot_m | $tot_u | $tot_t | $([ $v -gt 0 ] && echo "$((100 * tot_c / v)) %" || echo n/a) | $((SECONDS - T_ALL)) s |"
+    echo
+    echo "caught/viable counts timeouts as not caught (a hang is a failure the tests did not report)."
+    echo
+    if [ -n "$MISSED_ALL" ]; then
+        echo "## Missed and timed-out mutants"
+        echo "$MISSED_ALL"
+    else
+        echo "No mutant was missed."
+    fi
+} >>"$REPORT"
+echo
+cat "$REPORT"
+exit $STATUS
