@@ -40,7 +40,9 @@ fn alpha_must_be_negative_not_zero_nor_positive() {
             ..LawConfig::default()
         };
         match cfg.validate() {
-            Err(ConfigError::OutOfRange { field, .. }) => assert_eq!(field, "target.alpha_per_s"),
+            Err(ConfigError::NotNegative { field, value, .. }) => {
+                assert_eq!((field, value), ("target.alpha_per_s", alpha));
+            }
             other => panic!("alpha = {alpha}: {other:?}"),
         }
     }
