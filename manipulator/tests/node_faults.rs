@@ -123,7 +123,10 @@ fn one_silent_axis_trips_the_watchdog_while_the_others_are_commanded() {
     assert_eq!(at, last_cmd + Duration::from_millis(2));
     assert_eq!(e.data, 2000, "silence in µs");
     let r = readings(&seen);
-    let late: Vec<_> = r.iter().filter(|r| r.status.contains(AxisStatus::SAFE_STOP)).collect();
+    let late: Vec<_> = r
+        .iter()
+        .filter(|r| r.status.contains(AxisStatus::SAFE_STOP))
+        .collect();
     assert!(!late.is_empty());
     for r in late {
         assert_eq!(

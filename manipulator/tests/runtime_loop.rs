@@ -268,7 +268,10 @@ fn summary_figures_equal_those_recomputed_from_the_trace() {
     };
     let tool = col("tool_err_m");
     let (max, rms, n) = figures("moving", tool);
-    assert!(n > 0 && max > rms, "a moving window with a peak above its RMS");
+    assert!(
+        n > 0 && max > rms,
+        "a moving window with a peak above its RMS"
+    );
     close("tool moving max", s.tool_moving_max_abs_error_m, max);
     close("tool moving rms", s.tool_moving_rms_error_m, rms);
     assert_eq!(s.moving_samples, n);
@@ -279,10 +282,22 @@ fn summary_figures_equal_those_recomputed_from_the_trace() {
     for (i, a) in s.axes.iter().enumerate() {
         let c = col(&format!("{a}_err_m"));
         let (max, rms, _) = figures("moving", c);
-        close(&format!("{a} moving max"), s.axis_moving_max_abs_error_m[i], max);
-        close(&format!("{a} moving rms"), s.axis_moving_rms_error_m[i], rms);
+        close(
+            &format!("{a} moving max"),
+            s.axis_moving_max_abs_error_m[i],
+            max,
+        );
+        close(
+            &format!("{a} moving rms"),
+            s.axis_moving_rms_error_m[i],
+            rms,
+        );
         let (max, rms, _) = figures("rest", c);
-        close(&format!("{a} rest max"), s.axis_rest_max_abs_error_m[i], max);
+        close(
+            &format!("{a} rest max"),
+            s.axis_rest_max_abs_error_m[i],
+            max,
+        );
         close(&format!("{a} rest rms"), s.axis_rest_rms_error_m[i], rms);
     }
 }
