@@ -18,8 +18,13 @@
 #
 # Output: mutants.out/<module>/ (cargo-mutants' own output: outcomes.json, caught.txt,
 # missed.txt, unviable.txt, timeout.txt, logs) and the summary mutants.out/mutants-report.md,
-# which is printed at the end. Exit status: 0 if nothing was missed and nothing timed out,
-# 2 otherwise, 1 on a setup error.
+# which is printed at the end.
+#
+# Known survivors: tests/mutants-survivors.txt gives each mutant that survives on purpose a
+# line, `FILE: DESCRIPTION | REASON` (the mutant as cargo-mutants names it, without its
+# line:column, so the entry survives edits above it). A survivor listed there is reported
+# with its reason; any other survivor, or a timeout, is new.
+# Exit status: 0 if no new survivor and no timeout, 2 otherwise, 1 on a setup error.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -50,9 +55,12 @@ while [ $# -gt 0 ]; do
     shift
 done
 
-if ! cargo mutants --version >/dev/null 2>&1; then
-    echo "cargo-mutants missing: installing it (cargo install --locked cargo-mutants)"
-    cargo install --locked cargo-mutants
+# The version the report and tests/mutants-survivors.txt were made with: another version
+# makes other mutants.
+MUTANTS_VERSION=27.1.0
+if [ "$(cargo mutants --version 2>/dev/null | awk '{print $2}')" != "$MUTANTS_VERSION" ]; then
+    echo "installing cargo-mutants $MUTANTS_VERSION (cargo install --locked)"
+    cargo install --locked "cargo-mutants@$MUTANTS_VERSION"
 fi
 
 # Exclusions for every module, each with its reason (also in .cargo/mutants.toml, so a manual
@@ -92,7 +100,8 @@ MODULES=(
     "mp-stage-node|manipulator|manipulator/src/node/stage_node.rs||--lib --test=node_faults --test=node_protocol --test=node_coupled --test=node_physics"
     "mp-output-dir|manipulator|manipulator/src/output_dir.rs||--lib --test=output_dir"
     "mp-stats|manipulator|manipulator/src/runtime/stats.rs||--lib --test=runtime_record --test=runtime_loop"
-    "mp-summary|manipulator|manipulator/src/runtime/summary.rs||--lib --test=runtime_record --test=runtime_loop"
+    # write_plots only scales the pictures' axes (m to µm and nm); plotting is not a check.
+    "mp-summary|manipulator|manipulator/src/runtime/summary.rs|Controller<T>::write_plots|--lib --test=runtime_record --test=runtime_loop"
     "mp-plan-check|manipulator|manipulator/src/planner/check.rs||--lib --test=plan_limits --test=planner"
     "mp-plan-extrema|manipulator|manipulator/src/planner/extrema.rs||--lib --test=plan_limits --test=planner"
     "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics"
@@ -119,9 +128,17 @@ REPORT=$OUT/mutants-report.md
     echo "|---|---|---:|---:|---:|---:|---:|---:|"
 } >"$REPORT"
 MISSED_ALL=""
+KNOWN_ALL=""
 STATUS=0
+SURVIVORS=tests/mutants-survivors.txt
+# The key of a mutant: its name without ":line:column".
+key() { sed -E 's/^([^:]+):[0-9]+:[0-9]+: /\1: /'; }
+known_reason() {
+    [ -f "$SURVIVORS" ] || return 1
+    awk -v k="$1" -F ' [|] ' '!/^#/ && $1 == k { print $2; found = 1; exit } END { exit !found }' "$SURVIVORS"
+}
 T_ALL=$SECONDS
-tot_c=0 tot_m=0 tot_u=0 tot_t=0
+tot_c=0 tot_m=0 tot_u=0 tot_t=0 tot_k=0
 for entry in "${MODULES[@]}"; do
     IFS='|' read -r name crate file extra tests <<<"$entry"
     if [ -n "$ONLY" ] && [[ ",$ONLY," != *",$name,"* ]]; then continue; fi
@@ -139,7 +156,9 @@ for entry in "${MODULES[@]}"; do
         printf '%-16s %4d mutants  %s\n' "$name" "$(cargo mutants "${args[@]}" --list | wc -l)" "$file"
         continue
     fi
-    [ "$MODE" = sample ] && args+=(--shard "$SHARD_K/$SHARDS" --sharding round-robin)
+    # A sample runs after the whole suite has passed (as in CI): no unmutated baseline per
+    # module, and a fixed 60 s test timeout in place of the one the baseline would measure.
+    [ "$MODE" = sample ] && args+=(--shard "$SHARD_K/$SHARDS" --sharding round-robin --baseline=skip --timeout 60)
     d=$OUT/$name/mutants.out
     if [ "$MODE" = report ]; then
         [ -d "$d" ] || continue
@@ -168,9 +187,24 @@ for entry in "${MODULES[@]}"; do
     v=$((c + m + t))
     pct=$([ $v -gt 0 ] && echo "$((100 * c / v)) %" || echo "n/a")
     echo "| $name | \`$file\` | $c | $m | $u | $t | $pct | ${dt} s |" >>"$REPORT"
-    if [ "$m" -gt 0 ] || [ "$t" -gt 0 ]; then
+    new_here="" known_here="" n_known=0
+    while IFS= read -r mutant; do
+        [ -n "$mutant" ] || continue
+        if reason=$(known_reason "$(key <<<"$mutant")"); then
+            known_here+="- $mutant — $reason"$'\n'
+            n_known=$((n_known + 1))
+        else
+            new_here+="- $mutant"$'\n'
+        fi
+    done < <(cat "$d/missed.txt" 2>/dev/null)
+    while IFS= read -r mutant; do
+        [ -n "$mutant" ] && new_here+="- $mutant (timeout)"$'\n'
+    done < <(cat "$d/timeout.txt" 2>/dev/null)
+    tot_k=$((tot_k + n_known))
+    [ -n "$known_here" ] && KNOWN_ALL+=$'\n'"### $name"$'\n\n'"$known_here"
+    if [ -n "$new_here" ]; then
         [ $STATUS -eq 0 ] && STATUS=2
-        MISSED_ALL+=$'\n'"### $name"$'\n\n'"$(cat "$d/missed.txt" "$d/timeout.txt" 2>/dev/null | sed 's/^/- /')"$'\n'
+        MISSED_ALL+=$'\n'"### $name"$'\n\n'"$new_here"
     fi
 done
 [ "$MODE" = list ] && exit 0
@@ -180,11 +214,18 @@ v=$((tot_c + tot_m + tot_t))
     echo
     echo "caught/viable counts timeouts as not caught (a hang is a failure the tests did not report)."
     echo
+    echo "Of the $tot_m missed, $tot_k are known survivors ($SURVIVORS, each with its reason)."
+    echo
     if [ -n "$MISSED_ALL" ]; then
-        echo "## Missed and timed-out mutants"
+        echo "## New survivors (missed and not in $SURVIVORS) and timeouts"
         echo "$MISSED_ALL"
     else
-        echo "No mutant was missed."
+        echo "No new survivor and no timeout."
+    fi
+    if [ -n "$KNOWN_ALL" ]; then
+        echo
+        echo "## Known survivors"
+        echo "$KNOWN_ALL"
     fi
 } >>"$REPORT"
 echo

@@ -148,3 +148,51 @@ fn paper_law_terms_by_hand() {
     );
     assert!((mid - disc.law_v).abs() < 1e-6);
 }
+
+/// The bounds (12) with Table I's numbers by hand: m̂ = 4e-4 ± 2e-4, b̂ = 16 ± 8, k̂ = 4e5 ± 2e5.
+#[test]
+fn bound_violations_by_hand_on_both_sides_of_each_bound() {
+    use axis_control::{Bounds, Coefficient, PlantEstimate, bound_violations};
+    let est = PlantEstimate::default();
+    let bounds = Bounds::default();
+    let plant = |m: f64, b: f64, k: f64| PlantEstimate { m, b, k };
+    // The estimate itself and the interval's corners are inside.
+    for p in [
+        est,
+        plant(2e-4, 8.0, 2e5),
+        plant(6e-4, 24.0, 6e5),
+        plant(6e-4, 8.0, 6e5),
+    ] {
+        let v = bound_violations(&p, &est, &bounds);
+        assert!(v.is_empty(), "{p:?}: {:?}", v.iter().collect::<Vec<_>>());
+        assert_eq!(v.iter().count(), 0);
+    }
+    // 1 % past one end of one coefficient: that one, with its excess.
+    for (p, c, excess) in [
+        (plant(6.02e-4, 16.0, 4e5), Coefficient::M, 2e-6),
+        (plant(4e-4, 7.92, 4e5), Coefficient::B, 0.08),
+        (plant(4e-4, 16.0, 6.02e5), Coefficient::K, 2e3),
+        (plant(4e-4, 16.0, 1.98e5), Coefficient::K, 2e3),
+    ] {
+        let v = bound_violations(&p, &est, &bounds);
+        assert!(!v.is_empty(), "{p:?}");
+        assert_eq!(v.len(), 1, "{p:?}");
+        let got = v.iter().next().unwrap();
+        assert_eq!(got.coefficient, c);
+        assert!(
+            (got.excess - excess).abs() < 1e-9 * excess,
+            "{p:?}: {}",
+            got.excess
+        );
+    }
+    // All three outside: reported m, b, k in that order.
+    let v = bound_violations(&plant(1e-3, 30.0, 1e5), &est, &bounds);
+    let order: Vec<_> = v.iter().map(|b| b.coefficient).collect();
+    assert_eq!(order, [Coefficient::M, Coefficient::B, Coefficient::K]);
+    assert_eq!(v.len(), 3);
+    // A NaN coefficient is outside, not silently inside.
+    assert_eq!(
+        bound_violations(&plant(f64::NAN, 16.0, 4e5), &est, &bounds).len(),
+        1
+    );
+}

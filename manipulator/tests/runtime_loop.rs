@@ -3,7 +3,7 @@
 
 mod runtime_common;
 
-use can_driver::{Frame, MessageKind};
+use can_driver::{Clock, Frame, MessageKind};
 use manipulator::kinematics::PlanarKinematics;
 use manipulator::planner::{Plan, plan_motion};
 use manipulator::runtime::record::parse_candump_line;
@@ -300,4 +300,101 @@ fn summary_figures_equal_those_recomputed_from_the_trace() {
         );
         close(&format!("{a} rest rms"), s.axis_rest_rms_error_m[i], rms);
     }
+}
+
+/// The lowest and highest voltage commanded per axis, recomputed from `trace.csv`'s
+/// `<axis>_cmd_v` column (every cycle of a completed run sends a command; the column is
+/// written to the µV, so the two agree to 0.5 µV).
+#[test]
+fn command_ranges_equal_those_of_the_trace() {
+    let out = out_dir("command-range-vs-trace");
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
+    assert!(s.completed, "{}", s.stop_reason);
+    let text = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    for (i, a) in s.axes.iter().enumerate() {
+        let c = header
+            .iter()
+            .position(|h| *h == format!("{a}_cmd_v"))
+            .unwrap();
+        let (lo, hi) = rows
+            .iter()
+            .map(|r| r[c].parse::<f64>().unwrap())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            });
+        assert!(hi > lo, "{a}: the axis moved ({lo} V … {hi} V)");
+        let (got_lo, got_hi) = s.command_range_v[i];
+        assert!(
+            (got_lo - lo).abs() <= 5e-7 && (got_hi - hi).abs() <= 5e-7,
+            "{a}: summary {got_lo} … {got_hi} V, trace {lo} … {hi} V"
+        );
+    }
+}
+
+/// The printed table carries the summary's own figures, in nm with three decimals, in the
+/// column of their heading, and the stop reason.
+#[test]
+fn the_printed_table_shows_the_summary_figures_in_their_columns() {
+    let out = out_dir("summary-table");
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
+    let table = s.table();
+    assert!(table.contains(&s.stop_reason), "{table}");
+    let cells = |label: &str| -> Vec<String> {
+        let line = table
+            .lines()
+            .find(|l| l.starts_with(label))
+            .unwrap_or_else(|| panic!("no row {label:?} in\n{table}"));
+        line[label.len()..]
+            .split_whitespace()
+            .map(str::to_string)
+            .collect()
+    };
+    let nm = |v: Option<f64>| format!("{:.3}", v.unwrap() * 1e9);
+    let tool = cells("tool (x, y)");
+    assert_eq!(tool[0], nm(s.tool_moving_max_abs_error_m), "{table}");
+    assert_eq!(tool[1], nm(s.tool_moving_rms_error_m), "{table}");
+    assert_eq!(tool[2], nm(s.tool_rest_max_abs_error_m), "{table}");
+    assert_eq!(tool[3], nm(s.tool_rest_rms_error_m), "{table}");
+    assert_eq!(tool[6], nm(s.tool_max_abs_error_m), "{table}");
+    for (i, a) in s.axes.iter().enumerate() {
+        let row = cells(a);
+        assert_eq!(row[0], nm(s.axis_moving_max_abs_error_m[i]), "{table}");
+        assert_eq!(row[2], nm(s.axis_rest_max_abs_error_m[i]), "{table}");
+    }
+    assert!(
+        table.contains(&format!(
+            "cycles {} of {} at {} Hz",
+            s.counters.cycles, s.planned_cycles, s.rate_hz
+        )),
+        "{table}"
+    );
+}
+
+/// A run ended while it is still moving (the CLI does this on an error of its own) is
+/// stopped safely first, and says so: not completed, reason "interrupted", fewer cycles than
+/// planned, and its outputs written.
+#[test]
+fn finishing_a_run_that_is_still_moving_stops_it_as_interrupted() {
+    let out = out_dir("finish-mid-run");
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
+    r.startup().unwrap();
+    let period = std::time::Duration::from_secs_f64(r.ctl.prepared().config.period_s());
+    let t0 = r.clock.now();
+    for k in 0..5u32 {
+        r.clock.set(t0 + period * k);
+        r.ctl.begin_cycle().unwrap();
+        r.stage.poll();
+        r.ctl.finish_cycle().unwrap();
+        r.stage.poll();
+    }
+    assert!(r.ctl.is_running());
+    let s = r.ctl.finish().unwrap();
+    assert!(!s.completed);
+    assert_eq!(s.stop_reason, "interrupted (stop requested)");
+    assert_eq!(s.counters.cycles, 5);
+    assert!(s.planned_cycles > 5);
+    assert!(out.join("summary.json").is_file() && out.join("trace.csv").is_file());
 }
