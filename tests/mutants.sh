@@ -70,6 +70,9 @@ COMMON_EXCLUDES=(
     # and a test pinning every word of a message would block improving the message.
     'impl .*Display for'
     'impl .*Debug for'
+    # Helpers inside `#[cfg(all(test, ...))]` test modules, which cargo-mutants takes for
+    # product code (it skips only a bare `#[cfg(test)]`).
+    '(replace|in) tests::'
 )
 # Benchmarks (benches/), binaries (src/bin/, src/main.rs, src/cli/) and plotting (plot.rs) are
 # not in the module list below at all: they are not safety checks, and their mutants would

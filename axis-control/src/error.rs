@@ -438,6 +438,8 @@ mod tests {
     fn a_value_next_to_its_limit_keeps_its_digits() {
         assert_eq!(format!("{}", Num::beside(1.0000001, 1.0)), "1.0000001");
         assert_eq!(format!("{}", Num::beside(2.0, 1.0)), "2");
+        // Full digits only where six would read equal to the limit: 0.1 + 0.2 beside 1 is 0.3.
+        assert_eq!(format!("{}", Num::beside(0.1 + 0.2, 1.0)), "0.3");
         assert_eq!(format!("{}", Num::beside(1.0, 1.0)), "1");
     }
 
@@ -457,5 +459,8 @@ mod tests {
         assert_eq!(e.kind(), ErrorKind::NotNegative);
         let e = below(("a", 5e-4), ("b", 4e-4), "V", "why").unwrap_err();
         assert_eq!(e.to_string(), "a = 5e-4 V must be < b = 4e-4 V: why");
+        // Strictly below: equal is refused, the next value down is not.
+        assert!(below(("a", 4e-4), ("b", 4e-4), "V", "").is_err());
+        assert!(below(("a", 4e-4_f64.next_down()), ("b", 4e-4), "V", "").is_ok());
     }
 }

@@ -40,8 +40,10 @@ fn alpha_must_be_negative_not_zero_nor_positive() {
             ..LawConfig::default()
         };
         match cfg.validate() {
-            Err(ConfigError::NotNegative { field, value, .. }) => {
+            Err(e @ ConfigError::NotNegative { field, value, .. }) => {
                 assert_eq!((field, value), ("target.alpha_per_s", alpha));
+                // The name a configuration file's line is found by.
+                assert_eq!(e.field(), Some("target.alpha_per_s"));
             }
             other => panic!("alpha = {alpha}: {other:?}"),
         }
@@ -195,4 +197,34 @@ fn bound_violations_by_hand_on_both_sides_of_each_bound() {
         bound_violations(&plant(f64::NAN, 16.0, 4e5), &est, &bounds).len(),
         1
     );
+}
+
+/// The bounds (12) leave room for a plant at the end of an interval drawn in floating point:
+/// a slack of 8 ε · (|estimate| + |bound|), here 8 ε · 6e5 ≈ 1.07e-9 V/m for k. Half of it past
+/// k̂ + δk is inside; twice it is outside.
+#[test]
+fn the_bound_slack_is_eight_epsilon_of_estimate_plus_bound() {
+    use axis_control::{Bounds, PlantEstimate, bound_violations};
+    let est = PlantEstimate::default();
+    let bounds = Bounds::default();
+    let slack = 8.0 * f64::EPSILON * (4e5 + 2e5);
+    let at = |k: f64| bound_violations(&PlantEstimate { k, ..est }, &est, &bounds).len();
+    assert_eq!(at(6e5 + 0.5 * slack), 0);
+    assert_eq!(at(2e5 - 0.5 * slack), 0);
+    assert_eq!(at(6e5 + 2.0 * slack), 1);
+    assert_eq!(at(2e5 - 2.0 * slack), 1);
+}
+
+/// δm ≥ m̂ or δk ≥ k̂ would admit a plant with no mass or no stiffness: refused, equality too.
+#[test]
+fn bounds_as_large_as_their_estimate_are_refused() {
+    let mut cfg = LawConfig::default();
+    cfg.bounds.dm = cfg.estimate.m;
+    assert_eq!(cfg.validate().unwrap_err().field(), Some("bounds.dm"));
+    let mut cfg = LawConfig::default();
+    cfg.bounds.dk = cfg.estimate.k;
+    assert_eq!(cfg.validate().unwrap_err().field(), Some("bounds.dk"));
+    let mut cfg = LawConfig::default();
+    cfg.bounds.dk = cfg.estimate.k.next_down();
+    assert!(cfg.validate().is_ok());
 }
