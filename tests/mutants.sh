@@ -21,7 +21,7 @@
 # which is printed at the end.
 #
 # Known survivors: tests/mutants-survivors.txt gives each mutant that survives on purpose a
-# line, `FILE: DESCRIPTION | REASON` (the mutant as cargo-mutants names it, without its
+# line, `FILE: DESCRIPTION | why: REASON` (the mutant as cargo-mutants names it, without its
 # line:column, so the entry survives edits above it). A survivor listed there is reported
 # with its reason; any other survivor, or a timeout, is new.
 # Exit status: 0 if no new survivor and no timeout, 2 otherwise, 1 on a setup error.
@@ -138,7 +138,7 @@ SURVIVORS=tests/mutants-survivors.txt
 key() { sed -E 's/^([^:]+):[0-9]+:[0-9]+: /\1: /'; }
 known_reason() {
     [ -f "$SURVIVORS" ] || return 1
-    awk -v k="$1" -F ' [|] ' '!/^#/ && $1 == k { print $2; found = 1; exit } END { exit !found }' "$SURVIVORS"
+    awk -v k="$1" -F ' [|] why: ' '!/^#/ && $1 == k { print $2; found = 1; exit } END { exit !found }' "$SURVIVORS"
 }
 T_ALL=$SECONDS
 tot_c=0 tot_m=0 tot_u=0 tot_t=0 tot_k=0
