@@ -163,11 +163,6 @@ impl OutputDir {
         &self.path
     }
 
-    /// The command whose output this is.
-    pub fn command(&self) -> &'static str {
-        self.command
-    }
-
     fn parent(&self) -> &Path {
         self.real
             .parent()

@@ -196,8 +196,81 @@ fn an_uncreatable_out_names_the_path() {
     let root = scratch("below-file");
     fs::write(root.join("f"), "x").expect("write");
     let o = reproduce(&root, "f/out", &[]);
-    assert_refused(&o, &["cannot create output directory f/out"]);
+    assert_refused(
+        &o,
+        &[
+            "cannot create output directory f/out",
+            "a parent of it is a file",
+        ],
+    );
     assert_eq!(names(&root), ["f"]);
+}
+
+#[test]
+fn a_path_through_a_symbolic_link_loop_is_refused_as_uninspectable() {
+    // `loop` points at itself: looking at loop/out fails with "too many levels of symbolic
+    // links", which is neither "nothing there" nor "a parent is a file".
+    let root = scratch("link-loop");
+    std::os::unix::fs::symlink("loop", root.join("loop")).expect("symlink");
+    let o = plan(&root, "loop/out", &[]);
+    let msg = assert_refused(&o, &["inspect loop/out"]);
+    assert!(!msg.contains("a parent of it is a file"), "{msg}");
+    assert_eq!(names(&root), ["loop"]);
+}
+
+#[test]
+fn a_broken_symbolic_link_is_refused_as_such() {
+    let root = scratch("broken-link");
+    std::os::unix::fs::symlink("nowhere", root.join("out")).expect("symlink");
+    for force in [&[][..], &["--force"][..]] {
+        let o = plan(&root, "out", force);
+        assert_refused(&o, &["out", "a broken symbolic link"]);
+        assert_eq!(names(&root), ["out"]);
+        assert!(
+            fs::symlink_metadata(root.join("out"))
+                .expect("link")
+                .file_type()
+                .is_symlink()
+        );
+    }
+}
+
+#[test]
+fn out_through_a_symbolic_link_writes_into_its_target_and_keeps_the_link() {
+    let root = scratch("link-to-output");
+    assert_ok(&plan(&root, "real", &[]));
+    fs::write(root.join("real/axes.csv"), "stale").expect("write");
+    std::os::unix::fs::symlink("real", root.join("link")).expect("symlink");
+    assert_ok(&plan(&root, "link", &[]));
+    assert!(
+        fs::symlink_metadata(root.join("link"))
+            .expect("link")
+            .file_type()
+            .is_symlink(),
+        "the link was replaced by a directory"
+    );
+    let axes = fs::read_to_string(root.join("real/axes.csv")).expect("read");
+    assert!(
+        axes.starts_with("t_s,"),
+        "the target was not rewritten: {axes:.40}"
+    );
+    let mut n = names(&root);
+    n.sort();
+    assert_eq!(n, ["link", "real"]);
+}
+
+#[test]
+fn a_marker_with_no_command_is_refused_as_an_unknown_commands_output() {
+    let root = scratch("empty-marker");
+    let out = root.join("out");
+    fs::create_dir(&out).expect("mkdir");
+    fs::write(out.join(MARKER), "\n").expect("write");
+    fs::write(out.join("notes.txt"), "mine").expect("write");
+    let before = snapshot(&out);
+    let o = plan(&root, "out", &[]);
+    assert_refused(&o, &["an unknown flexstage command", "--force"]);
+    assert_eq!(snapshot(&out), before);
+    assert_nothing_left(&root);
 }
 
 #[test]
