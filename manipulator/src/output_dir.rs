@@ -733,5 +733,7 @@ mod tests {
         let v: Vec<String> = ["a", "b", "c", "d", "e"].map(String::from).to_vec();
         assert_eq!(listing(&v), "a, b, c, and 2 more");
         assert_eq!(listing(&v[..2]), "a, b");
+        assert_eq!(listing(&v[..3]), "a, b, c", "three names need no count");
+        assert_eq!(listing(&v[..4]), "a, b, c, and 1 more");
     }
 }
