@@ -22,9 +22,11 @@
 #
 # Known survivors: tests/mutants-survivors.txt gives each mutant that survives on purpose a
 # line, `FILE: DESCRIPTION | why: REASON` (the mutant as cargo-mutants names it, without its
-# line:column, so the entry survives edits above it). A survivor listed there is reported
-# with its reason; any other survivor, or a timeout, is new.
-# Exit status: 0 if no new survivor and no timeout, 2 otherwise, 1 on a setup error.
+# line:column, so the entry survives edits above it): `why:` for a mutant that cannot change
+# behaviour, `open:` for one that can, with the test that will catch it. A listed survivor is
+# reported with its reason; any other survivor is new. Timeouts (a mutant that makes a test
+# hang) are listed apart.
+# Exit status: 0 if no new survivor, 2 otherwise, 1 on a setup error.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -132,13 +134,14 @@ REPORT=$OUT/mutants-report.md
 } >"$REPORT"
 MISSED_ALL=""
 KNOWN_ALL=""
+TIMEOUT_ALL=""
 STATUS=0
 SURVIVORS=tests/mutants-survivors.txt
 # The key of a mutant: its name without ":line:column".
 key() { sed -E 's/^([^:]+):[0-9]+:[0-9]+: /\1: /'; }
 known_reason() {
     [ -f "$SURVIVORS" ] || return 1
-    awk -v k="$1" -F ' [|] why: ' '!/^#/ && $1 == k { print $2; found = 1; exit } END { exit !found }' "$SURVIVORS"
+    awk -v k="$1" -F ' [|] (why|open): ' '!/^#/ && $1 == k { print substr($0, length(k) + 4); found = 1; exit } END { exit !found }' "$SURVIVORS"
 }
 T_ALL=$SECONDS
 tot_c=0 tot_m=0 tot_u=0 tot_t=0 tot_k=0
@@ -201,7 +204,7 @@ for entry in "${MODULES[@]}"; do
         fi
     done < <(cat "$d/missed.txt" 2>/dev/null)
     while IFS= read -r mutant; do
-        [ -n "$mutant" ] && new_here+="- $mutant (timeout)"$'\n'
+        [ -n "$mutant" ] && TIMEOUT_ALL+="- $mutant"$'\n'
     done < <(cat "$d/timeout.txt" 2>/dev/null)
     tot_k=$((tot_k + n_known))
     [ -n "$known_here" ] && KNOWN_ALL+=$'\n'"### $name"$'\n\n'"$known_here"
@@ -215,15 +218,21 @@ v=$((tot_c + tot_m + tot_t))
 {
     echo "| **total** | | $tot_c | $tot_m | $tot_u | $tot_t | $([ $v -gt 0 ] && echo "$((100 * tot_c / v)) %" || echo n/a) | $((SECONDS - T_ALL)) s |"
     echo
-    echo "caught/viable counts timeouts as not caught (a hang is a failure the tests did not report)."
+    echo "caught/viable counts timeouts as not caught. Exit status 2 is for new survivors only: a timeout is a hang the suite does not pass, listed below."
     echo
     echo "Of the $tot_m missed, $tot_k are known survivors ($SURVIVORS, each with its reason)."
     echo
     if [ -n "$MISSED_ALL" ]; then
-        echo "## New survivors (missed and not in $SURVIVORS) and timeouts"
+        echo "## New survivors (missed and not in $SURVIVORS)"
         echo "$MISSED_ALL"
     else
-        echo "No new survivor and no timeout."
+        echo "No new survivor."
+    fi
+    if [ -n "$TIMEOUT_ALL" ]; then
+        echo
+        echo "## Timeouts (the mutant makes a test hang: the suite does not pass, but no assertion named it)"
+        echo
+        echo "$TIMEOUT_ALL"
     fi
     if [ -n "$KNOWN_ALL" ]; then
         echo

@@ -149,6 +149,16 @@ fn paper_law_terms_by_hand() {
         up.d + down.d
     );
     assert!((mid - disc.law_v).abs() < 1e-6);
+    // With σ = 0 (and ξ = 0, so ẍ_eq = ẍ_d = 0), (19) is the model term alone:
+    // m̂ ẍ_eq + b̂ ẋ + k̂ x + f_e = 0 + 16 · 1e-3 + 4e5 · 2e-6 + 3 = 3.816 V for f_e = 3 V.
+    let law = PaperLaw::new(LawConfig {
+        f_e_v: 3.0,
+        ..LawConfig::default()
+    })
+    .unwrap();
+    let o = law.output(2e-6, 1e-3, 0.0, &r, Switching::BoundaryLayer);
+    assert_eq!(o.sigma, 0.0);
+    assert!((o.law_v - 3.816).abs() < 1e-12, "{}", o.law_v);
 }
 
 /// The bounds (12) with Table I's numbers by hand: m̂ = 4e-4 ± 2e-4, b̂ = 16 ± 8, k̂ = 4e5 ± 2e5.

@@ -193,6 +193,8 @@ fn controller_heartbeat_timeout_faults_the_node() {
     assert_eq!(e.len(), 1);
     assert_eq!(e[0].1.code, FaultCode::HEARTBEAT_TIMEOUT);
     assert_eq!(e[0].0, Duration::from_millis(5));
+    // CiA 301 error register: generic (bit 0) and communication (bit 4) error.
+    assert_eq!(e[0].1.error_register.bits(), 0x11);
 }
 
 #[test]
@@ -355,5 +357,54 @@ proptest! {
             }
             prop_assert!(h.node.physics().position_m(0).is_finite());
         }
+    }
+}
+
+/// A sensor that reads past what the wire carries (i32 of 1 pm: ±2.147483647 mm) on two axes.
+struct FarOut {
+    t: f64,
+}
+
+impl StagePhysics for FarOut {
+    fn axes(&self) -> usize {
+        3
+    }
+    fn advance(&mut self, _: &[f64], dt_s: f64) {
+        self.t += dt_s;
+    }
+    fn position_m(&self, axis: usize) -> f64 {
+        [3e-3, -3e-3, 1e-3][axis]
+    }
+    fn velocity_m_per_s(&self, _: usize) -> f64 {
+        0.0
+    }
+    fn hysteresis_v(&self, _: usize) -> f64 {
+        0.0
+    }
+    fn time_s(&self) -> f64 {
+        self.t
+    }
+    fn name(&self) -> &'static str {
+        "far out"
+    }
+}
+
+#[test]
+fn a_position_beyond_the_wire_range_is_sent_saturated_and_flagged_overrange() {
+    let mut h = Harness::with_physics(FarOut { t: 0.0 }, &drives(), quiet_config());
+    h.start_and_enable();
+    let r = readings(&h.cycle(Some([V_REST; 3])));
+    assert_eq!(r.len(), 3, "{r:?}");
+    // i32::MAX pm = 2.147483647 mm, by hand; the sign is kept.
+    let want = [2.147483647e-3, -2.147483647e-3, 1e-3];
+    for (r, want) in r.iter().zip(want) {
+        let i = usize::from(r.axis.get());
+        assert!((r.position_m - want).abs() < 1e-15, "axis {i}: {r:?}");
+        assert!(r.status.contains(AxisStatus::SENSOR_VALID), "{r:?}");
+        assert_eq!(
+            r.status.contains(AxisStatus::SENSOR_OVERRANGE),
+            i < 2,
+            "only the axes past the range are flagged: {r:?}"
+        );
     }
 }
