@@ -18,7 +18,7 @@
 #
 # Output: mutants.out/<module>/ (cargo-mutants' own output: outcomes.json, caught.txt,
 # missed.txt, unviable.txt, timeout.txt, logs) and the summary mutants.out/mutants-report.md,
-# which is printed at the end.
+# which is printed at the end; a sample writes to mutants.out/sample-K-of-N/ instead.
 #
 # Known survivors: tests/mutants-survivors.txt gives each mutant that survives on purpose a
 # line, `FILE: DESCRIPTION | why: REASON` (the mutant as cargo-mutants names it, without its
@@ -121,7 +121,9 @@ if [ "$MODE" = changed ]; then
     echo "changed since $BASE:"; echo "$CHANGED" | sed 's/^/  /'
 fi
 
+# A sample has its own directory, so it does not overwrite the results of full runs.
 OUT=mutants.out
+[ "$MODE" = sample ] && OUT=mutants.out/sample-$SHARD_K-of-$SHARDS
 mkdir -p "$OUT"
 REPORT=$OUT/mutants-report.md
 {
