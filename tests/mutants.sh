@@ -109,7 +109,7 @@ MODULES=(
     "mp-summary|manipulator|manipulator/src/runtime/summary.rs|Controller<T>::write_plots|--lib --test=runtime_record --test=runtime_loop"
     "mp-plan-check|manipulator|manipulator/src/planner/check.rs||--lib --test=plan_limits --test=planner"
     "mp-plan-extrema|manipulator|manipulator/src/planner/extrema.rs||--lib --test=plan_limits --test=planner"
-    "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics"
+    "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics --test=kinematics_truth"
     "mp-controller|manipulator|manipulator/src/runtime/controller.rs||--lib --test=runtime_faults --test=runtime_loop --test=runtime_startup --test=runtime_preflight"
 )
 
