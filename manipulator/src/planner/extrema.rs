@@ -39,6 +39,10 @@ pub const EDGE_INSET: f64 = 1e-9;
 /// Golden-section refinement stops at this fraction of the phase duration.
 pub const REFINE_TOLERANCE: f64 = 1e-10;
 
+/// Steps of the golden-section search: each keeps 0.618 of the interval, so 48 reach
+/// [`REFINE_TOLERANCE`] and 120 shrink any interval by 1e-25, past the rounding of its ends.
+const GOLDEN_MAX_STEPS: u32 = 120;
+
 /// Quantities per axis (q, q̇, q̈, v) and per hinge (2 per leg).
 const PER_AXIS: usize = 4;
 const CHANNELS: usize = 3 * PER_AXIS + 3 * 2;
@@ -147,12 +151,15 @@ fn channels(stage: &PlanarStage) -> Vec<Channel> {
 }
 
 /// Golden-section search for the maximum of `f` on `[a, b]`, to `tol`; returns `(t, f(t))`.
+/// At most [`GOLDEN_MAX_STEPS`] steps, so a `tol` below the rounding of `a` and `b` ends too.
 fn golden_max(mut a: f64, mut b: f64, tol: f64, f: impl Fn(f64) -> f64) -> (f64, f64) {
     const R: f64 = 0.618_033_988_749_894_8;
     let mut c = b - R * (b - a);
     let mut d = a + R * (b - a);
     let (mut fc, mut fd) = (f(c), f(d));
-    while (b - a) > tol {
+    let mut steps = 0;
+    while (b - a) > tol && steps < GOLDEN_MAX_STEPS {
+        steps += 1;
         if fc >= fd {
             b = d;
             d = c;
@@ -460,5 +467,13 @@ mod tests {
         let (t, v) = golden_max(0.0, 2.0, 1e-12, |t| t);
         assert!((t - 2.0).abs() < 1e-9, "{t}");
         assert!((v - 2.0).abs() < 1e-9, "{v}");
+    }
+
+    #[test]
+    fn golden_section_ends_with_a_tolerance_below_rounding() {
+        // Around t = 3600 s one ulp is 4.5e-13 s: a tolerance of 0 can never be met.
+        let (t, v) = golden_max(3600.0, 3600.001, 0.0, |t| -(t - 3600.0004).abs());
+        assert!((t - 3600.0004).abs() < 1e-9, "{t}");
+        assert!(v <= 0.0 && v > -1e-9, "{v}");
     }
 }
