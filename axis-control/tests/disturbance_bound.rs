@@ -4,6 +4,9 @@
 //! Checked by simulating the law on the nominal plant with RK4, the disturbance added to the
 //! applied voltage.
 
+mod common;
+use common::rk4_plant;
+
 use axis_control::{LawConfig, Reference, SampledConfig, SampledController, SampledLaw};
 
 /// Position after `n` samples at 10 kHz (D = 1) with a constant disturbance `dist_v`.
@@ -15,20 +18,11 @@ fn settle(dist_v: f64, n: usize) -> f64 {
     };
     let mut law = SampledLaw::new(cfg, sc).unwrap();
     let p = cfg.estimate;
-    let h = 1e-4 / 64.0;
     let (mut x, mut v, mut inflight) = (0.0f64, 0.0f64, 0.0f64);
     for _ in 0..n {
         let u = law.step(x, &Reference::default()).voltage_v - cfg.bias_v;
         let applied = std::mem::replace(&mut inflight, u) + dist_v;
-        let f = |x: f64, v: f64| (v, (applied - p.b * v - p.k * x) / p.m);
-        for _ in 0..64 {
-            let (k1x, k1v) = f(x, v);
-            let (k2x, k2v) = f(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
-            let (k3x, k3v) = f(x + 0.5 * h * k2x, v + 0.5 * h * k2v);
-            let (k4x, k4v) = f(x + h * k3x, v + h * k3v);
-            x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
-            v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
-        }
+        rk4_plant((p.m, p.b, p.k), applied, &mut x, &mut v, 1e-4, 64);
     }
     x
 }

@@ -4,6 +4,9 @@
 //! RK4 on m ẍ + b ẋ + k x = u, the reference fed `reference_lead_samples()` ahead as the
 //! trait documents.
 
+mod common;
+use common::rk4_plant;
+
 use std::collections::VecDeque;
 
 use axis_control::{LawConfig, Reference, SampledConfig, SampledController, SampledLaw};
@@ -23,7 +26,6 @@ fn ramp_error(d: usize, s: usize, n: usize) -> f64 {
     let vel = 1e-3; // m/s
     let xd = |k: usize| vel * k as f64 * dt;
     let p = cfg.estimate;
-    let h = dt / 64.0;
     let mut inflight: VecDeque<f64> = std::iter::repeat_n(0.0, d).collect();
     let mut sensor: VecDeque<f64> = std::iter::repeat_n(0.0, s).collect();
     let (mut x, mut v) = (0.0f64, 0.0f64);
@@ -49,15 +51,7 @@ fn ramp_error(d: usize, s: usize, n: usize) -> f64 {
         if k > n / 2 {
             worst_late = worst_late.max((x - xd(k)).abs());
         }
-        let f = |x: f64, v: f64| (v, (applied - p.b * v - p.k * x) / p.m);
-        for _ in 0..64 {
-            let (k1x, k1v) = f(x, v);
-            let (k2x, k2v) = f(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
-            let (k3x, k3v) = f(x + 0.5 * h * k2x, v + 0.5 * h * k2v);
-            let (k4x, k4v) = f(x + h * k3x, v + h * k3v);
-            x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
-            v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
-        }
+        rk4_plant((p.m, p.b, p.k), applied, &mut x, &mut v, dt, 64);
     }
     worst_late
 }

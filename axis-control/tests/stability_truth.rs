@@ -2,6 +2,9 @@
 //! hand, and the verdicts compared with a second method, a direct simulation of the law on the
 //! plant integrated by RK4 (not the check's exact ZOH matrices, not its Jacobian).
 
+mod common;
+use common::rk4_plant;
+
 use std::collections::VecDeque;
 
 use axis_control::sampled::MAX_DELAY_SAMPLES;
@@ -26,8 +29,6 @@ fn simulate(
     n: usize,
 ) -> Vec<f64> {
     let dt = 1.0 / rate;
-    let sub = 64;
-    let h = dt / sub as f64;
     let mut inflight: VecDeque<f64> = std::iter::repeat_n(0.0, d).collect();
     let mut sensor: VecDeque<f64> = std::iter::repeat_n(0.0, s).collect();
     let (mut x, mut v) = (x0, 0.0);
@@ -45,15 +46,7 @@ fn simulate(
             sensor.push_back(x);
             sensor.pop_front();
         }
-        let f = |x: f64, v: f64| (v, (applied - p.b * v - p.k * x) / p.m);
-        for _ in 0..sub {
-            let (k1x, k1v) = f(x, v);
-            let (k2x, k2v) = f(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
-            let (k3x, k3v) = f(x + 0.5 * h * k2x, v + 0.5 * h * k2v);
-            let (k4x, k4v) = f(x + h * k3x, v + h * k3v);
-            x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
-            v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
-        }
+        rk4_plant((p.m, p.b, p.k), applied, &mut x, &mut v, dt, 64);
         out.push(x.abs());
     }
     out
