@@ -234,20 +234,34 @@ fn a_node_whose_reading_seq_is_offset_from_the_cycle_is_followed() {
     assert_eq!(s.late_readings, 0);
 }
 
+/// `trace.csv` split into its header and rows of cells.
+struct Trace {
+    header: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+/// A completed run of the short plan at 1 kHz, and its `trace.csv`.
+fn completed_run_with_trace(name: &str) -> (manipulator::runtime::RunSummary, Trace) {
+    let out = out_dir(name);
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
+    assert!(s.completed, "{}", s.stop_reason);
+    let text = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let split = |l: &str| l.split(',').map(str::to_string).collect::<Vec<_>>();
+    let mut lines = text.lines();
+    let header = split(lines.next().unwrap());
+    let rows = lines.map(split).collect();
+    (s, Trace { header, rows })
+}
+
 /// The summary's figures recomputed a second way, from `trace.csv` (one row per cycle, full
 /// precision): max and RMS of the tool error and of each axis's error, per phase, and the
 /// sample counts. A summary that reported the RMS as the max, mixed phases or axes, or counted
 /// a phase's samples in another fails here.
 #[test]
 fn summary_figures_equal_those_recomputed_from_the_trace() {
-    let out = out_dir("summary-vs-trace");
-    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
-    assert!(s.completed, "{}", s.stop_reason);
-    let text = std::fs::read_to_string(out.join("trace.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let (s, trace) = completed_run_with_trace("summary-vs-trace");
+    let (header, rows) = (&trace.header, &trace.rows);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     // (max |e|, RMS, count) over the rows of `phase` with a value in column `c`.
     let figures = |phase: &str, c: usize| {
         let v: Vec<f64> = rows
@@ -307,13 +321,8 @@ fn summary_figures_equal_those_recomputed_from_the_trace() {
 /// written to the µV, so the two agree to 0.5 µV).
 #[test]
 fn command_ranges_equal_those_of_the_trace() {
-    let out = out_dir("command-range-vs-trace");
-    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
-    assert!(s.completed, "{}", s.stop_reason);
-    let text = std::fs::read_to_string(out.join("trace.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let (s, trace) = completed_run_with_trace("command-range-vs-trace");
+    let (header, rows) = (&trace.header, &trace.rows);
     for (i, a) in s.axes.iter().enumerate() {
         let c = header
             .iter()
