@@ -542,6 +542,21 @@ mod tests {
     }
 
     #[test]
+    fn a_staged_file_holds_what_was_written_to_it() {
+        let root = scratch("staged-file");
+        let out = OutputDir::check(&root.join("out"), "run", false).expect("check");
+        let staging = out.stage().expect("stage");
+        let mut f = staging.create_file("trace.csv").expect("create");
+        f.write_all(b"cycle,t_s\n0,0\n").expect("write");
+        f.flush().expect("flush");
+        drop(f);
+        staging.commit().expect("commit");
+        let text = fs::read_to_string(root.join("out/trace.csv")).expect("read");
+        assert_eq!(text, "cycle,t_s\n0,0\n");
+        let _ = fs::remove_dir_all(&root);
+    }
+
+    #[test]
     fn a_new_directory_gets_the_files_and_the_marker_and_nothing_is_left_beside_it() {
         let root = scratch("new");
         let out = OutputDir::check(&root.join("out"), "plan", false).expect("check");
