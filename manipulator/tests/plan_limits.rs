@@ -294,3 +294,28 @@ proptest! {
         }
     }
 }
+
+/// The sample pass is a check of its own (it also runs where the continuous one did not): a
+/// move past the stroke is refused as a stroke limit of the actuator, in metres.
+#[test]
+fn the_sample_pass_names_a_stroke_violation_as_such() {
+    use manipulator::planner::{Extrema, check_each_sample};
+    let (stage, kin) = setup();
+    // Leg 1 lies along −x: a 60 µm move in x retracts act_1 by 60 µm, past its ±50 µm.
+    let sampler = PlanSampler::new(&quintic(60e-6, 0.1, 0.01), 1000.0).unwrap();
+    let none = Extrema {
+        max_axis_velocity_m_per_s: 0.0,
+        max_axis_acceleration_m_per_s2: 0.0,
+        stroke_usage_max: 0.0,
+        voltage_range_v: (0.0, 0.0),
+        notable_times_s: Vec::new(),
+    };
+    match check_each_sample(&sampler, &stage, &kin, none, |_, _| {}) {
+        Err(PlanError::Infeasible(inf)) => {
+            assert_eq!(inf.limit, LimitKind::Stroke, "{inf:?}");
+            assert_eq!((inf.axis.as_str(), inf.unit), ("act_1", "m"), "{inf:?}");
+            assert!(inf.value < -50e-6 && inf.value > -60e-6, "{inf:?}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
