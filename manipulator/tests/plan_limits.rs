@@ -319,3 +319,25 @@ fn the_sample_pass_names_a_stroke_violation_as_such() {
         other => panic!("{other:?}"),
     }
 }
+
+/// A segment of exactly one sample period is long enough; half a period is not. At 10 kHz a
+/// dwell of 1e-4 s (which in binary is a hair off 1/10 000) must pass, 5e-5 s must not.
+#[test]
+fn a_segment_of_exactly_one_period_passes_the_rate_check_and_half_of_one_does_not() {
+    use manipulator::planner::check_rate;
+    let ok = PlanSampler::new(&quintic(1e-6, 1e-2, 1e-4), 10_000.0).unwrap();
+    assert!(check_rate(&ok).is_ok(), "{:?}", check_rate(&ok));
+    let short = PlanSampler::new(&quintic(1e-6, 1e-2, 5e-5), 10_000.0).unwrap();
+    match check_rate(&short) {
+        Err(PlanError::TooShort {
+            segment,
+            duration_s,
+            min_duration_s,
+            ..
+        }) => {
+            assert_eq!(segment, 2, "the dwell is the second segment");
+            assert_eq!((duration_s, min_duration_s), (5e-5, 1e-4));
+        }
+        other => panic!("{other:?}"),
+    }
+}
