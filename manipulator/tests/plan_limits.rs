@@ -341,3 +341,54 @@ fn a_segment_of_exactly_one_period_passes_the_rate_check_and_half_of_one_does_no
         other => panic!("{other:?}"),
     }
 }
+
+/// The sample pass on its own refuses the too-fast quintic (10 µm in 0.4 ms) at the sample
+/// where act_1 passes its ±33 mm/s: at 20 kHz the 0.2 ms peak of −46.88 mm/s is a sample.
+#[test]
+fn the_sample_pass_alone_refuses_a_velocity() {
+    use manipulator::planner::{Extrema, check_each_sample};
+    let (stage, kin) = setup();
+    let none = || Extrema {
+        max_axis_velocity_m_per_s: 0.0,
+        max_axis_acceleration_m_per_s2: 0.0,
+        stroke_usage_max: 0.0,
+        voltage_range_v: (0.0, 0.0),
+        notable_times_s: Vec::new(),
+    };
+    let fast = PlanSampler::new(&quintic(10e-6, 4e-4, 0.05), 20_000.0).unwrap();
+    match check_each_sample(&fast, &stage, &kin, none(), |_, _| {}) {
+        Err(PlanError::Infeasible(inf)) => {
+            assert_eq!(inf.limit, LimitKind::Velocity, "{inf:?}");
+            assert_eq!((inf.axis.as_str(), inf.unit), ("act_1", "m/s"), "{inf:?}");
+            assert!(inf.value < -0.033 && inf.value > -0.047, "{inf:?}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The inverse condition number is taken every 64th sample and at the last one. A 50 ms quintic
+/// to (20 µm, −15 µm, 0.5 mrad) at 1 kHz has 51 samples (0 … 50), so only the first (home) and
+/// the last (the end pose, farthest from home) are looked at: the reported minimum is the
+/// end pose's, the worse of the two, computed here from the kinematics directly.
+#[test]
+fn the_inverse_condition_is_that_of_home_or_the_end_pose() {
+    use manipulator::kinematics::ToolVector;
+    use manipulator::planner::check_samples;
+    let (stage, kin) = setup();
+    let plan = Plan::from_toml_str(
+        "name = \"c\"\n[[segment]]\ntype = \"quintic\"\n\
+         to = { x_m = 20e-6, y_m = -15e-6, theta_rad = 5e-4 }\nduration_s = 0.05\n",
+    )
+    .unwrap();
+    let sampler = PlanSampler::new(&plan, 1000.0).unwrap();
+    assert_eq!(sampler.len(), 51);
+    let stats = check_samples(&sampler, &stage, &kin, |_, _| {}).unwrap();
+    let at = |p: ToolVector| kin.conditioning(&p).unwrap().inverse_condition;
+    let home = at(ToolVector::zeros());
+    let end = at(ToolVector::new(20e-6, -15e-6, 5e-4));
+    assert!(
+        end < home,
+        "the end pose is the worse conditioned: {end} vs {home}"
+    );
+    assert_eq!(stats.inverse_condition_min, end);
+}

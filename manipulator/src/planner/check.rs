@@ -128,11 +128,11 @@ pub fn check_rate(sampler: &PlanSampler) -> Result<(), PlanError> {
     Ok(())
 }
 
-/// The per-sample checks and the running figures of the samples checked so far.
+/// The per-sample checks, and the figures only the samples give (the inverse condition; the
+/// extrema are the continuous ones of [`check_plan`]).
 struct Checker<'a> {
     stage: &'a PlanarStage,
     kin: &'a PlanarKinematics,
-    strokes_m: [(f64, f64); 3],
     stats: PlanStats,
 }
 
@@ -148,7 +148,6 @@ impl<'a> Checker<'a> {
         Self {
             stage,
             kin,
-            strokes_m: kin.strokes_m(),
             stats: PlanStats {
                 duration_s,
                 samples,
@@ -183,7 +182,7 @@ impl<'a> Checker<'a> {
         Ok(state)
     }
 
-    /// Velocity, acceleration and voltage of axis `i` at sample `s`, then its figures.
+    /// Velocity, acceleration and voltage of axis `i` at sample `s`.
     fn check_axis(
         &mut self,
         i: usize,
@@ -215,14 +214,6 @@ impl<'a> Checker<'a> {
         if !(v >= range.0 && v <= range.1) {
             return Err(violation(LimitKind::Voltage, v, range, "V"));
         }
-
-        let st = &mut self.stats;
-        let (lo, hi) = self.strokes_m[i];
-        let usage = if q >= 0.0 { q / hi } else { q / lo };
-        st.stroke_usage_max = st.stroke_usage_max.max(usage.abs());
-        st.max_axis_velocity_m_per_s = st.max_axis_velocity_m_per_s.max(qd.abs());
-        st.max_axis_acceleration_m_per_s2 = st.max_axis_acceleration_m_per_s2.max(qdd.abs());
-        st.voltage_range_v = (st.voltage_range_v.0.min(v), st.voltage_range_v.1.max(v));
         Ok(())
     }
 }
