@@ -20,7 +20,7 @@
 # missed.txt, unviable.txt, timeout.txt, logs) and the summary mutants.out/mutants-report.md,
 # which is printed at the end; a sample writes to mutants.out/sample-K-of-N/ instead.
 #
-# Known survivors: tests/mutants-survivors.txt gives each mutant that survives on purpose a
+# Known survivors: tests/mutants-survivors.txt gives each mutant the tests do not catch a
 # line, `FILE: DESCRIPTION | why: REASON` (the mutant as cargo-mutants names it, without its
 # line:column, so the entry survives edits above it): `why:` for a mutant that cannot change
 # behaviour, `open:` for one that can, with the test that will catch it. A listed survivor is
@@ -51,7 +51,7 @@ while [ $# -gt 0 ]; do
         if [ $# -gt 1 ] && [[ $2 =~ ^[0-9]+$ ]]; then SHARD_K=$2; shift; fi
         ;;
     --only) ONLY=${2:?--only needs a module name}; shift ;;
-    -h | --help) sed -n '2,21p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    -h | --help) sed -n '2,/^set -euo/{/^#/s/^# \{0,1\}//p}' "${BASH_SOURCE[0]}"; exit 0 ;;
     *) echo "mutants.sh: unknown argument $1" >&2; exit 1 ;;
     esac
     shift
