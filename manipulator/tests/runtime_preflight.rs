@@ -79,7 +79,8 @@ fn references_computed_per_cycle_equal_the_stored_plan_bit_for_bit() {
 fn bus_load_is_refused_with_the_numbers() {
     let stage = PlanarStage::shipped().unwrap();
     let plan = Plan::from_toml_str(SHORT).unwrap();
-    // 3 axes, classical CAN at 1 Mbit/s: DESIGN.md's budget tops out near 1.2 kHz.
+    // 3 axes, classical CAN at 1 Mbit/s: the bus budget (README: 1183 Hz) tops out
+    // near 1.2 kHz.
     let cfg = RuntimeConfig {
         rate_hz: 2000.0,
         bitrate_bps: 1e6,

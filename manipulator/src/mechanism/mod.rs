@@ -11,7 +11,8 @@
 //!   belongs to leg 1's multibody (as in the URDF tree); every flexure is a spring: an implicit
 //!   multibody joint spring on tree joints, a force-based position motor on the cut joints.
 //!
-//! Rapier settings follow the measured facts in DESIGN.md: f64 build, force-based motors,
+//! Rapier settings follow what was measured at nanometre scale: f64 build (f32 rounds at
+//! about 2 nm on a 20 mm part), force-based motors,
 //! multibody default damping cleared, many solver iterations, gravity off (the stage is planar
 //! and horizontal; out-of-plane loads are carried by the joints' locked axes). Lengths are in
 //! metres, so `length_unit` stays 1.
