@@ -184,7 +184,7 @@ impl<'a> Checker<'a> {
 
     /// Velocity, acceleration and voltage of axis `i` at sample `s`.
     fn check_axis(
-        &mut self,
+        &self,
         i: usize,
         leg: &PlanarLeg,
         name: &str,
