@@ -183,6 +183,25 @@ fn invalid_settings_are_refused() {
 }
 
 #[test]
+fn missed_readings_ridden_through_fit_the_cycle_number() {
+    let stage = PlanarStage::shipped().unwrap();
+    let plan = Plan::from_toml_str(SHORT).unwrap();
+    let with = |n| RuntimeConfig {
+        max_consecutive_missed: n,
+        ..RuntimeConfig::default()
+    };
+    // 126 + 1 = 127 cycles: the most an i8 distance between 8-bit cycle numbers reaches.
+    if let Err(e) = prepare(&plan, &stage, &with(126)) {
+        panic!("126 refused: {e}");
+    }
+    let msg = prepare(&plan, &stage, &with(127)).unwrap_err().to_string();
+    assert!(
+        msg.contains("max_consecutive_missed = 127") && msg.contains("<= 126"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn moving_and_rest_follow_the_reference() {
     use manipulator::runtime::Phase;
     let stage = PlanarStage::shipped().unwrap();

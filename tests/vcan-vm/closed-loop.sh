@@ -21,8 +21,13 @@ OUT=${FLEXSTAGE_CL_OUT:-/tmp/closed-loop}
 # then; at 250 Hz one or two of 126 cycles, at 500 Hz up to nine of 226, missed their reading.
 RATE=${FLEXSTAGE_CL_RATE:-125}
 JERK=${FLEXSTAGE_CL_JERK_PSD:-0.0001}
-# Rate of the latency comparison (it needs samples, not a clean run), Hz.
+# Rate of the latency comparison (it needs samples, not a clean run), Hz; the readings its run
+# may miss in a row and ride through (100 ms at 500 Hz; the most is 126, and the node's
+# watchdog of 10 periods still stops a controller that stalls); and its attempts (one that
+# measures fewer than a tenth of its cycles is repeated at half the rate).
 LAT_RATE=${FLEXSTAGE_CL_LATENCY_RATE:-500}
+LAT_MAX_MISSED=${FLEXSTAGE_CL_LATENCY_MAX_MISSED:-50}
+LAT_ATTEMPTS=${FLEXSTAGE_CL_LATENCY_ATTEMPTS:-3}
 # The sim's physics: per-axis PEAs, RK4 substeps of 20 µs (a quarter of the default's cost,
 # within 6 nm of it): the default 5 µs takes ~0.7 s per simulated second under emulation, and
 # coupled rapier does not keep real time there at all.
@@ -212,22 +217,30 @@ cmd_silent_sensor() {
     fd_iface
     n=60
     say "sensor silence: the sim sends nothing from SYNC $n on; the run must stop within $((MAX_MISSED + 1)) cycles"
-    start_sim silent --silent-after "$n"
-    run_ctl silent "$MOVE" --rate "$RATE" --jerk-psd "$JERK" --max-missed "$MAX_MISSED"
-    rc=$?
-    stop_sim silent
-    [ "$rc" -ne 0 ] || fail "flexstage run exited 0 although the sensors fell silent"
-    grep -q 'run stopped safely: sensor silence' "$OUT/silent.run" || fail "the run's error does not name sensor silence"
-    s=$OUT/silent/summary.json
-    [ -f "$s" ] || fail "no $s (the record must be written on a stop too)"
-    grep -q '"stop_reason": "sensor silence' "$s" || fail "summary stop_reason: $(json "$s" stop_reason)"
-    cycles=$(json "$s" cycles)
-    say "run exit $rc; stopped after $cycles SYNCs: readings of SYNCs 0..$((n - 1)), silence from SYNC $n"
-    if [ "$cycles" -le "$n" ] || [ "$cycles" -gt $((n + MAX_MISSED + 1)) ]; then
-        fail "stopped after $cycles cycles, expected $((n + 1))..$((n + MAX_MISSED + 1))"
-    fi
+    k=1
+    while :; do
+        start_sim silent --silent-after "$n"
+        run_ctl silent "$MOVE" --rate "$RATE" --jerk-psd "$JERK" --max-missed "$MAX_MISSED"
+        rc=$?
+        stop_sim silent
+        [ "$rc" -ne 0 ] || fail "flexstage run exited 0 although the sensors fell silent"
+        grep -q 'run stopped safely: sensor silence' "$OUT/silent.run" || fail "the run's error does not name sensor silence"
+        s=$OUT/silent/summary.json
+        [ -f "$s" ] || fail "no $s (the record must be written on a stop too)"
+        grep -q '"stop_reason": "sensor silence' "$s" || fail "summary stop_reason: $(json "$s" stop_reason)"
+        cycles=$(json "$s" cycles)
+        say "attempt $k: run exit $rc; stopped after $cycles SYNCs (the sim silent from SYNC $n)"
+        [ "$cycles" -le $((n + MAX_MISSED + 1)) ] || fail "stopped after $cycles cycles, expected $((n + 1))..$((n + MAX_MISSED + 1))"
+        [ "$cycles" -le "$n" ] || break
+        # stopped before the sim fell silent: a host stall longer than the ride-through (the
+        # emulated CPU) silenced the sensors for real; it must have named them, as it did
+        counters "$s"
+        [ "$k" -lt "$ATTEMPTS" ] || fail "$ATTEMPTS attempts stopped before SYNC $n; the last after $cycles cycles"
+        say "attempt $k: stopped after $cycles cycles, before the silence (a host stall): again"
+        k=$((k + 1))
+    done
     grep -Eq 'suppressed' "$OUT/silent.sim" || fail "the sim printed no counters"
-    say "PASS"
+    say "PASS (attempt $k)"
 }
 
 cmd_silent_controller() {
@@ -273,53 +286,65 @@ cmd_silent_controller() {
 # raw_round N CYCLES: the raw socket cycle against the running sim, captured into $OUT/rawN.cap.
 raw_round() {
     start_dump "raw$1"
-    raw-cycle-bench respond --iface "$IFACE" --rate "$LAT_RATE" --cycles "$2" >"$OUT/raw$1.out" 2>&1
+    raw-cycle-bench respond --iface "$IFACE" --rate "$rate" --cycles "$2" >"$OUT/raw$1.out" 2>&1
     raw_rc=$?
     stop_dump
     sed 's/^/  raw| /' "$OUT/raw$1.out"
-    [ "$raw_rc" -eq 0 ] || fail "raw-cycle-bench respond exited with $raw_rc"
+    [ "$raw_rc" -eq 0 ] || why="raw-cycle-bench respond (round $1) exited with $raw_rc"
 }
 
 cmd_latency() {
     fd_iface
-    cycles=$(awk -v r="$LAT_RATE" 'BEGIN { printf "%d", r * 1.1 + 1 }')
-    half=$((cycles / 2))
-    say "latency at $LAT_RATE Hz against one sim: raw socket cycle ($half cycles), flexstage run ($(basename "$MOVE"), $cycles cycles), raw again ($half)"
-    start_sim latency --start-operational
-    raw_round 1 "$half"
-    start_dump ctl
-    run_ctl latency "$MOVE" --rate "$LAT_RATE" --jerk-psd "$JERK"
-    rc=$?
-    stop_dump
-    raw_round 2 "$half"
-    stop_sim latency
-    s=$OUT/latency/summary.json
-    [ -f "$s" ] || fail "flexstage run exited with $rc and wrote no summary"
-    # a run stopped early by the host's stalls still measured its cycles
-    [ "$rc" -eq 0 ] || say "flexstage run exited with $rc ($(json "$s" stop_reason)); measuring its $(json "$s" cycles) cycles"
-    wr=$(raw-cycle-bench wire "$OUT/raw1.cap" "$OUT/raw2.cap" 2>&1) || fail "raw captures: $wr"
-    wc=$(raw-cycle-bench wire "$OUT/ctl.cap" 2>&1) || fail "controller capture: $wc"
-    echo "  raw captures:       $wr"
-    echo "  controller capture: $wc"
-    raw1=$(grep '^raw-self ' "$OUT/raw1.out")
-    raw2=$(grep '^raw-self ' "$OUT/raw2.out")
+    rate=$LAT_RATE
+    n=1
+    while :; do
+        cycles=$(awk -v r="$rate" 'BEGIN { printf "%d", r * 1.1 + 1 }')
+        half=$((cycles / 2))
+        # a broken measurement: fewer than a tenth of the cycles (or 20) measured in a run
+        min=$((half / 10))
+        [ "$min" -ge 20 ] || min=20
+        say "attempt $n: latency at $rate Hz against one sim: raw socket cycle ($half cycles), flexstage run ($(basename "$MOVE"), $cycles cycles, up to $LAT_MAX_MISSED missed readings ridden through), raw again ($half)"
+        why=""
+        start_sim "latency$n" --start-operational
+        raw_round 1 "$half"
+        start_dump ctl
+        run_ctl latency "$MOVE" --rate "$rate" --jerk-psd "$JERK" --max-missed "$LAT_MAX_MISSED"
+        rc=$?
+        stop_dump
+        raw_round 2 "$half"
+        stop_sim "latency$n"
+        s=$OUT/latency/summary.json
+        [ -f "$s" ] || fail "flexstage run exited with $rc and wrote no summary"
+        # a run stopped early by the host's stalls still measured its cycles
+        [ "$rc" -eq 0 ] || say "flexstage run exited with $rc ($(json "$s" stop_reason)); measuring its $(json "$s" cycles) cycles"
+        wr=$(raw-cycle-bench wire "$OUT/raw1.cap" "$OUT/raw2.cap" 2>&1) || [ -n "$why" ] || why="raw captures: $wr"
+        wc=$(raw-cycle-bench wire "$OUT/ctl.cap" 2>&1) || [ -n "$why" ] || why="controller capture: $wc"
+        echo "  raw captures:       $wr"
+        echo "  controller capture: $wc"
+        raw1=$(grep '^raw-self ' "$OUT/raw1.out")
+        raw2=$(grep '^raw-self ' "$OUT/raw2.out")
+        for k in "$(field "$wr" pairs)" "$(field "$wc" pairs)" "$(field "$raw1" n)" "$(field "$raw2" n)"; do
+            [ -n "$why" ] || [ "${k:-0}" -ge "$min" ] || why="only ${k:-0} cycles measured in one of the runs (fewer than $min)"
+        done
+        [ -n "$why" ] || break
+        # the host stalled the emulated CPU for longer than the ride-through (or the node's
+        # watchdog): measure again at half the rate
+        [ "$n" -lt "$LAT_ATTEMPTS" ] || fail "$LAT_ATTEMPTS attempts, none measured enough cycles; the last: $why"
+        rate=$((rate / 2))
+        say "attempt $n: $why: again at $rate Hz"
+        n=$((n + 1))
+    done
     c50=$(fmt 1e6 "$(json "$s" latency_p50_s)")
     c99=$(fmt 1e6 "$(json "$s" latency_p99_s)")
     # the raw self-timed figures: the mean of the two rounds, before and after
     r50=$(awk -v a="$(field "$raw1" p50_us)" -v b="$(field "$raw2" p50_us)" 'BEGIN { printf "%.1f", (a + b) / 2 }')
     r99=$(awk -v a="$(field "$raw1" p99_us)" -v b="$(field "$raw2" p99_us)" 'BEGIN { printf "%.1f", (a + b) / 2 }')
-    # a broken measurement: fewer than a tenth of the cycles (or 20) measured in a run
-    min=$((half / 10))
-    [ "$min" -ge 20 ] || min=20
-    for n in "$(field "$wr" pairs)" "$(field "$wc" pairs)" "$(field "$raw1" n)" "$(field "$raw2" n)"; do
-        [ "${n:-0}" -ge "$min" ] || fail "only ${n:-0} cycles measured in one of the runs"
-    done
     for v in "$c50" "$r50" "$(field "$wr" p50_us)" "$(field "$wc" p50_us)"; do
         awk -v v="$v" 'BEGIN { exit !(v + 0 > 0) }' || fail "a latency of $v us: the measurement is broken"
     done
     awk -v c50="$c50" -v c99="$c99" -v r50="$r50" -v r99="$r99" \
         -v wc50="$(field "$wc" p50_us)" -v wc99="$(field "$wc" p99_us)" \
-        -v wr50="$(field "$wr" p50_us)" -v wr99="$(field "$wr" p99_us)" -v rate="$LAT_RATE" 'BEGIN {
+        -v wr50="$(field "$wr" p50_us)" -v wr99="$(field "$wr" p99_us)" -v rate="$rate" 'BEGIN {
         printf "latency at %d Hz, one sim, one boot (emulated: compare ratios)           p50 us    p99 us\n", rate
         printf "  reading frame -> command frame, on the bus (candump kernel timestamps)\n"
         printf "    flexstage run                                              %8.1f  %8.1f\n", wc50, wc99
@@ -331,7 +356,7 @@ cmd_latency() {
         printf "    ratio                                                      %7.2fx  %7.2fx\n", c50 / r50, c99 / r99
         printf "goal <= 1.3x (p50, on the bus): %s\n", (wc50 / wr50 <= 1.3 ? "met" : "NOT met")
     }'
-    say "PASS (the ratio is reported, not enforced)"
+    say "PASS (attempt $n; the ratio is reported, not enforced)"
 }
 
 # sweep_step RATE NAME: one run of the sweep at RATE, a fresh sim; sets result, missed, late,

@@ -58,7 +58,8 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 1, value_parser = super::whole::<u8>(1, 127), allow_hyphen_values = true)]
     pub node: u8,
     /// Consecutive missed readings of an axis ridden through (command held); one more stops.
-    #[arg(long, default_value_t = 5, value_parser = super::at_least::<u32>(0), allow_hyphen_values = true)]
+    /// At most 126: a reading's 8-bit cycle number tells apart 127 cycles ahead.
+    #[arg(long, default_value_t = 5, value_parser = super::whole::<u32>(0, u64::from(crate::runtime::MAX_CONSECUTIVE_MISSED)), allow_hyphen_values = true)]
     pub max_missed: u32,
     /// Largest tolerated tracking error of any axis, µm.
     #[arg(long, value_name = "UM", default_value_t = 5.0, value_parser = positive_f64(), allow_hyphen_values = true)]

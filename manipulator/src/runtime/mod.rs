@@ -37,6 +37,6 @@ pub use approach::Approach;
 pub use config::{BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig};
 pub use controller::{Controller, Counters, PLOT_POINTS, RunState, RuntimeError, StopReason};
 pub use phases::Phase;
-pub use preflight::{PreflightError, Prepared, prepare};
+pub use preflight::{MAX_CONSECUTIVE_MISSED, PreflightError, Prepared, prepare};
 pub use realtime::{PacingReport, RealtimeConfig, run_realtime};
 pub use summary::RunSummary;

@@ -173,8 +173,13 @@ fn layout_name(layout: BusLayout) -> &'static str {
     }
 }
 
+/// Largest [`RuntimeConfig::max_consecutive_missed`]: a reading's cycle number is 8 bits, so
+/// a reading up to 127 cycles ahead of the current one is told apart from a late one, and the
+/// resynchronisation window is `max_consecutive_missed + 1` cycles.
+pub const MAX_CONSECUTIVE_MISSED: u32 = 126;
+
 fn check_settings(cfg: &RuntimeConfig) -> Result<(), PreflightError> {
-    let checks: [(&'static str, f64, bool, &'static str); 7] = [
+    let checks: [(&'static str, f64, bool, &'static str); 8] = [
         (
             "rate_hz",
             cfg.rate_hz,
@@ -210,6 +215,12 @@ fn check_settings(cfg: &RuntimeConfig) -> Result<(), PreflightError> {
             cfg.max_start_offset_m,
             cfg.max_start_offset_m.is_finite() && cfg.max_start_offset_m >= 0.0,
             "must be >= 0",
+        ),
+        (
+            "max_consecutive_missed",
+            f64::from(cfg.max_consecutive_missed),
+            cfg.max_consecutive_missed <= MAX_CONSECUTIVE_MISSED,
+            "must be <= 126 (a reading's 8-bit cycle number tells apart 127 cycles ahead)",
         ),
         (
             "rest_ramp_v_per_s",
