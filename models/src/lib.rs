@@ -7,6 +7,7 @@ pub mod field;
 pub mod hysteresis;
 pub mod integrate;
 pub mod pea;
+pub mod reproduce;
 pub mod scenario;
 pub mod sensor;
 pub mod trajectory;

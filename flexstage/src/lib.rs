@@ -1,0 +1,6 @@
+//! The `flexstage` command line: `demo`, `reproduce`, `plan`, `run`, `sim`, `monitor` and
+//! `bus-load` (see [`cli`]), as a library so that tests and benches call the commands'
+//! functions directly.
+#![warn(missing_docs)]
+
+pub mod cli;

@@ -1,0 +1,410 @@
+//! The virtual node's watchdog and fault injection, and the voltage-range property across fault
+//! cases, on the in-process bus in simulated time.
+
+mod node_common;
+
+use std::time::Duration;
+
+use can_driver::protocol::{AxisStatus, Control, ControlRequest, FaultCode, NodeState};
+use can_driver::{AxisMask, Message};
+use node_common::*;
+use proptest::prelude::*;
+use virtual_stage::{NodeConfig, StagePhysics, StuckSensor};
+
+fn emergencies(seen: &[Seen]) -> Vec<(Duration, can_driver::protocol::Emergency)> {
+    seen.iter()
+        .filter_map(|s| match s.message {
+            Message::Emergency(e) => Some((s.at, e)),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn watchdog_ramps_to_rest_within_the_configured_periods_and_sends_emcy() {
+    let mut c = quiet_config();
+    c.command_watchdog_periods = 4;
+    c.safe_stop_ramp_v_per_s = 4000.0;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    for _ in 0..20 {
+        h.cycle(Some([65.0; 3]));
+    }
+    // Last command in cycle 19 (t = 9.5 ms); it applies at SYNC 20. Watchdog 4 periods = 2 ms:
+    // expiry at 11.5 ms = cycle 23.
+    let last_cmd = h.period * 19;
+    let mut seen = Vec::new();
+    for _ in 0..40 {
+        seen.extend(h.cycle(None));
+        if h.cycle == 24 {
+            assert_eq!(
+                h.node.state(),
+                NodeState::Fault,
+                "expired at the 4th period"
+            );
+        }
+        if h.cycle == 23 {
+            assert_eq!(h.node.state(), NodeState::Operational, "not before");
+            assert_eq!(h.node.output_voltages_v(), vec![65.0; 3]);
+        }
+    }
+    let e = emergencies(&seen);
+    assert_eq!(e.len(), 3, "one EMCY per axis: {e:?}");
+    for (at, e) in &e {
+        assert_eq!(e.code, FaultCode::COMMAND_WATCHDOG);
+        assert_eq!(*at, last_cmd + Duration::from_millis(2), "{at:?}");
+        assert_eq!(e.data, 2000, "silence in µs");
+        assert!(e.error_register.bits() & 0x01 != 0);
+    }
+    // Ramp 65 → 25 V at 4000 V/s: 10 ms; by 11.5 + 10 ms = 21.5 ms (cycle 43) at rest.
+    assert_eq!(h.node.output_voltages_v(), vec![V_REST; 3]);
+    let r = readings(&seen);
+    let after: Vec<_> = r
+        .iter()
+        .filter(|r| r.status.contains(AxisStatus::WATCHDOG_EXPIRED))
+        .collect();
+    assert!(!after.is_empty());
+    assert!(after.iter().all(|r| {
+        r.status
+            .contains(AxisStatus::SAFE_STOP | AxisStatus::AXIS_FAULT)
+    }));
+    // The heartbeat reports the fault.
+    h.node.poll(Duration::from_secs(1)).expect("poll");
+    let hb = heartbeats(&h.drain());
+    assert!(hb.iter().all(|(_, b)| b.state == NodeState::Fault));
+    // The ramp followed the configured rate: check the output half-way.
+    let mut h2 = Harness::uncoupled(c);
+    h2.start_and_enable();
+    for _ in 0..20 {
+        h2.cycle(Some([65.0; 3]));
+    }
+    for _ in 0..13 {
+        h2.cycle(None); // to 16 ms: 4.5 ms after the expiry at 11.5 ms
+    }
+    let v = h2.node.output_voltages_v()[0];
+    assert!((v - (65.0 - 4000.0 * 4.5e-3)).abs() < 1e-9, "{v}");
+}
+
+#[test]
+fn one_silent_axis_trips_the_watchdog_while_the_others_are_commanded() {
+    // As above (watchdog 4 periods = 2 ms at 2 kHz), but only axis 1 falls silent after cycle
+    // 19; axes 0 and 2 are commanded every cycle. The watchdog is per axis: axis 1 expires at
+    // 11.5 ms (cycle 23), the node faults and every axis ramps to rest, with one EMCY, for axis 1.
+    let mut c = quiet_config();
+    c.command_watchdog_periods = 4;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    for _ in 0..20 {
+        h.cycle(Some([65.0; 3]));
+    }
+    let last_cmd = h.period * 19;
+    let mut seen = Vec::new();
+    for _ in 0..10 {
+        h.clock.set(h.now());
+        h.send(Message::Sync(can_driver::protocol::Sync { cycle: h.cycle }));
+        seen.extend(h.poll());
+        // Polled at t = cycle · 0.5 ms.
+        if h.cycle == 22 {
+            assert_eq!(h.node.state(), NodeState::Operational, "not before 11.5 ms");
+        }
+        if h.cycle == 23 {
+            assert_eq!(h.node.state(), NodeState::Fault, "axis 1 silent 2 ms");
+        }
+        h.command(0, 65.0);
+        h.command(2, 65.0);
+        seen.extend(h.poll());
+        h.cycle += 1;
+    }
+    let e = emergencies(&seen);
+    assert_eq!(e.len(), 1, "one EMCY, for the silent axis: {e:?}");
+    let (at, e) = e[0];
+    assert_eq!(e.code, FaultCode::COMMAND_WATCHDOG);
+    assert_eq!(e.axis.map(|a| a.get()), Some(1));
+    assert_eq!(at, last_cmd + Duration::from_millis(2));
+    assert_eq!(e.data, 2000, "silence in µs");
+    let r = readings(&seen);
+    let late: Vec<_> = r
+        .iter()
+        .filter(|r| r.status.contains(AxisStatus::SAFE_STOP))
+        .collect();
+    assert!(!late.is_empty());
+    for r in late {
+        assert_eq!(
+            r.status.contains(AxisStatus::WATCHDOG_EXPIRED),
+            r.axis.get() == 1,
+            "only the silent axis is marked expired: {r:?}"
+        );
+    }
+}
+
+#[test]
+fn fault_reset_returns_to_operational_with_axes_disabled() {
+    let mut c = quiet_config();
+    c.command_watchdog_periods = 2;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    h.cycle(Some([30.0; 3]));
+    for _ in 0..5 {
+        h.cycle(None);
+    }
+    assert_eq!(h.node.state(), NodeState::Fault);
+    h.send(Message::Control(Control {
+        node: h.node_id,
+        request: ControlRequest::Enable,
+        axes: AxisMask::new(0b111).expect("mask"),
+        token: 7,
+    }));
+    let e = emergencies(&h.poll());
+    assert_eq!(e.len(), 1);
+    assert_eq!(e[0].1.code, FaultCode::REQUEST_REFUSED);
+    assert_eq!(e[0].1.data, 1 | (7 << 8));
+    h.send(Message::Control(Control {
+        node: h.node_id,
+        request: ControlRequest::FaultReset,
+        axes: AxisMask::new(0b111).expect("mask"),
+        token: 8,
+    }));
+    let e = emergencies(&h.poll());
+    assert_eq!(e[0].1.code, FaultCode::NO_FAULT);
+    assert_eq!(h.node.state(), NodeState::Operational);
+    let r = readings(&h.cycle(None));
+    assert!(
+        r.iter()
+            .all(|r| !r.status.contains(AxisStatus::WATCHDOG_EXPIRED))
+    );
+    assert!(
+        r.iter()
+            .all(|r| !r.status.contains(AxisStatus::OUTPUT_ENABLED))
+    );
+}
+
+#[test]
+fn controller_heartbeat_timeout_faults_the_node() {
+    let mut c = quiet_config();
+    c.heartbeat_timeout_s = Some(0.005);
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    h.controller_heartbeat();
+    let mut seen = Vec::new();
+    for _ in 0..30 {
+        seen.extend(h.cycle(Some([V_REST; 3])));
+    }
+    let e = emergencies(&seen);
+    assert_eq!(e.len(), 1);
+    assert_eq!(e[0].1.code, FaultCode::HEARTBEAT_TIMEOUT);
+    assert_eq!(e[0].0, Duration::from_millis(5));
+    // CiA 301 error register: generic (bit 0) and communication (bit 4) error.
+    assert_eq!(e[0].1.error_register.bits(), 0x11);
+}
+
+#[test]
+fn drop_rate_drops_that_fraction_of_readings_and_leaves_sequence_gaps() {
+    let mut c = quiet_config();
+    c.faults.drop_rate = 0.25;
+    c.faults.drop_seed = 42;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    let cycles = 2000;
+    for _ in 0..cycles {
+        h.cycle(Some([V_REST; 3]));
+    }
+    let r = readings(&h.seen);
+    let s = h.node.stats();
+    assert_eq!(r.len() as u64 + s.readings_dropped, 3 * cycles as u64);
+    let frac = s.readings_dropped as f64 / (3.0 * cycles as f64);
+    // Binomial(6000, 0.25): σ = 0.0056; 4σ.
+    assert!((frac - 0.25).abs() < 0.023, "dropped fraction {frac}");
+    // The sequence numbers of the axis-0 stream show exactly the dropped ones as gaps (drops
+    // before the first and after the last reading received cannot show).
+    let seqs: Vec<u8> = r
+        .iter()
+        .filter(|r| r.axis.get() == 0)
+        .map(|r| r.seq)
+        .collect();
+    let mut tracker = can_driver::SequenceTracker::new();
+    for s in &seqs {
+        let _ = tracker.observe(*s);
+    }
+    let (first, last) = (seqs[0], seqs[seqs.len() - 1]);
+    let trailing = ((cycles - 1) as u8).wrapping_sub(last);
+    let dropped0 = cycles as u64 - seqs.len() as u64;
+    assert_eq!(
+        tracker.stats().missed,
+        dropped0 - u64::from(first) - u64::from(trailing)
+    );
+}
+
+#[test]
+fn reading_delay_holds_each_reading_back_by_that_time() {
+    let mut c = quiet_config();
+    c.faults.reading_delay_s = 200e-6;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    for _ in 0..10 {
+        // SYNC at k·T, then poll again at k·T + 200 µs.
+        let k = h.cycle;
+        let at_sync = readings(&h.cycle(Some([V_REST; 3])));
+        assert!(at_sync.is_empty(), "held back");
+        let t = h.period * k + Duration::from_micros(200);
+        h.clock.set(t);
+        h.node.poll(t).expect("poll");
+        let got = h.drain();
+        let r = readings(&got);
+        assert_eq!(r.len(), 3);
+        assert!(got.iter().all(|s| s.at == t));
+    }
+    assert_eq!(h.node.stats().readings_delayed, 30);
+}
+
+#[test]
+fn stuck_sensor_holds_its_value_after_the_cycle() {
+    let mut c = quiet_config();
+    c.faults.stuck_sensor = Some(StuckSensor {
+        axis: 1,
+        after_cycle: 5,
+    });
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    let mut by_cycle = Vec::new();
+    for k in 0..40 {
+        let v = 25.0 + 0.5 * f64::from(k);
+        by_cycle.push(readings(&h.cycle(Some([v; 3]))));
+    }
+    let held = by_cycle[5][1].position_m;
+    for r in &by_cycle[6..] {
+        assert_eq!(r[1].position_m, held, "axis 1 stuck");
+        assert!(r[1].status.contains(AxisStatus::SENSOR_VALID), "silently");
+    }
+    assert!(
+        by_cycle[39][0].position_m > by_cycle[6][0].position_m + 1e-6,
+        "axis 0 moves"
+    );
+    assert!(by_cycle[39][0].position_m > held + 1e-6);
+}
+
+#[test]
+fn silence_after_n_cycles_means_no_frame_at_all() {
+    let mut c = quiet_config();
+    c.faults.silent_after_cycles = Some(10);
+    c.heartbeat_period_s = 0.001;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    for k in 0..100 {
+        let out = h.cycle(Some([V_REST; 3]));
+        if k < 10 {
+            assert_eq!(readings(&out).len(), 3, "cycle {k}");
+        } else if k == 10 {
+            // A heartbeat due at the SYNC instant itself still precedes the silence.
+            assert!(readings(&out).is_empty(), "cycle {k}: {out:?}");
+        } else {
+            assert!(out.is_empty(), "cycle {k}: {out:?}");
+        }
+    }
+    assert!(h.node.stats().suppressed_frames >= 270);
+}
+
+fn arb_faults() -> impl Strategy<Value = NodeConfig> {
+    (
+        0.0..0.5f64,
+        prop_oneof![Just(0.0), 0.0..400e-6f64],
+        prop::option::of(0u64..50),
+        prop::option::of((0u8..3, 0u64..50)),
+        1u32..6,
+    )
+        .prop_map(|(drop, delay, silent, stuck, wd)| {
+            let mut c = quiet_config();
+            c.faults.drop_rate = drop;
+            c.faults.reading_delay_s = delay;
+            c.faults.silent_after_cycles = silent;
+            c.faults.stuck_sensor =
+                stuck.map(|(axis, after_cycle)| StuckSensor { axis, after_cycle });
+            c.command_watchdog_periods = wd;
+            c
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+    #[test]
+    fn output_voltage_never_leaves_the_amplifier_range(
+        config in arb_faults(),
+        commands in prop::collection::vec(
+            prop::option::of(prop::array::uniform3(-500.0..500.0f64)), 60..120),
+        control in prop::collection::vec((0usize..120, 1u8..5, 1u8..8), 0..4),
+    ) {
+        let mut h = Harness::uncoupled(config);
+        h.start_and_enable();
+        for (k, cmd) in commands.iter().enumerate() {
+            for (at, req, mask) in &control {
+                if *at == k {
+                    let request = match req {
+                        1 => ControlRequest::Enable,
+                        2 => ControlRequest::Disable,
+                        3 => ControlRequest::SafeStop,
+                        _ => ControlRequest::FaultReset,
+                    };
+                    h.send(Message::Control(Control {
+                        node: h.node_id,
+                        request,
+                        axes: AxisMask::new(*mask).expect("mask"),
+                        token: 0,
+                    }));
+                }
+            }
+            h.cycle(*cmd);
+            for v in h.node.output_voltages_v() {
+                prop_assert!((V_MIN..=V_MAX).contains(&v), "cycle {k}: {v} V");
+            }
+            prop_assert!(h.node.physics().position_m(0).is_finite());
+        }
+    }
+}
+
+/// A sensor that reads past what the wire carries (i32 of 1 pm: ±2.147483647 mm) on two axes.
+struct FarOut {
+    t: f64,
+}
+
+impl StagePhysics for FarOut {
+    fn axes(&self) -> usize {
+        3
+    }
+    fn advance(&mut self, _: &[f64], dt_s: f64) {
+        self.t += dt_s;
+    }
+    fn position_m(&self, axis: usize) -> f64 {
+        [3e-3, -3e-3, 1e-3][axis]
+    }
+    fn velocity_m_per_s(&self, _: usize) -> f64 {
+        0.0
+    }
+    fn hysteresis_v(&self, _: usize) -> f64 {
+        0.0
+    }
+    fn time_s(&self) -> f64 {
+        self.t
+    }
+    fn name(&self) -> &'static str {
+        "far out"
+    }
+}
+
+#[test]
+fn a_position_beyond_the_wire_range_is_sent_saturated_and_flagged_overrange() {
+    let mut h = Harness::with_physics(FarOut { t: 0.0 }, &drives(), quiet_config());
+    h.start_and_enable();
+    let r = readings(&h.cycle(Some([V_REST; 3])));
+    assert_eq!(r.len(), 3, "{r:?}");
+    // i32::MAX pm = 2.147483647 mm, by hand; the sign is kept.
+    let want = [2.147483647e-3, -2.147483647e-3, 1e-3];
+    for (r, want) in r.iter().zip(want) {
+        let i = usize::from(r.axis.get());
+        assert!((r.position_m - want).abs() < 1e-15, "axis {i}: {r:?}");
+        assert!(r.status.contains(AxisStatus::SENSOR_VALID), "{r:?}");
+        assert_eq!(
+            r.status.contains(AxisStatus::SENSOR_OVERRANGE),
+            i < 2,
+            "only the axes past the range are flagged: {r:?}"
+        );
+    }
+}
