@@ -83,9 +83,7 @@ COMMON_EXCLUDES=(
 # Modules, in priority order: name | crate | file | extra exclude-re ('' for none; ';'-separated)
 # | test selection ('' = all of the crate's targets). The selection is passed with --cargo-arg to
 # the build as well as to the test run, so a mutant rebuilds only the test binaries that cover
-# its file (manipulator has ~25; building them all costs ~30 s per mutant). A selection word
-# `+PKG` adds package PKG's tests (for a file whose integration tests live in another crate):
-# the mutated crate and PKG are then both tested, with the same selection.
+# its file (manipulator has ~25; building them all costs ~30 s per mutant).
 MODULES=(
     # axis-control: the law and its stability check. All its tests take ~1 s: run them all.
     "ac-sampled|axis-control|axis-control/src/sampled.rs||"
@@ -105,11 +103,10 @@ MODULES=(
     # manipulator: watchdog, limits and faults of the stage node; the controller's safety
     # checks; statistics; the planner's limit checks; kinematics; the output directory.
     "vs-stage-node|virtual-stage|virtual-stage/src/stage_node.rs||--lib --test=node_faults --test=node_protocol --test=node_coupled --test=node_physics"
-    # The output directory's integration tests drive the CLI and sit in the flexstage crate.
-    "mp-output-dir|manipulator|manipulator/src/output_dir.rs||+flexstage --lib --test=output_dir"
+    # flexstage: the output directory (all or nothing).
+    "fs-output-dir|flexstage|flexstage/src/output_dir.rs||--lib --test=output_dir"
     "mp-stats|manipulator|manipulator/src/runtime/stats.rs||--lib --test=runtime_record --test=runtime_loop"
-    # write_plots only scales the pictures' axes (m to µm and nm); plotting is not a check.
-    "mp-summary|manipulator|manipulator/src/runtime/summary.rs|Controller<T>::write_plots|--lib --test=runtime_record --test=runtime_loop"
+    "mp-summary|manipulator|manipulator/src/runtime/summary.rs||--lib --test=runtime_record --test=runtime_loop"
     "mp-plan-check|manipulator|manipulator/src/planner/check.rs||--lib --test=plan_limits --test=planner"
     "mp-plan-extrema|manipulator|manipulator/src/planner/extrema.rs||--lib --test=plan_limits --test=planner"
     "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics --test=kinematics_truth"
@@ -176,12 +173,7 @@ for entry in "${MODULES[@]}"; do
         dt=$(cat "$OUT/$name/seconds" 2>/dev/null || echo "?")
     else
         rm -rf "${OUT:?}/$name"
-        for w in $tests; do
-            case $w in
-            +*) args+=(--test-package "$crate" --test-package "${w#+}") ;;
-            *) args+=("--cargo-arg=$w") ;;
-            esac
-        done
+        for w in $tests; do args+=("--cargo-arg=$w"); done
         echo; echo "=== $name: cargo mutants ${args[*]} -o $OUT/$name"
         t0=$SECONDS
         rc=0

@@ -4,3 +4,6 @@
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod output_dir;
+pub mod plot;
+pub mod run_output;

@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use can_driver::{BusConfig, InProcessBus, ManualClock};
-use manipulator::output_dir::{MARKER, OutputDir};
+use flexstage::output_dir::{MARKER, OutputDir};
+use flexstage::run_output::RunOutput;
 use manipulator::planner::Plan;
 use manipulator::runtime::{Controller, RuntimeConfig, prepare};
 use manipulator::stage::{FLEXSTAGE_3PRR_URDF, PlanarStage};
@@ -439,8 +440,8 @@ fn every_command_with_out_has_force() {
 }
 
 /// A controller for the shipped 50 µm plan over an in-process bus (no node), recording into
-/// `out`.
-fn controller(out: &OutputDir) -> Controller<can_driver::BusEndpoint> {
+/// `out` (staged).
+fn controller(out: &OutputDir) -> (Controller<can_driver::BusEndpoint>, RunOutput) {
     let stage = PlanarStage::from_urdf_str(FLEXSTAGE_3PRR_URDF).expect("stage");
     let plan = Plan::from_file(&plan_file()).expect("plan");
     let config = RuntimeConfig {
@@ -449,7 +450,20 @@ fn controller(out: &OutputDir) -> Controller<can_driver::BusEndpoint> {
     };
     let prep = prepare(&plan, &stage, &config).expect("prepare");
     let bus = InProcessBus::new(BusConfig::default(), ManualClock::new()).expect("bus");
-    Controller::new(prep, bus.endpoint(), out).expect("controller")
+    let (output, streams) = RunOutput::open(out).expect("stage");
+    (
+        Controller::new(prep, bus.endpoint(), streams).expect("controller"),
+        output,
+    )
+}
+
+/// Ends the run and commits its output directory, as `flexstage run` does.
+fn finish(
+    (ctl, output): (Controller<can_driver::BusEndpoint>, RunOutput),
+) -> anyhow::Result<manipulator::runtime::RunSummary> {
+    let record = ctl.finish()?;
+    output.commit(&record)?;
+    Ok(record.summary)
 }
 
 /// The staging directories in `dir`.
@@ -466,10 +480,16 @@ fn the_runtime_replaces_its_output_and_removes_staging_on_every_error() {
     let path = root.join("run");
     // An earlier output of `run`.
     let out = OutputDir::check(&path, "run", false).expect("check");
-    let summary = controller(&out).finish().expect("finish");
+    let summary = finish(controller(&out)).expect("finish");
     assert!(!summary.completed);
     let earlier = snapshot(&path);
-    for f in ["summary.json", "trace.csv", "candump.log", "tool_path.png"] {
+    for f in [
+        "summary.json",
+        "trace.csv",
+        "candump.log",
+        "tool_path.png",
+        "axis_error.png",
+    ] {
         assert!(earlier.contains_key(Path::new(f)), "{f} missing");
     }
 
@@ -485,18 +505,18 @@ fn the_runtime_replaces_its_output_and_removes_staging_on_every_error() {
     let ctl = controller(&OutputDir::check(&path, "run", false).expect("check"));
     fs::remove_dir_all(&path).expect("rm");
     fs::write(&path, "now a file").expect("write");
-    let err = ctl.finish().expect_err("refused at finish");
-    assert!(err.to_string().contains("is a file"), "{err}");
+    let err = finish(ctl).expect_err("refused at finish");
+    assert!(format!("{err:#}").contains("is a file"), "{err:#}");
     assert_eq!(fs::read_to_string(&path).expect("read"), "now a file");
     assert_eq!(names(&root), ["run"]);
 
     // A finished run replaces an earlier output as a whole.
     fs::remove_file(&path).expect("rm");
     let out = OutputDir::check(&path, "run", false).expect("check");
-    controller(&out).finish().expect("first");
+    finish(controller(&out)).expect("first");
     fs::write(path.join("stale.txt"), "from before").expect("write");
     let out = OutputDir::check(&path, "run", true).expect("force");
-    controller(&out).finish().expect("second");
+    finish(controller(&out)).expect("second");
     assert!(!path.join("stale.txt").exists());
     assert!(path.join("summary.json").is_file());
     assert_eq!(names(&root), ["run"]);

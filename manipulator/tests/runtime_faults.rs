@@ -9,7 +9,7 @@ use std::sync::atomic::Ordering;
 use manipulator::runtime::{RunState, RuntimeConfig, StopReason};
 use manipulator::stage::PlanarStage;
 use proptest::prelude::*;
-use runtime_common::{Faults, SHORT_PLAN, classical_1khz, out_dir, rig};
+use runtime_common::{Faults, SHORT_PLAN, classical_1khz, finish_into, out_dir, rig};
 
 #[test]
 fn sensor_silence_stops_within_the_stated_cycles_and_keeps_the_record() {
@@ -30,7 +30,7 @@ fn sensor_silence_stops_within_the_stated_cycles_and_keeps_the_record() {
         other => panic!("expected sensor silence, got {other:?}"),
     }
     assert_eq!(r.ctl.counters().cycles, u64::from(silent_from + n));
-    let s = r.ctl.finish().unwrap();
+    let s = finish_into(r.ctl, &r.out).summary;
     assert!(
         s.stop_reason.contains("sensor silence"),
         "{}",
@@ -300,7 +300,7 @@ fn stop_flag_stops_safely() {
     });
     assert_eq!(r.ctl.state(), &RunState::Stopped(StopReason::Interrupted));
     assert_eq!(r.ctl.counters().cycles, 10);
-    let s = r.ctl.finish().unwrap();
+    let s = finish_into(r.ctl, &r.out).summary;
     assert!(s.stop_reason.starts_with("interrupted"));
     assert!(r.stage.safe_stop_received);
 }

@@ -7,9 +7,9 @@ use can_driver::{Clock, Frame, MessageKind};
 use manipulator::kinematics::PlanarKinematics;
 use manipulator::planner::{Plan, plan_motion};
 use manipulator::runtime::record::parse_candump_line;
-use manipulator::runtime::{BusLayout, RuntimeConfig};
+use manipulator::runtime::{BusLayout, PLOT_POINTS, RuntimeConfig};
 use manipulator::stage::PlanarStage;
-use runtime_common::{Faults, SHORT_PLAN, classical_1khz, out_dir, rig};
+use runtime_common::{Faults, SHORT_PLAN, classical_1khz, finish_into, out_dir, rig};
 
 /// Stated bounds for the short plan (5 µm in 20 ms) on the static test plant with the URDF's
 /// constants. At 1 kHz (classical CAN, jerk density 1): 200 nm moving (measured 138 nm).
@@ -123,17 +123,37 @@ fn fd_layout_runs_at_2khz() {
 }
 
 #[test]
-fn files_are_written_and_summary_has_the_keys() {
+fn streams_are_written_and_summary_has_the_keys() {
     let out = out_dir("files");
-    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out).run();
-    for f in [
-        "summary.json",
-        "trace.csv",
-        "candump.log",
-        "tool_path.png",
-        "axis_error.png",
-    ] {
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
+    r.startup().unwrap();
+    r.cycles(|_, _| {});
+    let record = finish_into(r.ctl, &r.out);
+    let s = record.summary;
+    for f in ["summary.json", "trace.csv", "candump.log"] {
         assert!(out.join(f).is_file(), "{f} missing");
+    }
+    // The series to plot: one per axis, named, decimated, and as long as the run allows.
+    let series = record.series;
+    assert_eq!(series.plan_name, s.plan);
+    let names: Vec<&str> = series
+        .axis_error_m
+        .iter()
+        .map(|(n, _)| n.as_str())
+        .collect();
+    assert_eq!(names, ["act_1", "act_2", "act_3"]);
+    let run_cycles = usize::try_from(s.counters.cycles).unwrap();
+    for pts in series
+        .axis_error_m
+        .iter()
+        .map(|(_, p)| p)
+        .chain([&series.tool_measured_m, &series.tool_planned_m])
+    {
+        assert!(
+            !pts.is_empty() && pts.len() <= PLOT_POINTS.min(run_cycles),
+            "{}",
+            pts.len()
+        );
     }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -400,7 +420,7 @@ fn finishing_a_run_that_is_still_moving_stops_it_as_interrupted() {
         r.stage.poll();
     }
     assert!(r.ctl.is_running());
-    let s = r.ctl.finish().unwrap();
+    let s = finish_into(r.ctl, &r.out).summary;
     assert!(!s.completed);
     assert_eq!(s.stop_reason, "interrupted (stop requested)");
     assert_eq!(s.counters.cycles, 5);

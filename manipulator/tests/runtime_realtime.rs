@@ -9,13 +9,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use can_driver::{BusConfig, InProcessBus, MonotonicClock};
-use manipulator::output_dir::OutputDir;
 use manipulator::planner::Plan;
 use manipulator::runtime::{
     Controller, RealtimeConfig, RunState, RuntimeConfig, StopReason, prepare, run_realtime,
 };
 use manipulator::stage::PlanarStage;
-use runtime_common::{Faults, SHORT_PLAN, TestStage, classical_1khz, out_dir};
+use runtime_common::{
+    Faults, SHORT_PLAN, TestStage, classical_1khz, file_streams, finish_into, out_dir,
+};
 
 #[test]
 fn the_realtime_loop_runs_the_plan_to_the_end() {
@@ -29,8 +30,7 @@ fn the_realtime_loop_runs_the_plan_to_the_end() {
     let prep = prepare(&plan, &stage_desc, &cfg).unwrap();
     let bus = InProcessBus::new(BusConfig::default(), Arc::new(MonotonicClock::new())).unwrap();
     let out = out_dir("realtime");
-    let target = OutputDir::check(&out, "run", false).unwrap();
-    let mut ctl = Controller::new(prep, bus.endpoint(), &target).unwrap();
+    let mut ctl = Controller::new(prep, bus.endpoint(), file_streams(&out)).unwrap();
     let mut stage = TestStage::new(bus.endpoint(), &stage_desc, Faults::default(), false);
     let stop = Arc::new(AtomicBool::new(false));
     let node_stop = Arc::clone(&stop);
@@ -57,7 +57,7 @@ fn the_realtime_loop_runs_the_plan_to_the_end() {
     report.unwrap();
     assert_eq!(ctl.state(), &RunState::Stopped(StopReason::Completed));
     assert_eq!(progress, ctl.total_cycles());
-    let s = ctl.finish().unwrap();
+    let s = finish_into(ctl, &out).summary;
     println!("{}", s.table());
     assert!(s.completed, "{}", s.stop_reason);
     assert!(stage.safe_stop_received);

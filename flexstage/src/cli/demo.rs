@@ -15,7 +15,8 @@ use axis_control::{Coefficient, Num, PlantEstimate, bound_violations};
 use can_driver::{BusConfig, InProcessBus, ManualClock};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use manipulator::output_dir::OutputDir;
+use crate::output_dir::OutputDir;
+use crate::run_output::RunOutput;
 use manipulator::planner::Plan;
 use manipulator::runtime::{BusLayout, Controller, RuntimeConfig, prepare};
 use manipulator::stage::{PlanarStage, actuator_attribute_pos};
@@ -188,7 +189,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     }
     let mut node = StageNode::for_stage(bus.endpoint(), &sim_stage, node_cfg)
         .context("building the virtual stage")?;
-    let mut ctl = Controller::new(prep, bus.endpoint(), &out)?;
+    let (output, streams) = RunOutput::open(&out)?;
+    let mut ctl = Controller::new(prep, bus.endpoint(), streams)?;
     let period = Duration::from_secs_f64(1.0 / args.rate);
     let started = Instant::now();
 
@@ -225,7 +227,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
     let simulated_s = (t0 + period * k).as_secs_f64();
-    let summary = ctl.finish()?;
+    let record = ctl.finish()?;
+    output.commit(&record)?;
+    let summary = record.summary;
     print!("{}", summary.table());
     println!(
         "simulated {simulated_s:.3} s in {wall_s:.3} s of wall time: {:.2}x real time ({} physics)",

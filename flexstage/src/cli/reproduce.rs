@@ -10,7 +10,7 @@ use models::scenario::{
 };
 
 use super::reproduce_output as output;
-use manipulator::output_dir::OutputDir;
+use crate::output_dir::OutputDir;
 use models::reproduce::{LawKind, RunSettings, Summary, run, sweep};
 
 /// `--law`: which realization of the law to run ([`LawKind`]).

@@ -1,7 +1,7 @@
 //! Files of a reproduce run: `summary.json`, `trace.csv` and the four figures of the paper
 //! (and `sweep.json` for a sweep).
 //!
-//! [`write`] goes through [`manipulator::output_dir`], so an interrupted run never leaves half a
+//! [`write`] goes through [`crate::output_dir`], so an interrupted run never leaves half a
 //! result; `flexstage reproduce` calls [`write_into`] and [`write_json`] on the staging
 //! directory itself, so the sweep lands in the same all-or-nothing output.
 
@@ -10,8 +10,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use manipulator::output_dir::OutputDir;
-use manipulator::plot::{Panel, write_png};
+use crate::output_dir::OutputDir;
+use crate::plot::{Panel, write_png};
 
 use models::reproduce::{Outcome, Row};
 
@@ -24,7 +24,7 @@ pub const FIGURES: [&str; 4] = [
 ];
 
 /// Writes the run's files into `out`, replacing an earlier `reproduce` output there (see
-/// [`manipulator::output_dir`] for what is refused).
+/// [`crate::output_dir`] for what is refused).
 pub fn write(outcome: &Outcome, out: &Path) -> Result<()> {
     OutputDir::check(out, "reproduce", false)?.write(|dir| write_into(outcome, dir))
 }

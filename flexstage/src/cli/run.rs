@@ -7,7 +7,7 @@
 //! Outputs in `--out DIR`: `summary.json`, `trace.csv`, `candump.log` (replay with
 //! `canplayer -I candump.log`), `tool_path.png`, `axis_error.png`. They are written also when
 //! the run stops early; the command then exits with an error naming the reason. `--out` is
-//! checked before anything else ([`manipulator::output_dir`]) and replaced as a whole at the end.
+//! checked before anything else ([`crate::output_dir`]) and replaced as a whole at the end.
 
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -16,7 +16,8 @@ use anyhow::{Context, Result, bail};
 use can_driver::{NodeId, SocketCanTransport, Transport};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use manipulator::output_dir::OutputDir;
+use crate::output_dir::OutputDir;
+use crate::run_output::RunOutput;
 use manipulator::planner::Plan;
 use manipulator::runtime::{
     BusLayout, Controller, RealtimeConfig, RunState, RuntimeConfig, StopReason, prepare,
@@ -120,7 +121,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
             can_driver::errors::fd_hint(&args.iface)
         );
     }
-    let mut ctl = Controller::new(prep, transport, &out)?;
+    let (output, streams) = RunOutput::open(&out)?;
+    let mut ctl = Controller::new(prep, transport, streams)?;
     let flag = ctl.stop_handle();
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("installing the Ctrl-C handler")?;
@@ -137,7 +139,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     let state = ctl.state().clone();
-    let summary = ctl.finish().context("writing the record")?;
+    let record = ctl.finish().context("writing the record")?;
+    output.commit(&record).context("writing the record")?;
+    let summary = record.summary;
     print!("{}", summary.table());
     println!("results in {}", args.out.display());
     let report = result?;

@@ -57,7 +57,6 @@ use can_driver::{
 };
 
 use crate::kinematics::{AxisVector, ToolVector};
-use crate::output_dir::{OutputDir, OutputDirError, OutputFile, Staging};
 
 use super::approach::Approach;
 use super::config::BusLayout;
@@ -222,12 +221,6 @@ pub enum RuntimeError {
     /// The call does not fit the controller's state.
     #[error("controller is {0}")]
     WrongState(&'static str),
-    /// Plots or the final directory could not be written.
-    #[error("writing the results: {0}")]
-    Output(String),
-    /// The output directory was refused, or could not be created or put in place.
-    #[error(transparent)]
-    OutputDir(#[from] OutputDirError),
 }
 
 /// Counters of a run.
@@ -355,11 +348,8 @@ pub struct Controller<T: Transport> {
     consecutive_missed: [u32; 3],
     pub(crate) counters: Counters,
     pub(crate) stats: RunStats,
-    trace: TraceWriter<OutputFile>,
-    candump: CandumpLog<OutputFile>,
-    /// Where the record is written until [`Controller::finish`] moves it into the output
-    /// directory.
-    pub(crate) staging: Staging,
+    trace: TraceWriter<Stream>,
+    candump: CandumpLog<Stream>,
     stop: Arc<AtomicBool>,
     axes_mask: AxisMask,
     pending_stop: Option<StopReason>,
@@ -415,11 +405,40 @@ fn accepted(r: Result<can_driver::SeqStatus, can_driver::Error>) -> bool {
     }
 }
 
+/// A stream the run writes as it goes (each is buffered by the controller).
+pub type Stream = Box<dyn std::io::Write + Send>;
+
+/// Where a run streams its record: one row per cycle ([`super::record::TraceWriter`], the
+/// columns of `trace.csv`) and every frame sent and received ([`super::record::CandumpLog`],
+/// `candump -L` lines). The caller owns where they go (files of an output directory, memory);
+/// the controller only writes and flushes them.
+pub struct RunStreams {
+    /// The per-cycle trace (CSV).
+    pub trace: Stream,
+    /// The frame log (`candump -L` format).
+    pub candump: Stream,
+}
+
+impl std::fmt::Debug for RunStreams {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunStreams").finish_non_exhaustive()
+    }
+}
+
+impl RunStreams {
+    /// Streams that keep nothing (a run whose record is not wanted).
+    pub fn discard() -> Self {
+        Self {
+            trace: Box::new(std::io::sink()),
+            candump: Box::new(std::io::sink()),
+        }
+    }
+}
+
 impl<T: Transport> Controller<T> {
-    /// A controller for a checked run over `transport`, recording into `out` (written in a
-    /// staging directory beside it, which [`Controller::finish`] puts in its place and which
-    /// is removed if the controller is dropped unfinished).
-    pub fn new(prep: Prepared, transport: T, out: &OutputDir) -> Result<Self, RuntimeError> {
+    /// A controller for a checked run over `transport`, streaming its record into `streams`.
+    /// [`Controller::finish`] flushes them and returns the summary and the plot series.
+    pub fn new(prep: Prepared, transport: T, streams: RunStreams) -> Result<Self, RuntimeError> {
         let sampled = prep.config.sampled_config();
         let mk = |i: usize| {
             SampledLaw::new(prep.laws[i], sampled).map_err(|source| RuntimeError::Law {
@@ -429,9 +448,8 @@ impl<T: Transport> Controller<T> {
         };
         let laws = [mk(0)?, mk(1)?, mk(2)?];
         let lead = laws[0].reference_lead_samples() as u64;
-        let staging = out.stage()?;
-        let trace = TraceWriter::new(staging.create_file("trace.csv")?, &prep.axis_names)?;
-        let candump = CandumpLog::new(staging.create_file("candump.log")?, &prep.config.log_iface);
+        let trace = TraceWriter::new(streams.trace, &prep.axis_names)?;
+        let candump = CandumpLog::new(streams.candump, &prep.config.log_iface);
         let now = transport.now();
         let last_command_v = [
             prep.laws[0].bias_v,
@@ -468,7 +486,6 @@ impl<T: Transport> Controller<T> {
             stats: RunStats::new(),
             trace,
             candump,
-            staging,
             stop: Arc::new(AtomicBool::new(false)),
             axes_mask: mask,
             pending_stop: None,

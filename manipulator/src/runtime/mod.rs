@@ -35,8 +35,10 @@ mod summary;
 
 pub use approach::Approach;
 pub use config::{BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig};
-pub use controller::{Controller, Counters, PLOT_POINTS, RunState, RuntimeError, StopReason};
+pub use controller::{
+    Controller, Counters, PLOT_POINTS, RunState, RunStreams, RuntimeError, StopReason, Stream,
+};
 pub use phases::Phase;
 pub use preflight::{MAX_CONSECUTIVE_MISSED, PreflightError, Prepared, prepare};
 pub use realtime::{PacingReport, RealtimeConfig, run_realtime};
-pub use summary::RunSummary;
+pub use summary::{RunRecord, RunSeries, RunSummary};

@@ -1,17 +1,37 @@
-//! The end of a run: `summary.json`, the summary table and the plots.
+//! The end of a run: the summary (`summary.json`), its table, and the series to plot.
 //!
-//! Plots are drawn from decimated series ([`super::stats::Decimator`], at most
-//! [`super::controller::PLOT_POINTS`] points each), so they are written for runs of any length.
+//! The series are decimated ([`super::stats::Decimator`], at most
+//! [`super::controller::PLOT_POINTS`] points each), so they stay small for runs of any length.
 
 use std::fmt::Write as _;
 
 use can_driver::Transport;
 use serde::Serialize;
 
-use crate::plot::{Panel, si_text, write_png};
-
 use super::controller::{Controller, Counters, RunState, RuntimeError, StopReason};
 use super::stats::PhaseErrors;
+
+/// A finished run: its summary and the series to plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRecord {
+    /// What the run achieved.
+    pub summary: RunSummary,
+    /// The decimated series.
+    pub series: RunSeries,
+}
+
+/// The decimated series of a run (at most [`super::controller::PLOT_POINTS`] points each).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSeries {
+    /// The plan's name.
+    pub plan_name: String,
+    /// Measured tool path (forward kinematics of the readings), (x m, y m).
+    pub tool_measured_m: Vec<(f64, f64)>,
+    /// Planned tool path, (x m, y m).
+    pub tool_planned_m: Vec<(f64, f64)>,
+    /// Per axis, its name and the tracking error x − x_d over time, (t s, e m).
+    pub axis_error_m: Vec<(String, Vec<(f64, f64)>)>,
+}
 
 /// What a run achieved; written as `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -258,65 +278,30 @@ impl<T: Transport> Controller<T> {
         }
     }
 
-    /// Ends the run: stops safely if still running (reason: interrupted), flushes
-    /// `trace.csv` and `candump.log`, writes `summary.json`, `tool_path.png` and
-    /// `axis_error.png`, and puts the staging directory in place of the output directory
-    /// (see [`crate::output_dir`]). On error the staging directory is removed and the output
-    /// directory is left as it was.
-    pub fn finish(mut self) -> Result<RunSummary, RuntimeError> {
+    /// Ends the run: stops safely if still running (reason: interrupted), flushes the
+    /// streams and returns what the run achieved with the series to plot. Nothing is drawn
+    /// or written here beyond the streams.
+    pub fn finish(mut self) -> Result<RunRecord, RuntimeError> {
         if !matches!(self.state, RunState::Stopped(_)) {
             self.safe_stop(StopReason::Interrupted);
         }
         self.close_streams()?;
-        let summary = self.summary();
-        let dir = self.staging.path().to_path_buf();
-        let json = serde_json::to_string_pretty(&summary)
-            .map_err(|e| RuntimeError::Output(e.to_string()))?;
-        let path = dir.join("summary.json");
-        std::fs::write(&path, json + "\n")
-            .map_err(|e| RuntimeError::Output(format!("writing {}: {e}", path.display())))?;
-        self.write_plots(&dir)?;
-        self.staging.commit()?;
-        Ok(summary)
-    }
-
-    fn write_plots(&self, dir: &std::path::Path) -> Result<(), RuntimeError> {
-        let um = |pts: &[(f64, f64)]| -> Vec<(f64, f64)> {
-            pts.iter().map(|&(x, y)| (x * 1e6, y * 1e6)).collect()
-        };
         let st = &self.stats;
-        let path = Panel::new(
-            format!("tool path: {}", si_text(&self.prep.plan_name)),
-            ("x", "µm"),
-            ("y", "µm"),
-        )
-        .with(
-            "measured (forward kinematics)",
-            um(st.plot_tool_meas.points()),
-        )
-        .with_dashed("planned", um(st.plot_tool_ref.points()))
-        .equal_aspect();
-        write_png(&dir.join("tool_path.png"), 800, 840, &[path])
-            .map_err(|e| RuntimeError::Output(e.to_string()))?;
-        let panels: Vec<Panel> = self
-            .prep
-            .axis_names
-            .iter()
-            .zip(&st.plot_axis_err)
-            .map(|(name, d)| {
-                Panel::new(
-                    format!("axis {name}: tracking error"),
-                    ("t", "s"),
-                    ("e", "nm"),
-                )
-                .with(
-                    "x − x_d",
-                    d.points().iter().map(|&(t, e)| (t, e * 1e9)).collect(),
-                )
-            })
-            .collect();
-        write_png(&dir.join("axis_error.png"), 1000, 320, &panels)
-            .map_err(|e| RuntimeError::Output(e.to_string()))?;
-        Ok(())
+        let series = RunSeries {
+            plan_name: self.prep.plan_name.clone(),
+            tool_measured_m: st.plot_tool_meas.points().to_vec(),
+            tool_planned_m: st.plot_tool_ref.points().to_vec(),
+            axis_error_m: self
+                .prep
+                .axis_names
+                .iter()
+                .zip(&st.plot_axis_err)
+                .map(|(name, d)| (name.clone(), d.points().to_vec()))
+                .collect(),
+        };
+        Ok(RunRecord {
+            summary: self.summary(),
+            series,
+        })
     }
 }

@@ -23,10 +23,9 @@ use can_driver::{
     AxisIndex, AxisMask, BusConfig, BusEndpoint, CanId, Clock, Frame, InProcessBus, MAX_AXES,
     ManualClock, Message, NodeId, Transport,
 };
-use manipulator::output_dir::OutputDir;
 use manipulator::planner::Plan;
 use manipulator::runtime::{
-    BusLayout, Controller, RunSummary, RuntimeConfig, RuntimeError, prepare,
+    BusLayout, Controller, RunRecord, RunStreams, RunSummary, RuntimeConfig, RuntimeError, prepare,
 };
 use manipulator::stage::PlanarStage;
 
@@ -343,6 +342,8 @@ duration_s = 0.02
 
 pub struct Rig {
     pub ctl: Controller<BusEndpoint>,
+    /// Where the run's files go.
+    pub out: std::path::PathBuf,
     pub stage: TestStage,
     pub clock: Arc<ManualClock>,
     pub bus: InProcessBus,
@@ -362,11 +363,11 @@ pub fn rig(plan: &str, cfg: &RuntimeConfig, faults: Faults, out: &Path) -> Rig {
         clock.clone(),
     )
     .unwrap();
-    let out = OutputDir::check(out, "run", false).unwrap();
-    let ctl = Controller::new(prep, bus.endpoint(), &out).unwrap();
+    let ctl = Controller::new(prep, bus.endpoint(), file_streams(out)).unwrap();
     let stage = TestStage::new(bus.endpoint(), &stage_desc, faults, fd);
     Rig {
         ctl,
+        out: out.to_path_buf(),
         stage,
         clock,
         bus,
@@ -407,9 +408,27 @@ impl Rig {
     pub fn run(mut self) -> (RunSummary, TestStage) {
         self.startup().unwrap();
         self.cycles(|_, _| {});
-        let summary = self.ctl.finish().unwrap();
+        let summary = finish_into(self.ctl, &self.out).summary;
         (summary, self.stage)
     }
+}
+
+/// The run's streams as files in `out` (created): `trace.csv` and `candump.log`.
+pub fn file_streams(out: &Path) -> RunStreams {
+    std::fs::create_dir_all(out).unwrap();
+    let file = |name: &str| Box::new(std::fs::File::create(out.join(name)).unwrap());
+    RunStreams {
+        trace: file("trace.csv"),
+        candump: file("candump.log"),
+    }
+}
+
+/// Ends the run and writes its `summary.json` beside the streams in `out`.
+pub fn finish_into<T: Transport>(ctl: Controller<T>, out: &Path) -> RunRecord {
+    let record = ctl.finish().unwrap();
+    let json = serde_json::to_string_pretty(&record.summary).unwrap();
+    std::fs::write(out.join("summary.json"), json).unwrap();
+    record
 }
 
 pub fn out_dir(name: &str) -> std::path::PathBuf {

@@ -12,7 +12,7 @@
 //! | `axes.png` | each axis's x_d against time (µm), and ẋ_d (mm/s) |
 //!
 //! An infeasible plan is refused before anything is written. `--out` follows the rules of
-//! [`manipulator::output_dir`]: checked before planning, replaced as a whole when all files are
+//! [`crate::output_dir`]: checked before planning, replaced as a whole when all files are
 //! complete, `--force` to replace a directory flexstage did not write.
 //!
 //! Memory does not grow with the plan: the samples are checked, written and plotted as they
@@ -31,13 +31,13 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
+use crate::output_dir::OutputDir;
+use crate::plot::{Panel, si_text, write_png};
 use manipulator::kinematics::{AxisState, AxisVector, PlanarKinematics};
 use manipulator::mechanism::SolverConfig;
-use manipulator::output_dir::OutputDir;
 use manipulator::planner::{
     Plan, PlanSampler, PlanStats, ToolSample, check_each_sample, check_plan,
 };
-use manipulator::plot::{Panel, si_text, write_png};
 
 /// Which mapping produces the written axis references.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
