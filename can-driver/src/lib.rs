@@ -17,6 +17,7 @@ pub use ids::{AxisIndex, AxisMask, CanId, MAX_AXES, MessageKind, NodeId};
 pub use monitor::{MonitorOptions, MonitorSummary, monitor_iface};
 pub use protocol::Message;
 pub use sequence::{SeqStats, SeqStatus, SequenceTracker};
+#[cfg(feature = "tokio")]
 pub use transport::async_socket::AsyncSocketCanTransport;
 pub use transport::inproc::{BusConfig, BusEndpoint, BusStats, InProcessBus};
 pub use transport::socket::{FdMode, SocketCanConfig, SocketCanTransport};

@@ -627,6 +627,7 @@ fn recv_timeout_waits_its_timeout_and_no_longer() {
     assert!(t0.elapsed() < Duration::from_millis(100));
 }
 
+#[cfg(feature = "tokio")]
 #[test]
 fn blocking_calls_inside_an_async_runtime() {
     let _g = lock();
@@ -649,6 +650,7 @@ fn blocking_calls_inside_an_async_runtime() {
     assert_eq!(f, m.encode().unwrap());
 }
 
+#[cfg(feature = "tokio")]
 #[test]
 fn async_transport_crosses_with_the_blocking_one() {
     let _g = lock();
@@ -660,6 +662,7 @@ fn async_transport_crosses_with_the_blocking_one() {
     rt.block_on(async_crossing());
 }
 
+#[cfg(feature = "tokio")]
 async fn async_crossing() {
     use can_driver::AsyncSocketCanTransport;
     let mut cfg = SocketCanConfig::new(IFACE);

@@ -1,11 +1,10 @@
 //! The checks before motion refuse with the limit, the value and the axis.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use axis_control::SampledConfig;
 use manipulator::kinematics::PlanarKinematics;
 use manipulator::planner::{Plan, PlanError, plan_motion};
 use manipulator::runtime::{
-    BusLayout, DEFAULT_JERK_PSD, LawDefaults, PreflightError, RuntimeConfig, prepare,
+    BusLayout, DEFAULT_JERK_PSD, LawDefaults, PreflightError, RuntimeConfig, Sampling, prepare,
 };
 use manipulator::stage::PlanarStage;
 
@@ -124,7 +123,7 @@ fn an_unstable_rate_is_refused_naming_the_condition_and_the_axis() {
         layout: BusLayout::Classical,
         ..RuntimeConfig::default()
     };
-    assert_eq!(cfg.sampled.disturbance_jerk_psd, DEFAULT_JERK_PSD);
+    assert_eq!(cfg.sampling.disturbance_jerk_psd, DEFAULT_JERK_PSD);
     let err = prepare(&plan, &stage, &cfg).unwrap_err();
     let msg = err.to_string();
     assert!(matches!(err, PreflightError::Unstable { .. }), "{msg}");
@@ -215,9 +214,9 @@ fn moving_and_rest_follow_the_reference() {
     let mut cfg = RuntimeConfig {
         rate_hz: 1000.0,
         layout: BusLayout::Classical,
-        sampled: SampledConfig {
+        sampling: Sampling {
             disturbance_jerk_psd: 1.0,
-            ..SampledConfig::default()
+            ..Sampling::default()
         },
         ..RuntimeConfig::default()
     };

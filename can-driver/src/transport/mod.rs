@@ -15,6 +15,7 @@
 //! [`Error::InsideAsyncRuntime`] (tokio cannot tell them apart), while the in-process
 //! bus also works from `tokio::task::spawn_blocking`.
 
+#[cfg(feature = "tokio")]
 pub mod async_socket;
 pub mod bus_error;
 pub mod clock;

@@ -420,8 +420,17 @@ pub(super) fn from_any(f: CanAnyFrame) -> Result<RxEvent, Error> {
     }
 }
 
+/// Whether the caller runs on a tokio runtime's thread (only with the `tokio` feature: without
+/// it there is no runtime to ask).
 fn inside_async_runtime() -> bool {
-    tokio::runtime::Handle::try_current().is_ok()
+    #[cfg(feature = "tokio")]
+    {
+        tokio::runtime::Handle::try_current().is_ok()
+    }
+    #[cfg(not(feature = "tokio"))]
+    {
+        false
+    }
 }
 
 fn is_timeout(e: &io::Error) -> bool {

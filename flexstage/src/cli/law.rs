@@ -30,7 +30,7 @@ pub struct LawArgs {
 impl LawArgs {
     /// Writes the options into `config`; options not given keep the config's values.
     pub fn apply(&self, config: &mut RuntimeConfig) {
-        config.sampled.disturbance_jerk_psd = self.jerk_psd;
+        config.sampling.disturbance_jerk_psd = self.jerk_psd;
         config.law.target.omega_n_rad_s = 2.0 * std::f64::consts::PI * self.target_hz;
         if let Some(f) = self.uncertainty {
             config.law.dm_fraction = f;

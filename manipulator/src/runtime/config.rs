@@ -117,6 +117,33 @@ impl LawDefaults {
     }
 }
 
+/// The sampling part of each axis's law ([`SampledConfig`] without its rate, which is
+/// [`RuntimeConfig::rate_hz`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sampling {
+    /// Transport delay D, samples: the command computed at sample n acts from n + D. Default 1.
+    pub transport_delay_samples: usize,
+    /// Sensor delay S, samples: the reading arriving at n was taken at n − S. Default 0.
+    pub sensor_delay_samples: usize,
+    /// RMS sensor noise the law's filter assumes, m. Default 5e-11 (0.05 nm).
+    pub sensor_noise_m: f64,
+    /// Spectral density of the lumped disturbance's jerk, V²/s³ (the filter's tuning knob).
+    /// Default [`DEFAULT_JERK_PSD`].
+    pub disturbance_jerk_psd: f64,
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        let d = SampledConfig::default();
+        Self {
+            transport_delay_samples: d.transport_delay_samples,
+            sensor_delay_samples: d.sensor_delay_samples,
+            sensor_noise_m: d.sensor_noise_m,
+            disturbance_jerk_psd: DEFAULT_JERK_PSD,
+        }
+    }
+}
+
 /// Everything the runtime needs besides the plan and the stage.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RuntimeConfig {
@@ -131,11 +158,11 @@ pub struct RuntimeConfig {
     pub node: NodeId,
     /// Per-axis law derivation.
     pub law: LawDefaults,
-    /// The sampling part of the law; `rate_hz` is overwritten with [`RuntimeConfig::rate_hz`].
-    /// Default: transport delay 1 sample, sensor delay 0, 0.05 nm noise and a disturbance jerk
-    /// density of [`DEFAULT_JERK_PSD`] (the check accepts it with the default law from 2 to
-    /// 3 kHz; at 1 kHz use 1 with a 250 Hz target).
-    pub sampled: SampledConfig,
+    /// The sampling part of the law, at [`RuntimeConfig::rate_hz`] (the one source of the
+    /// loop rate). Default: transport delay 1 sample, sensor delay 0, 0.05 nm noise and a
+    /// disturbance jerk density of [`DEFAULT_JERK_PSD`] (the check accepts it with the default
+    /// law from 2 to 3 kHz; at 1 kHz use 1 with a 250 Hz target).
+    pub sampling: Sampling,
     /// Consecutive missed readings of an axis that are ridden through (the last command is
     /// held). One more is sensor silence and stops the run safely. Default 5.
     pub max_consecutive_missed: u32,
@@ -180,10 +207,7 @@ impl Default for RuntimeConfig {
             },
             node: NodeId::DEFAULT,
             law: LawDefaults::default(),
-            sampled: SampledConfig {
-                disturbance_jerk_psd: DEFAULT_JERK_PSD,
-                ..SampledConfig::default()
-            },
+            sampling: Sampling::default(),
             max_consecutive_missed: 5,
             max_tracking_error_m: 5e-6,
             hold_after_s: 0.1,
@@ -209,9 +233,13 @@ impl RuntimeConfig {
 
     /// The sampled-law configuration at this rate.
     pub fn sampled_config(&self) -> SampledConfig {
+        let s = self.sampling;
         SampledConfig {
             rate_hz: self.rate_hz,
-            ..self.sampled
+            transport_delay_samples: s.transport_delay_samples,
+            sensor_delay_samples: s.sensor_delay_samples,
+            sensor_noise_m: s.sensor_noise_m,
+            disturbance_jerk_psd: s.disturbance_jerk_psd,
         }
     }
 }

@@ -34,7 +34,9 @@ pub mod stats;
 mod summary;
 
 pub use approach::Approach;
-pub use config::{BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig};
+pub use config::{
+    BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig, Sampling,
+};
 pub use controller::{
     Controller, Counters, PLOT_POINTS, RunState, RunStreams, RuntimeError, StopReason, Stream,
 };

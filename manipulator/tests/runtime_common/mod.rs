@@ -315,9 +315,9 @@ pub fn classical_1khz() -> RuntimeConfig {
     let mut cfg = RuntimeConfig {
         rate_hz: 1000.0,
         layout: BusLayout::Classical,
-        sampled: axis_control::SampledConfig {
+        sampling: manipulator::runtime::Sampling {
             disturbance_jerk_psd: 1.0,
-            ..axis_control::SampledConfig::default()
+            ..manipulator::runtime::Sampling::default()
         },
         ..RuntimeConfig::default()
     };
