@@ -111,6 +111,7 @@ MODULES=(
     "mp-plan-extrema|manipulator|manipulator/src/planner/extrema.rs||--lib --test=plan_limits --test=planner"
     "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics --test=kinematics_truth"
     "mp-controller|manipulator|manipulator/src/runtime/controller.rs||--lib --test=runtime_faults --test=runtime_loop --test=runtime_startup --test=runtime_preflight"
+    "mp-startup|manipulator|manipulator/src/runtime/startup.rs||--lib --test=runtime_startup"
 )
 
 if [ "$MODE" = changed ]; then

@@ -48,8 +48,8 @@ use std::time::Duration;
 
 use axis_control::{Reference, SampledController, SampledLaw};
 use can_driver::protocol::{
-    AckStatus, AxisCommand, AxisStatus, Control, ControlRequest, ErrorRegister, FaultCode,
-    Heartbeat, Nmt, NmtCommand, NodeState, PackedCommands, Parameter, Sync,
+    AxisCommand, AxisStatus, Control, ControlRequest, ErrorRegister, FaultCode, Heartbeat,
+    NodeState, PackedCommands, Sync,
 };
 use can_driver::{
     AxisIndex, AxisMask, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, SequenceTracker,
@@ -63,6 +63,7 @@ use super::config::BusLayout;
 use super::phases::Phase;
 use super::preflight::Prepared;
 use super::record::{AxisRecord, CandumpLog, CycleRecord, TraceWriter};
+use super::startup::{Startup, Tokens};
 use super::stats::{Decimator, LatencyHistogram, PhaseErrors};
 
 /// Why a run stopped.
@@ -264,27 +265,6 @@ pub enum RunState {
     Stopped(StopReason),
 }
 
-#[derive(Debug, Clone)]
-enum Startup {
-    Discover {
-        since: Duration,
-    },
-    Configure {
-        since: Duration,
-        pending: Vec<(u8, Parameter)>,
-    },
-    Settle {
-        until: Duration,
-    },
-    Start {
-        since: Duration,
-    },
-    Enable {
-        since: Duration,
-    },
-    Done,
-}
-
 /// Statistics kept over the run (O(1) memory).
 #[derive(Debug, Clone)]
 pub(crate) struct RunStats {
@@ -333,10 +313,9 @@ pub struct Controller<T: Transport> {
     trackers: [SequenceTracker; 3],
     packed_tracker: SequenceTracker,
     pub(crate) state: RunState,
+    /// The bring-up handshake (until [`RunState::Running`]).
     startup: Startup,
-    last_heartbeat: Option<Heartbeat>,
-    startup_error: Option<RuntimeError>,
-    next_token: u8,
+    tokens: Tokens,
     heartbeat_counter: u8,
     next_heartbeat_at: Duration,
     cycle: u64,
@@ -461,6 +440,7 @@ impl<T: Transport> Controller<T> {
         for i in 0..3 {
             mask = mask.with(axis(i));
         }
+        let startup = Startup::new(&prep, mask, now);
         Ok(Self {
             node: prep.config.node,
             prep,
@@ -470,10 +450,8 @@ impl<T: Transport> Controller<T> {
             trackers: Default::default(),
             packed_tracker: SequenceTracker::new(),
             state: RunState::Starting,
-            startup: Startup::Discover { since: now },
-            last_heartbeat: None,
-            startup_error: None,
-            next_token: 1,
+            startup,
+            tokens: Tokens::new(),
             heartbeat_counter: 0,
             next_heartbeat_at: now,
             cycle: 0,
@@ -607,7 +585,7 @@ impl<T: Transport> Controller<T> {
             node: self.node,
             request: ControlRequest::SafeStop,
             axes: self.axes_mask,
-            token: self.token(),
+            token: self.tokens.take(),
         });
         let reason = match self.send(&req) {
             Ok(()) => reason,
@@ -624,12 +602,6 @@ impl<T: Transport> Controller<T> {
         self.state = RunState::Stopped(reason);
         let _ = self.trace.flush();
         let _ = self.candump.flush();
-    }
-
-    fn token(&mut self) -> u8 {
-        let t = self.next_token;
-        self.next_token = self.next_token.wrapping_add(1).max(1);
-        t
     }
 
     fn send(&mut self, msg: &Message) -> Result<(), can_driver::Error> {
@@ -756,7 +728,7 @@ impl<T: Transport> Controller<T> {
                 }
             }
             Message::Heartbeat(h) => {
-                self.last_heartbeat = Some(h);
+                self.startup.heartbeat(h);
                 if self.state == RunState::Running {
                     if h.state == NodeState::Fault {
                         self.fault(format!(
@@ -769,19 +741,7 @@ impl<T: Transport> Controller<T> {
                 }
             }
             Message::ConfigAck(a) => {
-                if let Startup::Configure { pending, .. } = &mut self.startup {
-                    if let Some(pos) = pending.iter().position(|(t, _)| *t == a.token) {
-                        let (_, p) = pending.remove(pos);
-                        if a.status != AckStatus::Accepted && self.startup_error.is_none() {
-                            self.startup_error = Some(RuntimeError::ConfigRefused {
-                                parameter: p.name(),
-                                value: p.value(),
-                                unit: p.unit(),
-                                status: a.status.name(),
-                            });
-                        }
-                    }
-                } else {
+                if !self.startup.config_ack(&a) {
                     self.counters.ignored_frames += 1;
                 }
             }
@@ -797,11 +757,7 @@ impl<T: Transport> Controller<T> {
     fn fault(&mut self, detail: String) {
         match self.state {
             RunState::Running => self.pending_stop = Some(StopReason::StageFault { detail }),
-            RunState::Starting => {
-                if self.startup_error.is_none() {
-                    self.startup_error = Some(RuntimeError::NodeFault(detail));
-                }
-            }
+            RunState::Starting => self.startup.fault(RuntimeError::NodeFault(detail)),
             RunState::Stopped(_) => {}
         }
     }
@@ -867,16 +823,9 @@ impl<T: Transport> Controller<T> {
         self.readings[i] = Some((position_m, at));
     }
 
-    /// One step of the startup handshake: handles what was received and sends what is due.
-    /// Returns `Ok(true)` once the stage is operational with all axes enabled (the state is
-    /// then [`RunState::Running`]).
-    ///
-    /// Steps: wait for the node's heartbeat ([`super::RuntimeConfig::discover_timeout`]);
-    /// CONFIG_WRITE loop rate, command watchdog and each axis's voltage range, safe-stop ramp
-    /// and rest voltage, and wait for every CONFIG_ACK; wait for the outputs to settle at
-    /// their rest voltages; NMT start and wait for an operational heartbeat; CONTROL enable and
-    /// wait for a heartbeat with all axes enabled (each within
-    /// [`super::RuntimeConfig::step_timeout`]).
+    /// One step of the startup handshake ([`super::startup`]): handles what was received and
+    /// sends what is due. Returns `Ok(true)` once the stage is operational with all axes
+    /// enabled (the state is then [`RunState::Running`]).
     pub fn poll_startup(&mut self) -> Result<bool, RuntimeError> {
         match self.state {
             RunState::Starting => {}
@@ -885,170 +834,17 @@ impl<T: Transport> Controller<T> {
         }
         self.poll_rx()?;
         self.send_heartbeat_if_due()?;
-        if let Some(e) = self.startup_error.take() {
-            return Err(e);
+        let mut out = Vec::new();
+        let done = self
+            .startup
+            .step(self.transport.now(), &mut self.tokens, &mut out)?;
+        for msg in &out {
+            self.send(msg)?;
         }
-        let now = self.transport.now();
-        let step_timeout = self.prep.config.step_timeout;
-        let discover_timeout = self.prep.config.discover_timeout;
-        let waited = |since: Duration| now.saturating_sub(since);
-        match self.startup.clone() {
-            Startup::Discover { since } => {
-                if let Some(h) = self.last_heartbeat.take() {
-                    if h.state == NodeState::Fault {
-                        return Err(RuntimeError::NodeFault(format!(
-                            "node {} heartbeats in state fault (error register 0x{:02X})",
-                            self.node,
-                            h.error_register.bits()
-                        )));
-                    }
-                    let pending = self.send_config()?;
-                    self.startup = Startup::Configure {
-                        since: now,
-                        pending,
-                    };
-                } else if waited(since) > discover_timeout {
-                    return Err(RuntimeError::NoHeartbeat {
-                        node: self.node.get(),
-                        waited_s: discover_timeout.as_secs_f64(),
-                    });
-                }
-            }
-            Startup::Configure { since, pending } => {
-                if pending.is_empty() {
-                    self.startup = Startup::Settle {
-                        until: now + self.rest_settle_time(),
-                    };
-                } else if waited(since) > step_timeout {
-                    let missing: Vec<&str> = pending.iter().map(|(_, p)| p.name()).collect();
-                    return Err(RuntimeError::StartupTimeout {
-                        step: "the configuration acknowledgements",
-                        waited_s: step_timeout.as_secs_f64(),
-                        detail: format!(" (missing: {})", missing.join(", ")),
-                    });
-                }
-            }
-            Startup::Settle { until } => {
-                if now >= until {
-                    self.send(&Message::Nmt(Nmt {
-                        command: NmtCommand::Start,
-                        target: Some(self.node),
-                    }))?;
-                    self.last_heartbeat = None;
-                    self.startup = Startup::Start { since: now };
-                }
-            }
-            Startup::Start { since } => {
-                if self
-                    .last_heartbeat
-                    .is_some_and(|h| h.state == NodeState::Operational)
-                {
-                    let token = self.token();
-                    self.send(&Message::Control(Control {
-                        node: self.node,
-                        request: ControlRequest::Enable,
-                        axes: self.axes_mask,
-                        token,
-                    }))?;
-                    self.last_heartbeat = None;
-                    self.startup = Startup::Enable { since: now };
-                } else if waited(since) > step_timeout {
-                    return Err(RuntimeError::StartupTimeout {
-                        step: "an operational heartbeat after NMT start",
-                        waited_s: step_timeout.as_secs_f64(),
-                        detail: self.last_state_detail(),
-                    });
-                }
-            }
-            Startup::Enable { since } => {
-                let mask = self.axes_mask.bits();
-                if self
-                    .last_heartbeat
-                    .is_some_and(|h| h.enabled.bits() & mask == mask)
-                {
-                    self.startup = Startup::Done;
-                    self.state = RunState::Running;
-                    return Ok(true);
-                } else if waited(since) > step_timeout {
-                    return Err(RuntimeError::StartupTimeout {
-                        step: "a heartbeat with all axes enabled",
-                        waited_s: step_timeout.as_secs_f64(),
-                        detail: self.last_state_detail(),
-                    });
-                }
-            }
-            Startup::Done => return Ok(true),
+        if done {
+            self.state = RunState::Running;
         }
-        Ok(false)
-    }
-
-    fn last_state_detail(&self) -> String {
-        self.last_heartbeat.map_or_else(
-            || " (no heartbeat since the request)".into(),
-            |h| {
-                format!(
-                    " (last heartbeat: state {}, enabled 0x{:02X})",
-                    h.state.name(),
-                    h.enabled.bits()
-                )
-            },
-        )
-    }
-
-    /// How long the node's outputs may take to ramp to the configured rest voltages from
-    /// anywhere in their range, plus 10 ms for the mechanics to settle.
-    fn rest_settle_time(&self) -> Duration {
-        let span = self
-            .prep
-            .laws
-            .iter()
-            .map(|l| l.limits.v_max - l.limits.v_min)
-            .fold(0.0, f64::max);
-        Duration::from_secs_f64(span / self.prep.config.rest_ramp_v_per_s + 0.01)
-    }
-
-    fn send_config(&mut self) -> Result<Vec<(u8, Parameter)>, RuntimeError> {
-        let cfg = &self.prep.config;
-        let period = cfg.period_s();
-        let mut params = vec![
-            Parameter::LoopRate {
-                rate_hz: cfg.rate_hz.round(),
-            },
-            Parameter::CommandWatchdog {
-                timeout_s: (period * f64::from(cfg.watchdog_periods)).clamp(1e-4, 10.0),
-            },
-        ];
-        for (i, law) in self.prep.laws.iter().enumerate() {
-            params.push(Parameter::VoltageMin {
-                axis: axis(i),
-                voltage_v: law.limits.v_min,
-            });
-            params.push(Parameter::VoltageMax {
-                axis: axis(i),
-                voltage_v: law.limits.v_max,
-            });
-            // The node holds (and safe-stops to) the law's bias, so the loop takes over from a
-            // known voltage ([`SampledLaw::start_from_hold`]).
-            params.push(Parameter::SafeStopRamp {
-                axis: axis(i),
-                rate_v_per_s: cfg.rest_ramp_v_per_s,
-            });
-            params.push(Parameter::RestVoltage {
-                axis: axis(i),
-                voltage_v: law.bias_v,
-            });
-        }
-        let mut pending = Vec::with_capacity(params.len());
-        for parameter in params {
-            let token = self.token();
-            self.send(&Message::ConfigWrite(can_driver::protocol::ConfigWrite {
-                node: self.node,
-                token,
-                parameter,
-            }))?;
-            pending.push((token, parameter));
-        }
-        Ok(pending)
+        Ok(done)
     }
 
     /// Runs [`Controller::poll_startup`] until the stage is enabled, waiting on the transport

@@ -30,6 +30,7 @@ mod phases;
 mod preflight;
 mod realtime;
 pub mod record;
+mod startup;
 pub mod stats;
 mod summary;
 
