@@ -1,4 +1,6 @@
-//! The controller: startup handshake, the per-cycle loop over one trajectory clock, safe stop.
+//! The controller: the per-cycle loop over one trajectory clock and the safe stop. It hands the
+//! bring-up to [`super::startup`] and each received reading to [`super::intake`], which never
+//! call back into it.
 //!
 //! # Cycle protocol (what the stage node must do)
 //!
@@ -48,181 +50,24 @@ use std::time::Duration;
 
 use axis_control::{Reference, SampledController, SampledLaw};
 use can_driver::protocol::{
-    AxisCommand, AxisStatus, Control, ControlRequest, ErrorRegister, FaultCode, Heartbeat,
-    NodeState, PackedCommands, Sync,
+    AxisCommand, Control, ControlRequest, ErrorRegister, FaultCode, Heartbeat, NodeState,
+    PackedCommands, Sync,
 };
 use can_driver::{
-    AxisIndex, AxisMask, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, SequenceTracker,
-    Transport,
+    AxisIndex, AxisMask, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, Transport,
 };
 
 use crate::kinematics::{AxisVector, ToolVector};
 
 use super::approach::Approach;
 use super::config::BusLayout;
+use super::intake::{Intake, Now, Verdict};
 use super::phases::Phase;
 use super::preflight::Prepared;
 use super::record::{AxisRecord, CandumpLog, CycleRecord, TraceWriter};
 use super::startup::{Startup, Tokens};
 use super::stats::{Decimator, LatencyHistogram, PhaseErrors};
-
-/// Why a run stopped.
-#[derive(Debug, Clone, PartialEq)]
-#[non_exhaustive]
-pub enum StopReason {
-    /// Every cycle of the plan (and the final hold) ran.
-    Completed,
-    /// A stop was requested (Ctrl-C, or the caller).
-    Interrupted,
-    /// An axis's readings were missing for more cycles in a row than tolerated.
-    SensorSilence {
-        /// The axis.
-        axis: String,
-        /// Consecutive cycles without its reading.
-        cycles: u32,
-    },
-    /// A measured position left the axis's stroke.
-    StrokeLimit {
-        /// The axis.
-        axis: String,
-        /// Measured position, m.
-        position_m: f64,
-        /// Stroke, m.
-        stroke_m: (f64, f64),
-        /// Trajectory time, s.
-        time_s: f64,
-    },
-    /// The tracking error exceeded its bound.
-    TrackingError {
-        /// The axis.
-        axis: String,
-        /// |measured − reference|, m.
-        error_m: f64,
-        /// The bound, m.
-        limit_m: f64,
-        /// Trajectory time, s.
-        time_s: f64,
-    },
-    /// The stage reported a fault (EMCY, fault heartbeat, axis fault or safe-stop status).
-    StageFault {
-        /// What it reported.
-        detail: String,
-    },
-    /// The bus failed (a send was refused).
-    Bus {
-        /// The error.
-        detail: String,
-    },
-    /// At takeover an axis was farther from the plan's start than the approach may move it.
-    StartOffset {
-        /// The axis.
-        axis: String,
-        /// |found − plan start|, m.
-        offset_m: f64,
-        /// The largest offset allowed (configured, or what the approach's velocity and
-        /// acceleration limits allow), m.
-        limit_m: f64,
-    },
-}
-
-impl std::fmt::Display for StopReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            StopReason::Completed => write!(f, "completed"),
-            StopReason::Interrupted => write!(f, "interrupted (stop requested)"),
-            StopReason::SensorSilence { axis, cycles } => write!(
-                f,
-                "sensor silence: no reading of axis `{axis}` for {cycles} consecutive cycles"
-            ),
-            StopReason::StrokeLimit {
-                axis,
-                position_m,
-                stroke_m,
-                time_s,
-            } => write!(
-                f,
-                "stroke limit: axis `{axis}` measured {position_m:e} m outside [{:e}, {:e}] m at t = {time_s:.6} s",
-                stroke_m.0, stroke_m.1
-            ),
-            StopReason::TrackingError {
-                axis,
-                error_m,
-                limit_m,
-                time_s,
-            } => write!(
-                f,
-                "tracking error: axis `{axis}` |e| = {error_m:e} m > {limit_m:e} m at t = {time_s:.6} s"
-            ),
-            StopReason::StageFault { detail } => write!(f, "stage fault: {detail}"),
-            StopReason::Bus { detail } => write!(f, "bus failure: {detail}"),
-            StopReason::StartOffset {
-                axis,
-                offset_m,
-                limit_m,
-            } => write!(
-                f,
-                "start offset: axis `{axis}` found {offset_m:e} m from the plan's start, more than the {limit_m:e} m the approach may move"
-            ),
-        }
-    }
-}
-
-/// Runtime failures (the run cannot go on, or its record cannot be written).
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum RuntimeError {
-    /// A transport call failed outside the motion loop.
-    #[error("CAN transport: {0}")]
-    Transport(#[from] can_driver::Error),
-    /// Writing the record failed.
-    #[error("writing the record: {0}")]
-    Io(#[from] std::io::Error),
-    /// The stage node never heartbeated.
-    #[error("no heartbeat from stage node {node} within {waited_s} s")]
-    NoHeartbeat {
-        /// The node id.
-        node: u8,
-        /// How long we waited, s.
-        waited_s: f64,
-    },
-    /// A startup step timed out.
-    #[error("startup: {step} did not happen within {waited_s} s{detail}")]
-    StartupTimeout {
-        /// What was awaited.
-        step: &'static str,
-        /// How long we waited, s.
-        waited_s: f64,
-        /// More detail (what is missing).
-        detail: String,
-    },
-    /// The node refused a configuration value.
-    #[error("stage node refused {parameter} = {value} {unit}: {status}")]
-    ConfigRefused {
-        /// The parameter.
-        parameter: &'static str,
-        /// The value written.
-        value: f64,
-        /// Its unit.
-        unit: &'static str,
-        /// The node's answer.
-        status: &'static str,
-    },
-    /// The node is faulted or refused a request during startup.
-    #[error("stage node fault during startup: {0}")]
-    NodeFault(String),
-    /// An axis's law could not be built (a [`Prepared`] whose configuration was changed
-    /// after [`super::prepare`]).
-    #[error("axis `{axis}`: law configuration: {source}")]
-    Law {
-        /// The axis.
-        axis: String,
-        /// What is wrong.
-        source: axis_control::ConfigError,
-    },
-    /// The call does not fit the controller's state.
-    #[error("controller is {0}")]
-    WrongState(&'static str),
-}
+use super::stop::{RuntimeError, StopReason};
 
 /// Counters of a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
@@ -310,8 +155,8 @@ pub struct Controller<T: Transport> {
     node: NodeId,
     laws: [SampledLaw; 3],
     lead: u64,
-    trackers: [SequenceTracker; 3],
-    packed_tracker: SequenceTracker,
+    /// Which cycle each reading belongs to, and whether it is taken.
+    intake: Intake,
     pub(crate) state: RunState,
     /// The bring-up handshake (until [`RunState::Running`]).
     startup: Startup,
@@ -320,9 +165,6 @@ pub struct Controller<T: Transport> {
     next_heartbeat_at: Duration,
     cycle: u64,
     in_cycle: bool,
-    readings: [Option<(f64, Duration)>; 3],
-    /// Offset of each reading stream's seq against the cycle (axes 0–2, then packed).
-    seq_offset: [Option<u8>; 4],
     last_command_v: [f64; 3],
     consecutive_missed: [u32; 3],
     pub(crate) counters: Counters,
@@ -373,15 +215,6 @@ const AXES: [AxisIndex; 3] = {
 
 fn axis(i: usize) -> AxisIndex {
     AXES[i]
-}
-
-/// Whether a sequence number was accepted: in order, first, resynchronised, or after a gap
-/// (frames lost before it); duplicates and stale numbers are not.
-fn accepted(r: Result<can_driver::SeqStatus, can_driver::Error>) -> bool {
-    match r {
-        Ok(_) => true,
-        Err(e) => e.kind() == can_driver::ErrorKind::SequenceGap,
-    }
 }
 
 /// A stream the run writes as it goes (each is buffered by the controller).
@@ -441,14 +274,14 @@ impl<T: Transport> Controller<T> {
             mask = mask.with(axis(i));
         }
         let startup = Startup::new(&prep, mask, now);
+        let intake = Intake::new(prep.config.max_consecutive_missed);
         Ok(Self {
             node: prep.config.node,
             prep,
             transport,
             laws,
             lead,
-            trackers: Default::default(),
-            packed_tracker: SequenceTracker::new(),
+            intake,
             state: RunState::Starting,
             startup,
             tokens: Tokens::new(),
@@ -456,8 +289,6 @@ impl<T: Transport> Controller<T> {
             next_heartbeat_at: now,
             cycle: 0,
             in_cycle: false,
-            readings: [None; 3],
-            seq_offset: [None; 4],
             last_command_v,
             consecutive_missed: [0; 3],
             counters: Counters::default(),
@@ -533,7 +364,7 @@ impl<T: Transport> Controller<T> {
         let t_a = self.approach_cycles as f64 * self.prep.config.period_s();
         let mut from = start.map(|r| r.x);
         for i in 0..3 {
-            let Some((y0, _)) = self.readings[i] else {
+            let Some((y0, _)) = self.intake.readings()[i] else {
                 continue;
             };
             let (v_max, a_max) = self.prep.motion_limits[i];
@@ -685,31 +516,14 @@ impl<T: Transport> Controller<T> {
             return;
         }
         match msg {
-            Message::AxisReading(r) => {
-                let i = usize::from(r.axis.get());
-                if i >= 3 {
-                    self.counters.ignored_frames += 1;
-                    return;
-                }
-                if !accepted(self.trackers[i].observe(r.seq)) {
-                    self.counters.late_readings += 1;
-                    return;
-                }
-                self.sequence_gaps_update();
-                let rel = self.cycle_of(i, r.seq);
-                self.accept_reading(i, rel, r.status, r.position_m, rx.timestamp);
-            }
+            Message::AxisReading(r) => match self.intake.axis_reading(&r, self.now(), rx.timestamp)
+            {
+                Some(v) => self.judged(usize::from(r.axis.get()), v),
+                None => self.counters.ignored_frames += 1,
+            },
             Message::PackedReadings(p) => {
-                if !accepted(self.packed_tracker.observe(p.seq)) {
-                    self.counters.late_readings += 1;
-                    return;
-                }
-                self.sequence_gaps_update();
-                let rel = self.cycle_of(3, p.seq);
-                for (i, s) in p.samples.iter().enumerate().take(3) {
-                    if let Some(s) = s {
-                        self.accept_reading(i, rel, s.status, s.position_m, rx.timestamp);
-                    }
+                for (i, v) in self.intake.packed(&p, self.now(), rx.timestamp) {
+                    self.judged(i, v);
                 }
             }
             Message::Emergency(e) => {
@@ -749,11 +563,6 @@ impl<T: Transport> Controller<T> {
         }
     }
 
-    fn sequence_gaps_update(&mut self) {
-        self.counters.sequence_gaps = self.trackers.iter().map(|t| t.stats().gaps).sum::<u64>()
-            + self.packed_tracker.stats().gaps;
-    }
-
     fn fault(&mut self, detail: String) {
         match self.state {
             RunState::Running => self.pending_stop = Some(StopReason::StageFault { detail }),
@@ -762,65 +571,38 @@ impl<T: Transport> Controller<T> {
         }
     }
 
-    /// The cycle (mod 256) a reading of stream `slot` belongs to; `None` outside a cycle.
-    ///
-    /// A reading cannot answer a SYNC that has not been sent: one that maps up to
-    /// `max_consecutive_missed + 1` cycles *ahead* of the current cycle shows that the offset
-    /// was fixed by a late first reading (which answered an earlier SYNC than the one it
-    /// arrived after). The offset is then fixed again on this reading, which belongs to the
-    /// current cycle; otherwise every later on-time reading would count as late.
-    fn cycle_of(&mut self, slot: usize, seq: u8) -> Option<u8> {
-        if !self.in_cycle {
-            return None;
+    /// Where the run is, for the intake.
+    fn now(&self) -> Now {
+        Now {
+            cycle: self.in_cycle.then_some(self.cycle as u8),
+            running: self.state == RunState::Running,
         }
-        let now = self.cycle as u8;
-        let offset = *self.seq_offset[slot].get_or_insert(seq.wrapping_sub(now));
-        let rel = seq.wrapping_sub(offset);
-        let ahead = rel.wrapping_sub(now) as i8;
-        let window = self.prep.config.max_consecutive_missed.saturating_add(1);
-        if ahead > 0 && u32::from(ahead.unsigned_abs()) <= window {
-            self.seq_offset[slot] = Some(seq.wrapping_sub(now));
-            self.counters.offset_resyncs += 1;
-            return Some(now);
-        }
-        Some(rel)
     }
 
-    fn accept_reading(
-        &mut self,
-        i: usize,
-        cycle: Option<u8>,
-        status: AxisStatus,
-        position_m: f64,
-        at: Duration,
-    ) {
-        if status.contains(AxisStatus::AXIS_FAULT) {
-            self.fault(format!(
-                "axis `{}` reports an axis fault",
-                self.prep.axis_names[i]
-            ));
-            return;
+    /// Counts what the intake made of axis `i`'s sample, and stops on a fault.
+    fn judged(&mut self, i: usize, verdict: Verdict) {
+        self.counters.sequence_gaps = self.intake.gaps();
+        self.counters.offset_resyncs = self.intake.resyncs();
+        let axis = || self.prep.axis_names[i].clone();
+        let fault = match verdict {
+            Verdict::Taken => None,
+            Verdict::Late => {
+                self.counters.late_readings += 1;
+                None
+            }
+            Verdict::Invalid => {
+                self.counters.invalid_readings += 1;
+                None
+            }
+            Verdict::AxisFault => Some(format!("axis `{}` reports an axis fault", axis())),
+            Verdict::SafeStop { watchdog_expired } => Some(format!(
+                "axis `{}` is in safe stop (watchdog expired: {watchdog_expired})",
+                axis()
+            )),
+        };
+        if let Some(detail) = fault {
+            self.fault(detail);
         }
-        if self.state == RunState::Running
-            && (status.contains(AxisStatus::WATCHDOG_EXPIRED)
-                || status.contains(AxisStatus::SAFE_STOP))
-        {
-            self.fault(format!(
-                "axis `{}` is in safe stop (watchdog expired: {})",
-                self.prep.axis_names[i],
-                status.contains(AxisStatus::WATCHDOG_EXPIRED)
-            ));
-            return;
-        }
-        if cycle != Some(self.cycle as u8) {
-            self.counters.late_readings += 1;
-            return;
-        }
-        if !status.contains(AxisStatus::SENSOR_VALID) || !position_m.is_finite() {
-            self.counters.invalid_readings += 1;
-            return;
-        }
-        self.readings[i] = Some((position_m, at));
     }
 
     /// One step of the startup handshake ([`super::startup`]): handles what was received and
@@ -879,7 +661,7 @@ impl<T: Transport> Controller<T> {
             });
             return Ok(());
         }
-        self.readings = [None; 3];
+        self.intake.begin_cycle();
         self.in_cycle = true;
         let sync = Message::Sync(Sync {
             cycle: self.cycle as u32,
@@ -898,7 +680,7 @@ impl<T: Transport> Controller<T> {
 
     /// Whether every axis's reading of the current cycle has arrived.
     pub fn readings_complete(&self) -> bool {
-        self.readings.iter().all(Option::is_some)
+        self.intake.complete()
     }
 
     /// Ends cycle k: handles what was received (unless every reading is in already: the
@@ -938,7 +720,7 @@ impl<T: Transport> Controller<T> {
         for (i, rec) in axes.iter_mut().enumerate() {
             let r_now = refs_now[i];
             rec.reference_m = r_now.x;
-            match self.readings[i] {
+            match self.intake.readings()[i] {
                 Some((pos, at)) => {
                     self.consecutive_missed[i] = 0;
                     last_rx = last_rx.max(at);

@@ -26,22 +26,23 @@
 mod approach;
 mod config;
 mod controller;
+mod intake;
 mod phases;
 mod preflight;
 mod realtime;
 pub mod record;
 mod startup;
 pub mod stats;
+mod stop;
 mod summary;
 
 pub use approach::Approach;
 pub use config::{
     BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig, Sampling,
 };
-pub use controller::{
-    Controller, Counters, PLOT_POINTS, RunState, RunStreams, RuntimeError, StopReason, Stream,
-};
+pub use controller::{Controller, Counters, PLOT_POINTS, RunState, RunStreams, Stream};
 pub use phases::Phase;
 pub use preflight::{MAX_CONSECUTIVE_MISSED, PreflightError, Prepared, prepare};
 pub use realtime::{PacingReport, RealtimeConfig, run_realtime};
+pub use stop::{RuntimeError, StopReason};
 pub use summary::{RunRecord, RunSeries, RunSummary};

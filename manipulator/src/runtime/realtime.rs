@@ -15,7 +15,8 @@ use std::time::Duration;
 
 use can_driver::Transport;
 
-use super::controller::{Controller, RuntimeError};
+use super::controller::Controller;
+use super::stop::RuntimeError;
 
 /// Pacing of the real-time loop.
 #[derive(Debug, Clone, Copy, PartialEq)]

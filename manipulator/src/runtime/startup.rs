@@ -17,8 +17,8 @@ use can_driver::protocol::{
 };
 use can_driver::{AxisIndex, AxisMask, Message, NodeId};
 
-use super::controller::RuntimeError;
 use super::preflight::Prepared;
+use super::stop::RuntimeError;
 
 /// Request tokens (CONFIG_WRITE, CONTROL): 1, 2, …, 255, 1, … (0 is never used).
 #[derive(Debug, Clone)]
@@ -302,8 +302,7 @@ mod tests {
     use crate::runtime::{RuntimeConfig, prepare};
     use crate::stage::PlanarStage;
 
-    const PLAN: &str =
-        "[[segment]]\ntype = \"quintic\"\nto = { x_m = 1e-6 }\nduration_s = 0.02\n";
+    const PLAN: &str = "[[segment]]\ntype = \"quintic\"\nto = { x_m = 1e-6 }\nduration_s = 0.02\n";
     const MS: Duration = Duration::from_millis(1);
 
     fn startup() -> (Startup, Prepared) {
@@ -460,7 +459,11 @@ mod tests {
         let e = s
             .step(MS + Duration::from_secs(1) + MS, &mut t, &mut Vec::new())
             .unwrap_err();
-        assert!(e.to_string().contains("(missing: LoopRate, CommandWatchdog, VoltageMin"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("(missing: LoopRate, CommandWatchdog, VoltageMin"),
+            "{e}"
+        );
         // An ack that answers nothing awaited is ignored.
         let (mut s, _) = startup();
         assert!(!s.config_ack(&ConfigAck {

@@ -8,8 +8,9 @@ use std::fmt::Write as _;
 use can_driver::Transport;
 use serde::Serialize;
 
-use super::controller::{Controller, Counters, RunState, RuntimeError, StopReason};
+use super::controller::{Controller, Counters, RunState};
 use super::stats::PhaseErrors;
+use super::stop::{RuntimeError, StopReason};
 
 /// A finished run: its summary and the series to plot.
 #[derive(Debug, Clone, PartialEq)]
