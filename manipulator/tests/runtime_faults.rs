@@ -6,6 +6,8 @@ mod runtime_common;
 
 use std::sync::atomic::Ordering;
 
+use can_driver::protocol::{ErrorRegister, Heartbeat, NodeState};
+use can_driver::{AxisMask, Message, NodeId, Transport};
 use manipulator::runtime::{RunState, RuntimeConfig, StopReason};
 use manipulator::stage::PlanarStage;
 use proptest::prelude::*;
@@ -338,4 +340,29 @@ proptest! {
             prop_assert!(a >= lo && b <= hi);
         }
     }
+}
+
+#[test]
+fn frames_of_another_node_are_ignored_and_counted() {
+    let out = out_dir("foreign");
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
+    r.startup().unwrap();
+    let before = r.ctl.counters().ignored_frames;
+    let other = r.bus.endpoint();
+    let foreign = Message::Heartbeat(Heartbeat {
+        node: NodeId::new(2).unwrap(),
+        state: NodeState::Fault,
+        counter: 0,
+        enabled: AxisMask::NONE,
+        error_register: ErrorRegister::new(ErrorRegister::GENERIC).unwrap(),
+    });
+    for _ in 0..3 {
+        other.send_message(&foreign).unwrap();
+    }
+    r.ctl.poll_rx().unwrap();
+    assert_eq!(r.ctl.counters().ignored_frames, before + 3);
+    // Another node's fault is not this run's: it completes.
+    r.cycles(|_, _| {});
+    let s = finish_into(r.ctl, &r.out).summary;
+    assert!(s.completed, "{}", s.stop_reason);
 }

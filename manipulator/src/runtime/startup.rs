@@ -474,6 +474,81 @@ mod tests {
         }));
     }
 
+    /// Heartbeat, writes at 1 ms, every write acknowledged, settling from 2 ms: returns when
+    /// the outputs have settled (NMT start is sent at that instant).
+    fn configured(s: &mut Startup, prep: &Prepared, t: &mut Tokens) -> Duration {
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        let (_, writes) = step(s, MS, t);
+        for m in &writes {
+            let Message::ConfigWrite(w) = m else {
+                unreachable!()
+            };
+            s.config_ack(&ConfigAck {
+                node: w.node,
+                token: w.token,
+                status: AckStatus::Accepted,
+                parameter: w.parameter,
+            });
+        }
+        step(s, 2 * MS, t);
+        2 * MS + rest_settle_time(prep)
+    }
+
+    #[test]
+    fn each_wait_ends_exactly_at_its_timeout() {
+        let mut t = Tokens::new();
+        let timeout = RuntimeConfig::default().step_timeout;
+        assert_eq!(timeout, Duration::from_secs(1));
+        let failed_step =
+            |s: &mut Startup, now, t: &mut Tokens| match s.step(now, t, &mut Vec::new()) {
+                Err(RuntimeError::StartupTimeout { step, detail, .. }) => (step, detail),
+                other => panic!("expected a startup timeout, got {other:?}"),
+            };
+        // The acknowledgements: written at 1 ms, still awaited at 1 ms + 1 s, refused after.
+        let (mut s, _) = startup();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        assert_eq!(step(&mut s, MS + timeout, &mut t), (false, vec![]));
+        let (what, _) = failed_step(&mut s, 2 * MS + timeout, &mut t);
+        assert_eq!(what, "the configuration acknowledgements");
+        // NMT start sent at `until`: an operational heartbeat is awaited for 1 s.
+        let (mut s, prep) = startup();
+        let until = configured(&mut s, &prep, &mut t);
+        assert_eq!(step(&mut s, until, &mut t).1.len(), 1, "NMT start");
+        assert_eq!(step(&mut s, until + timeout, &mut t), (false, vec![]));
+        let (what, detail) = failed_step(&mut s, until + timeout + MS, &mut t);
+        assert_eq!(what, "an operational heartbeat after NMT start");
+        assert_eq!(detail, " (no heartbeat since the request)");
+        // Enable sent at `until + 1 ms`: a heartbeat with every axis enabled, for 1 s.
+        let (mut s, prep) = startup();
+        let until = configured(&mut s, &prep, &mut t);
+        step(&mut s, until, &mut t);
+        s.heartbeat(heartbeat(NodeState::Operational, 0));
+        assert_eq!(
+            step(&mut s, until + MS, &mut t).1.len(),
+            1,
+            "CONTROL enable"
+        );
+        s.heartbeat(heartbeat(NodeState::Operational, 0b001));
+        assert_eq!(step(&mut s, until + MS + timeout, &mut t), (false, vec![]));
+        let (what, detail) = failed_step(&mut s, until + 2 * MS + timeout, &mut t);
+        assert_eq!(what, "a heartbeat with all axes enabled");
+        assert!(detail.ends_with("enabled 0x01)"), "{detail}");
+    }
+
+    #[test]
+    fn the_first_fault_of_the_bring_up_is_returned_once() {
+        let mut t = Tokens::new();
+        let (mut s, _) = startup();
+        s.fault(RuntimeError::NodeFault("first".into()));
+        s.fault(RuntimeError::NodeFault("second".into()));
+        match s.step(MS, &mut t, &mut Vec::new()) {
+            Err(RuntimeError::NodeFault(d)) => assert_eq!(d, "first"),
+            other => panic!("expected the first fault, got {other:?}"),
+        }
+        assert_eq!(step(&mut s, 2 * MS, &mut t), (false, vec![]));
+    }
+
     #[test]
     fn tokens_skip_zero() {
         let mut t = Tokens::new();
