@@ -61,7 +61,13 @@ fn the_realtime_loop_runs_the_plan_to_the_end() {
     println!("{}", s.table());
     assert!(s.completed, "{}", s.stop_reason);
     assert!(stage.safe_stop_received);
-    // Real time: reading in → command out takes some time, and less than a period.
-    assert!(s.latency_max_s > 0.0 || s.missed_cycles == s.planned_cycles);
+    // Real time: reading in → command out takes some time, and less than a period. A completed
+    // run had readings (100 missed in a row would have been sensor silence), so it measured.
+    assert!(
+        s.missed_cycles < s.planned_cycles,
+        "{} missed",
+        s.missed_cycles
+    );
+    assert!(s.latency_max_s > 0.0, "{}", s.latency_max_s);
     assert!(s.latency_p50_s < 1e-3, "{}", s.latency_p50_s);
 }
