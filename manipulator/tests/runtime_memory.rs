@@ -63,7 +63,7 @@ fn a_million_cycles_of_recording_do_not_grow_memory() {
                 cycle: k,
                 t_s: t,
                 phase: "moving",
-                axes,
+                axes: &axes,
                 tool_ref: [t, -t, 0.0],
                 tool_measured: Some([t + e, -t, 1e-9]),
                 latency_s: Some(1e-5),

@@ -18,17 +18,18 @@ const PEAK_VELOCITY: f64 = 1.875;
 const PEAK_ACCELERATION: f64 = 5.773_502_691_896_258;
 
 /// One run's approach: from the positions found at cycle 0 to the plan's first references.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Approach {
-    from_m: [f64; 3],
-    to_m: [f64; 3],
+    from_m: Vec<f64>,
+    to_m: Vec<f64>,
     cycles: u64,
     period_s: f64,
 }
 
 impl Approach {
-    /// An approach of `cycles` periods of `period_s` from `from_m` to `to_m` (per axis, m).
-    pub fn new(from_m: [f64; 3], to_m: [f64; 3], cycles: u64, period_s: f64) -> Self {
+    /// An approach of `cycles` periods of `period_s` from `from_m` to `to_m` (one entry per
+    /// axis, m).
+    pub fn new(from_m: Vec<f64>, to_m: Vec<f64>, cycles: u64, period_s: f64) -> Self {
         Self {
             from_m,
             to_m,
@@ -79,7 +80,7 @@ mod tests {
 
     #[test]
     fn the_quintic_runs_rest_to_rest_with_the_stated_peaks() {
-        let a = Approach::new([1e-6, 0.0, -2e-6], [0.0; 3], 1000, 1e-5);
+        let a = Approach::new(vec![1e-6, 0.0, -2e-6], vec![0.0; 3], 1000, 1e-5);
         let t_a = a.duration_s();
         assert!((t_a - 0.01).abs() < 1e-15);
         let start = a.reference(0, 0);
@@ -112,7 +113,7 @@ mod tests {
         let n = 20_000;
         for (v_max, a_max, velocity_binds) in [(1e-3, 1000.0, true), (1.0, 0.1, false)] {
             let d = Approach::largest_offset_m(t_a, v_max, a_max);
-            let a = Approach::new([d, 0.0, 0.0], [0.0; 3], n, t_a / n as f64);
+            let a = Approach::new(vec![d, 0.0, 0.0], vec![0.0; 3], n, t_a / n as f64);
             let (mut v, mut acc) = (0.0f64, 0.0f64);
             for k in 0..=n {
                 let r = a.reference(0, k);

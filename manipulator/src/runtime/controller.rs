@@ -53,20 +53,16 @@ use can_driver::protocol::{
     AxisCommand, Control, ControlRequest, ErrorRegister, FaultCode, Heartbeat, NodeState,
     PackedCommands, Sync,
 };
-use can_driver::{
-    AxisIndex, AxisMask, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, Transport,
-};
-
-use crate::kinematics::{AxisVector, ToolVector};
+use can_driver::{AxisIndex, AxisMask, MAX_AXES, Message, NodeId, Received, RxEvent, Transport};
 
 use super::approach::Approach;
 use super::config::BusLayout;
 use super::intake::{Intake, Now, Verdict};
 use super::phases::Phase;
 use super::preflight::Prepared;
-use super::record::{AxisRecord, CandumpLog, CycleRecord, TraceWriter};
+use super::record::{AxisRecord, CycleRecord};
+use super::recorder::{Recorder, RunStreams};
 use super::startup::{Startup, Tokens};
-use super::stats::{Decimator, LatencyHistogram, PhaseErrors};
 use super::stop::{RuntimeError, StopReason};
 
 /// Counters of a run.
@@ -110,42 +106,47 @@ pub enum RunState {
     Stopped(StopReason),
 }
 
-/// Statistics kept over the run (O(1) memory).
+/// One axis's loop: its wire index, its law and what the law last did.
 #[derive(Debug, Clone)]
-pub(crate) struct RunStats {
-    /// Per-axis |x − x_d|, m, by phase.
-    pub axis: [PhaseErrors; 3],
-    /// Tool translation error |(x, y) − (x_d, y_d)|, m, by phase.
-    pub tool: PhaseErrors,
-    /// Tool rotation error θ − θ_d, rad, by phase.
-    pub tool_theta: PhaseErrors,
-    pub latency: LatencyHistogram,
-    pub command_range_v: [(f64, f64); 3],
-    pub plot_tool_ref: Decimator,
-    pub plot_tool_meas: Decimator,
-    pub plot_axis_err: [Decimator; 3],
+struct AxisLoop {
+    index: AxisIndex,
+    law: SampledLaw,
+    /// The voltage sent last (held while readings are missed), V.
+    last_command_v: f64,
+    /// Readings missed in a row.
+    consecutive_missed: u32,
 }
 
-/// Points kept per plotted series.
-pub const PLOT_POINTS: usize = 4000;
+/// The controller's own heartbeat (producer): its counter and when it is next due.
+#[derive(Debug, Clone, Copy)]
+struct HeartbeatProducer {
+    counter: u8,
+    next_at: Duration,
+}
 
-impl RunStats {
-    fn new() -> Self {
-        Self {
-            axis: Default::default(),
-            tool: PhaseErrors::default(),
-            tool_theta: PhaseErrors::default(),
-            latency: LatencyHistogram::default(),
-            command_range_v: [(f64::INFINITY, f64::NEG_INFINITY); 3],
-            plot_tool_ref: Decimator::new(PLOT_POINTS),
-            plot_tool_meas: Decimator::new(PLOT_POINTS),
-            plot_axis_err: [
-                Decimator::new(PLOT_POINTS),
-                Decimator::new(PLOT_POINTS),
-                Decimator::new(PLOT_POINTS),
-            ],
+impl HeartbeatProducer {
+    /// The counter of the heartbeat due at `now` (`None` before it is due); the next one is
+    /// due `period` later.
+    fn due(&mut self, now: Duration, period: Duration) -> Option<u8> {
+        if now < self.next_at {
+            return None;
         }
+        self.next_at = now + period;
+        let counter = self.counter;
+        self.counter = self.counter.wrapping_add(1);
+        Some(counter)
     }
+}
+
+/// What the readings of one cycle showed, before any law is stepped.
+#[derive(Debug, Clone)]
+struct CycleReadings {
+    /// Some axis's reading was missed.
+    missed_any: bool,
+    /// When the last of them arrived (transport clock).
+    last_rx: Duration,
+    /// The first limit a reading broke, or sensor silence.
+    stop: Option<StopReason>,
 }
 
 /// The controller runtime over one transport (see the module docs).
@@ -153,7 +154,9 @@ pub struct Controller<T: Transport> {
     pub(crate) prep: Prepared,
     transport: T,
     node: NodeId,
-    laws: [SampledLaw; 3],
+    /// One loop per axis of the run, in axis order.
+    axes: Vec<AxisLoop>,
+    /// The law's reference lead, samples.
     lead: u64,
     /// Which cycle each reading belongs to, and whether it is taken.
     intake: Intake,
@@ -161,16 +164,12 @@ pub struct Controller<T: Transport> {
     /// The bring-up handshake (until [`RunState::Running`]).
     startup: Startup,
     tokens: Tokens,
-    heartbeat_counter: u8,
-    next_heartbeat_at: Duration,
+    heartbeat: HeartbeatProducer,
     cycle: u64,
     in_cycle: bool,
-    last_command_v: [f64; 3],
-    consecutive_missed: [u32; 3],
     pub(crate) counters: Counters,
-    pub(crate) stats: RunStats,
-    trace: TraceWriter<Stream>,
-    candump: CandumpLog<Stream>,
+    /// Statistics, trace and candump.
+    pub(crate) recorder: Recorder,
     stop: Arc<AtomicBool>,
     axes_mask: AxisMask,
     pending_stop: Option<StopReason>,
@@ -180,17 +179,15 @@ pub struct Controller<T: Transport> {
     approach: Option<Approach>,
     /// When the last frame was written (the transport's clock).
     last_sent_at: Duration,
-    /// The current cycle's references (now, lead), computed after its SYNC went out so the
-    /// path from the readings to the commands does not include the kinematics.
-    cycle_refs: Option<([Reference; 3], [Reference; 3])>,
-    /// Frames received inside a cycle, logged to `candump.log` only once the cycle's first
-    /// frame goes out (they are all older than it, so the log stays in time order), to keep
-    /// the formatting off the path from the readings to the commands.
-    deferred_rx: Vec<(Duration, Frame)>,
+    /// The current cycle's references (now, and `lead` samples ahead), one per axis, computed
+    /// after its SYNC went out so the path from the readings to the commands does not include
+    /// the kinematics; `refs_ready` says they are this cycle's.
+    refs_now: Vec<Reference>,
+    refs_lead: Vec<Reference>,
+    refs_ready: bool,
+    /// The current cycle's record of each axis.
+    records: Vec<AxisRecord>,
 }
-
-/// Most received frames a cycle defers logging for; more are logged at once.
-const DEFERRED_RX_MAX: usize = 32;
 
 impl<T: Transport> std::fmt::Debug for Controller<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -202,107 +199,79 @@ impl<T: Transport> std::fmt::Debug for Controller<T> {
     }
 }
 
-/// The three axes' wire indices.
-const AXES: [AxisIndex; 3] = {
-    const fn at(i: u8) -> AxisIndex {
-        match AxisIndex::new(i) {
-            Some(a) => a,
-            None => panic!("axis index out of range"),
-        }
-    }
-    [at(0), at(1), at(2)]
-};
-
-fn axis(i: usize) -> AxisIndex {
-    AXES[i]
-}
-
-/// A stream the run writes as it goes (each is buffered by the controller).
-pub type Stream = Box<dyn std::io::Write + Send>;
-
-/// Where a run streams its record: one row per cycle ([`super::record::TraceWriter`], the
-/// columns of `trace.csv`) and every frame sent and received ([`super::record::CandumpLog`],
-/// `candump -L` lines). The caller owns where they go (files of an output directory, memory);
-/// the controller only writes and flushes them.
-pub struct RunStreams {
-    /// The per-cycle trace (CSV).
-    pub trace: Stream,
-    /// The frame log (`candump -L` format).
-    pub candump: Stream,
-}
-
-impl std::fmt::Debug for RunStreams {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RunStreams").finish_non_exhaustive()
-    }
-}
-
-impl RunStreams {
-    /// Streams that keep nothing (a run whose record is not wanted).
-    pub fn discard() -> Self {
-        Self {
-            trace: Box::new(std::io::sink()),
-            candump: Box::new(std::io::sink()),
-        }
-    }
+/// The loop of each axis of `prep`: its law at the run's sampling, holding its rest voltage.
+fn axis_loops(prep: &Prepared) -> Result<Vec<AxisLoop>, RuntimeError> {
+    let sampled = prep.config.sampled_config();
+    (0..prep.axis_count())
+        .map(|i| {
+            let law =
+                SampledLaw::new(prep.laws[i], sampled).map_err(|source| RuntimeError::Law {
+                    axis: prep.axis_names[i].clone(),
+                    source,
+                })?;
+            // Preflight refused more axes than the protocol addresses.
+            let index = u8::try_from(i)
+                .ok()
+                .and_then(AxisIndex::new)
+                .ok_or(RuntimeError::WrongState("more axes than a node carries"))?;
+            Ok(AxisLoop {
+                index,
+                law,
+                last_command_v: prep.laws[i].bias_v,
+                consecutive_missed: 0,
+            })
+        })
+        .collect()
 }
 
 impl<T: Transport> Controller<T> {
     /// A controller for a checked run over `transport`, streaming its record into `streams`.
     /// [`Controller::finish`] flushes them and returns the summary and the plot series.
     pub fn new(prep: Prepared, transport: T, streams: RunStreams) -> Result<Self, RuntimeError> {
-        let sampled = prep.config.sampled_config();
-        let mk = |i: usize| {
-            SampledLaw::new(prep.laws[i], sampled).map_err(|source| RuntimeError::Law {
-                axis: prep.axis_names[i].clone(),
-                source,
-            })
-        };
-        let laws = [mk(0)?, mk(1)?, mk(2)?];
-        let lead = laws[0].reference_lead_samples() as u64;
-        let trace = TraceWriter::new(streams.trace, &prep.axis_names)?;
-        let candump = CandumpLog::new(streams.candump, &prep.config.log_iface);
+        let axes = axis_loops(&prep)?;
+        let n = axes.len();
+        let lead = axes
+            .first()
+            .map_or(0, |a| a.law.reference_lead_samples() as u64);
+        let recorder = Recorder::new(
+            streams,
+            &prep.axis_names,
+            &prep.config.log_iface,
+            prep.config.flush_every_cycles,
+        )?;
         let now = transport.now();
-        let last_command_v = [
-            prep.laws[0].bias_v,
-            prep.laws[1].bias_v,
-            prep.laws[2].bias_v,
-        ];
         let approach_cycles = (prep.config.approach_s * prep.config.rate_hz).round() as u64;
-        let mut mask = AxisMask::NONE;
-        for i in 0..3 {
-            mask = mask.with(axis(i));
-        }
-        let startup = Startup::new(&prep, mask, now);
-        let intake = Intake::new(prep.config.max_consecutive_missed);
+        let axes_mask = axes.iter().fold(AxisMask::NONE, |m, a| m.with(a.index));
+        let startup = Startup::new(&prep, axes_mask, now);
+        let intake = Intake::new(n, prep.config.max_consecutive_missed);
         Ok(Self {
             node: prep.config.node,
             prep,
             transport,
-            laws,
+            axes,
             lead,
             intake,
             state: RunState::Starting,
             startup,
             tokens: Tokens::new(),
-            heartbeat_counter: 0,
-            next_heartbeat_at: now,
+            heartbeat: HeartbeatProducer {
+                counter: 0,
+                next_at: now,
+            },
             cycle: 0,
             in_cycle: false,
-            last_command_v,
-            consecutive_missed: [0; 3],
             counters: Counters::default(),
-            stats: RunStats::new(),
-            trace,
-            candump,
+            recorder,
             stop: Arc::new(AtomicBool::new(false)),
-            axes_mask: mask,
+            axes_mask,
             pending_stop: None,
             approach_cycles,
             approach: None,
             last_sent_at: now,
-            cycle_refs: None,
-            deferred_rx: Vec::with_capacity(DEFERRED_RX_MAX),
+            refs_now: vec![Reference::default(); n],
+            refs_lead: vec![Reference::default(); n],
+            refs_ready: false,
+            records: vec![AxisRecord::default(); n],
         })
     }
 
@@ -341,13 +310,30 @@ impl<T: Transport> Controller<T> {
         k.checked_sub(self.approach_cycles)
     }
 
-    /// The axis references of run cycle `k`: the approach, then the plan.
-    fn references(&self, k: u64) -> [Reference; 3] {
+    /// The axis references of run cycle `k` into `out` (one per axis): the approach, then the
+    /// plan.
+    fn references_into(&self, k: u64, out: &mut [Reference]) {
         match (self.plan_cycle(k), &self.approach) {
-            (Some(j), _) => self.prep.axis_references(j),
-            (None, Some(a)) => std::array::from_fn(|i| a.reference(i, k)),
-            (None, None) => self.prep.axis_references(0),
+            (Some(j), _) => self.prep.axis_references_into(j, out),
+            (None, Some(a)) => {
+                for (i, r) in out.iter_mut().enumerate() {
+                    *r = a.reference(i, k);
+                }
+            }
+            (None, None) => self.prep.axis_references_into(0, out),
         }
+    }
+
+    /// Computes cycle `k`'s references (now and `lead` ahead) into their buffers.
+    fn compute_references(&mut self, k: u64) {
+        let (mut now, mut lead) = (
+            std::mem::take(&mut self.refs_now),
+            std::mem::take(&mut self.refs_lead),
+        );
+        self.references_into(k, &mut now);
+        self.references_into(k + self.lead, &mut lead);
+        (self.refs_now, self.refs_lead) = (now, lead);
+        self.refs_ready = true;
     }
 
     /// The phase of run cycle `k`.
@@ -360,10 +346,10 @@ impl<T: Transport> Controller<T> {
     /// rest voltage the node holds (the law's bias, configured at startup), and the approach
     /// runs from there to the plan's start. `None`, or the reason to stop.
     fn take_over(&mut self) -> Option<StopReason> {
-        let start = self.prep.axis_references(0);
+        let start: Vec<f64> = self.prep.axis_references(0).iter().map(|r| r.x).collect();
         let t_a = self.approach_cycles as f64 * self.prep.config.period_s();
-        let mut from = start.map(|r| r.x);
-        for i in 0..3 {
+        let mut from = start.clone();
+        for (i, axis) in self.axes.iter_mut().enumerate() {
             let Some((y0, _)) = self.intake.readings()[i] else {
                 continue;
             };
@@ -376,7 +362,7 @@ impl<T: Transport> Controller<T> {
                     .max_start_offset_m
                     .min(Approach::largest_offset_m(t_a, v_max, a_max))
             };
-            let offset = (y0 - start[i].x).abs();
+            let offset = (y0 - start[i]).abs();
             if offset > limit {
                 return Some(StopReason::StartOffset {
                     axis: self.prep.axis_names[i].clone(),
@@ -384,12 +370,12 @@ impl<T: Transport> Controller<T> {
                     limit_m: limit,
                 });
             }
-            self.laws[i].start_from_hold(y0, self.prep.laws[i].bias_v);
+            axis.law.start_from_hold(y0, self.prep.laws[i].bias_v);
             from[i] = y0;
         }
         self.approach = Some(Approach::new(
             from,
-            start.map(|r| r.x),
+            start,
             self.approach_cycles,
             self.prep.config.period_s(),
         ));
@@ -431,8 +417,7 @@ impl<T: Transport> Controller<T> {
         };
         self.in_cycle = false;
         self.state = RunState::Stopped(reason);
-        let _ = self.trace.flush();
-        let _ = self.candump.flush();
+        let _ = self.recorder.flush();
     }
 
     fn send(&mut self, msg: &Message) -> Result<(), can_driver::Error> {
@@ -441,39 +426,27 @@ impl<T: Transport> Controller<T> {
         let at = self.transport.now();
         self.last_sent_at = at;
         self.counters.frames_sent += 1;
-        // The record is best effort here; write errors surface at the next flush.
-        self.log_deferred();
-        let _ = self.candump.log(at, &frame);
+        self.recorder.sent(at, &frame);
         Ok(())
-    }
-
-    /// Logs the frames received since the last frame went out.
-    fn log_deferred(&mut self) {
-        for (at, frame) in self.deferred_rx.drain(..) {
-            let _ = self.candump.log(at, &frame);
-        }
     }
 
     fn send_heartbeat_if_due(&mut self) -> Result<(), can_driver::Error> {
         let now = self.transport.now();
-        if now < self.next_heartbeat_at {
+        let Some(counter) = self.heartbeat.due(now, self.prep.config.heartbeat_period) else {
             return Ok(());
-        }
-        self.next_heartbeat_at = now + self.prep.config.heartbeat_period;
+        };
         let state = if matches!(self.state, RunState::Stopped(_)) {
             NodeState::Stopped
         } else {
             NodeState::Operational
         };
-        let hb = Message::Heartbeat(Heartbeat {
+        self.send(&Message::Heartbeat(Heartbeat {
             node: NodeId::CONTROLLER,
             state,
-            counter: self.heartbeat_counter,
+            counter,
             enabled: AxisMask::NONE,
             error_register: ErrorRegister::default(),
-        });
-        self.heartbeat_counter = self.heartbeat_counter.wrapping_add(1);
-        self.send(&hb)
+        }))
     }
 
     /// Drains everything already received.
@@ -498,18 +471,11 @@ impl<T: Transport> Controller<T> {
                 return;
             }
         };
-        if self.in_cycle && self.deferred_rx.len() < DEFERRED_RX_MAX {
-            self.deferred_rx.push((rx.timestamp, frame));
-        } else {
-            self.log_deferred();
-            let _ = self.candump.log(rx.timestamp, &frame);
-        }
-        let msg = match Message::decode(&frame) {
-            Ok(m) => m,
-            Err(_) => {
-                self.counters.malformed_frames += 1;
-                return;
-            }
+        let msg = Message::decode(&frame);
+        self.recorder.received(rx.timestamp, frame, self.in_cycle);
+        let Ok(msg) = msg else {
+            self.counters.malformed_frames += 1;
+            return;
         };
         if msg.node() != Some(self.node) {
             self.counters.ignored_frames += 1;
@@ -526,40 +492,47 @@ impl<T: Transport> Controller<T> {
                     self.judged(i, v);
                 }
             }
-            Message::Emergency(e) => {
-                if e.code != FaultCode::NO_FAULT {
-                    let axis = e
-                        .axis
-                        .and_then(|a| self.prep.axis_names.get(usize::from(a.get())).cloned())
-                        .map_or_else(|| "node".to_string(), |a| format!("axis `{a}`"));
-                    let detail = format!(
-                        "EMCY {} on {axis} (data 0x{:08X}, error register 0x{:02X})",
-                        e.code,
-                        e.data,
-                        e.error_register.bits()
-                    );
-                    self.fault(detail);
-                }
-            }
-            Message::Heartbeat(h) => {
-                self.startup.heartbeat(h);
-                if self.state == RunState::Running {
-                    if h.state == NodeState::Fault {
-                        self.fault(format!(
-                            "heartbeat state fault (error register 0x{:02X})",
-                            h.error_register.bits()
-                        ));
-                    } else if h.state != NodeState::Operational {
-                        self.fault(format!("node left operational: state {}", h.state.name()));
-                    }
-                }
-            }
+            Message::Emergency(e) => self.on_emergency(e),
+            Message::Heartbeat(h) => self.on_heartbeat(h),
             Message::ConfigAck(a) => {
                 if !self.startup.config_ack(&a) {
                     self.counters.ignored_frames += 1;
                 }
             }
             _ => self.counters.ignored_frames += 1,
+        }
+    }
+
+    /// An EMCY of the node: any code but "no fault" is a fault.
+    fn on_emergency(&mut self, e: can_driver::protocol::Emergency) {
+        if e.code == FaultCode::NO_FAULT {
+            return;
+        }
+        let axis = e
+            .axis
+            .and_then(|a| self.prep.axis_names.get(usize::from(a.get())).cloned())
+            .map_or_else(|| "node".to_string(), |a| format!("axis `{a}`"));
+        self.fault(format!(
+            "EMCY {} on {axis} (data 0x{:08X}, error register 0x{:02X})",
+            e.code,
+            e.data,
+            e.error_register.bits()
+        ));
+    }
+
+    /// The node's heartbeat: for the bring-up, and while running a fault unless operational.
+    fn on_heartbeat(&mut self, h: Heartbeat) {
+        self.startup.heartbeat(h);
+        if self.state != RunState::Running {
+            return;
+        }
+        if h.state == NodeState::Fault {
+            self.fault(format!(
+                "heartbeat state fault (error register 0x{:02X})",
+                h.error_register.bits()
+            ));
+        } else if h.state != NodeState::Operational {
+            self.fault(format!("node left operational: state {}", h.state.name()));
         }
     }
 
@@ -673,8 +646,10 @@ impl<T: Transport> Controller<T> {
         }
         self.counters.cycles += 1;
         // Cycle 0's references wait for its readings (the approach starts from them).
-        let k = self.cycle;
-        self.cycle_refs = (k > 0).then(|| (self.references(k), self.references(k + self.lead)));
+        self.refs_ready = false;
+        if self.cycle > 0 {
+            self.compute_references(self.cycle);
+        }
         Ok(())
     }
 
@@ -685,10 +660,10 @@ impl<T: Transport> Controller<T> {
 
     /// Ends cycle k: handles what was received (unless every reading is in already: the
     /// real-time loop received them, and what came after them waits for the next cycle's
-    /// start, off the path from reading to command), steps each axis's law with its reading
-    /// and the reference `lead` samples ahead (or holds the last command for a missed
-    /// reading), checks the limits, sends the commands and records the cycle. A no-op when
-    /// not running.
+    /// start, off the path from reading to command), checks each reading against its limits,
+    /// steps each axis's law with its reading and the reference `lead` samples ahead (or holds
+    /// the last command for a missed reading), sends the commands and records the cycle. A
+    /// no-op when not running.
     pub fn finish_cycle(&mut self) -> Result<(), RuntimeError> {
         if self.state != RunState::Running || !self.in_cycle {
             return Ok(());
@@ -707,94 +682,36 @@ impl<T: Transport> Controller<T> {
             self.safe_stop(reason);
             return Ok(());
         }
-        let cfg = &self.prep.config;
-        let t_s = k as f64 * cfg.period_s();
-        let mut axes = [AxisRecord::default(); 3];
-        let mut missed_any = false;
-        let mut last_rx = Duration::ZERO;
-        let mut stop = None;
-        let (refs_now, refs_lead) = match self.cycle_refs.take() {
-            Some(r) => r,
-            None => (self.references(k), self.references(k + self.lead)),
-        };
-        for (i, rec) in axes.iter_mut().enumerate() {
-            let r_now = refs_now[i];
-            rec.reference_m = r_now.x;
-            match self.intake.readings()[i] {
-                Some((pos, at)) => {
-                    self.consecutive_missed[i] = 0;
-                    last_rx = last_rx.max(at);
-                    rec.measured_m = Some(pos);
-                    let stroke = self.prep.strokes_m[i];
-                    let err = (pos - r_now.x).abs();
-                    if pos < stroke.0 || pos > stroke.1 {
-                        stop.get_or_insert(StopReason::StrokeLimit {
-                            axis: self.prep.axis_names[i].clone(),
-                            position_m: pos,
-                            stroke_m: stroke,
-                            time_s: t_s,
-                        });
-                    } else if err > cfg.max_tracking_error_m {
-                        stop.get_or_insert(StopReason::TrackingError {
-                            axis: self.prep.axis_names[i].clone(),
-                            error_m: err,
-                            limit_m: cfg.max_tracking_error_m,
-                            time_s: t_s,
-                        });
-                    }
-                }
-                None => {
-                    missed_any = true;
-                    self.counters.missed_readings += 1;
-                    self.consecutive_missed[i] += 1;
-                    if self.consecutive_missed[i] > cfg.max_consecutive_missed {
-                        stop.get_or_insert(StopReason::SensorSilence {
-                            axis: self.prep.axis_names[i].clone(),
-                            cycles: self.consecutive_missed[i],
-                        });
-                    }
-                }
-            }
+        let t_s = k as f64 * self.prep.config.period_s();
+        if !self.refs_ready {
+            self.compute_references(k);
         }
-        if missed_any {
+        self.refs_ready = false;
+        let readings = self.check_readings(t_s);
+        if readings.missed_any {
             self.counters.missed_cycles += 1;
         }
-        if let Some(reason) = stop {
-            self.record(k, t_s, axes, None)?;
+        if let Some(reason) = readings.stop {
+            self.record(k, t_s, None)?;
             self.safe_stop(reason);
             return Ok(());
         }
-        for (i, rec) in axes.iter_mut().enumerate() {
-            let v = match rec.measured_m {
-                Some(pos) => {
-                    let c = self.laws[i].step(pos, &refs_lead[i]);
-                    rec.sigma_m = c.sigma;
-                    c.voltage_v
-                }
-                None => self.last_command_v[i],
-            };
-            // The law clamps already; this guards the wire against any path that did not.
-            let v = self.prep.laws[i].limits.clamp(v);
-            self.last_command_v[i] = v;
-            rec.command_v = v;
-            let range = &mut self.stats.command_range_v[i];
-            *range = (range.0.min(v), range.1.max(v));
-        }
-        let sent = self.send_commands(k);
-        if let Err(e) = sent {
-            self.record(k, t_s, axes, None)?;
+        self.step_laws();
+        if let Err(e) = self.send_commands(k) {
+            self.record(k, t_s, None)?;
             self.safe_stop(StopReason::Bus {
                 detail: e.to_string(),
             });
             return Ok(());
         }
         // Ends when the last command frame was written (before its logging).
-        let latency = (!missed_any).then(|| self.last_sent_at.saturating_sub(last_rx));
+        let latency =
+            (!readings.missed_any).then(|| self.last_sent_at.saturating_sub(readings.last_rx));
         if let Some(l) = latency {
-            self.stats.latency.add(l);
+            self.recorder.latency(l);
         }
         self.in_cycle = false;
-        self.record(k, t_s, axes, latency.map(|l| l.as_secs_f64()))?;
+        self.record(k, t_s, latency.map(|l| l.as_secs_f64()))?;
         self.cycle += 1;
         if self.cycle >= self.total_cycles() {
             self.safe_stop(StopReason::Completed);
@@ -802,24 +719,105 @@ impl<T: Transport> Controller<T> {
         Ok(())
     }
 
+    /// Checks the current cycle's readings (at trajectory time `t_s`) against each axis's
+    /// stroke and the tracking-error limit, counts the missed ones (sensor silence after more
+    /// than [`super::RuntimeConfig::max_consecutive_missed`] in a row) and starts the cycle's
+    /// records with the references and the readings.
+    fn check_readings(&mut self, t_s: f64) -> CycleReadings {
+        let cfg = &self.prep.config;
+        let mut out = CycleReadings {
+            missed_any: false,
+            last_rx: Duration::ZERO,
+            stop: None,
+        };
+        for (i, axis) in self.axes.iter_mut().enumerate() {
+            let rec = &mut self.records[i];
+            *rec = AxisRecord {
+                reference_m: self.refs_now[i].x,
+                ..AxisRecord::default()
+            };
+            let name = || self.prep.axis_names[i].clone();
+            let Some((pos, at)) = self.intake.readings()[i] else {
+                out.missed_any = true;
+                self.counters.missed_readings += 1;
+                axis.consecutive_missed += 1;
+                if axis.consecutive_missed > cfg.max_consecutive_missed {
+                    out.stop.get_or_insert(StopReason::SensorSilence {
+                        axis: name(),
+                        cycles: axis.consecutive_missed,
+                    });
+                }
+                continue;
+            };
+            axis.consecutive_missed = 0;
+            out.last_rx = out.last_rx.max(at);
+            rec.measured_m = Some(pos);
+            let stroke = self.prep.strokes_m[i];
+            let err = (pos - rec.reference_m).abs();
+            if pos < stroke.0 || pos > stroke.1 {
+                out.stop.get_or_insert(StopReason::StrokeLimit {
+                    axis: name(),
+                    position_m: pos,
+                    stroke_m: stroke,
+                    time_s: t_s,
+                });
+            } else if err > cfg.max_tracking_error_m {
+                out.stop.get_or_insert(StopReason::TrackingError {
+                    axis: name(),
+                    error_m: err,
+                    limit_m: cfg.max_tracking_error_m,
+                    time_s: t_s,
+                });
+            }
+        }
+        out
+    }
+
+    /// Steps each axis's law with its reading and its reference `lead` samples ahead; an axis
+    /// whose reading was missed holds its last command. Every command is clamped to the
+    /// axis's voltage limits.
+    fn step_laws(&mut self) {
+        for (i, axis) in self.axes.iter_mut().enumerate() {
+            let rec = &mut self.records[i];
+            let v = match rec.measured_m {
+                Some(pos) => {
+                    let c = axis.law.step(pos, &self.refs_lead[i]);
+                    rec.sigma_m = c.sigma;
+                    c.voltage_v
+                }
+                None => axis.last_command_v,
+            };
+            // The law clamps already; this guards the wire against any path that did not.
+            let v = self.prep.laws[i].limits.clamp(v);
+            axis.last_command_v = v;
+            rec.command_v = v;
+            self.recorder.command(i, v);
+        }
+    }
+
     fn send_commands(&mut self, k: u64) -> Result<(), can_driver::Error> {
         let seq = k as u8;
         match self.prep.config.layout {
             BusLayout::Classical => {
-                for i in 0..3 {
+                for i in 0..self.axes.len() {
+                    let AxisLoop {
+                        index,
+                        last_command_v,
+                        ..
+                    } = self.axes[i];
                     self.send(&Message::AxisCommand(AxisCommand {
                         node: self.node,
-                        axis: axis(i),
+                        axis: index,
                         seq,
-                        voltage_v: self.last_command_v[i],
+                        voltage_v: last_command_v,
                     }))?;
                 }
                 Ok(())
             }
             BusLayout::Fd { .. } => {
                 let mut voltages_v = [None; MAX_AXES];
-                for (slot, v) in voltages_v.iter_mut().zip(self.last_command_v) {
-                    *slot = Some(v);
+                for (slot, axis) in voltages_v.iter_mut().zip(&self.axes) {
+                    *slot = Some(axis.last_command_v);
                 }
                 self.send(&Message::PackedCommands(PackedCommands {
                     node: self.node,
@@ -830,68 +828,41 @@ impl<T: Transport> Controller<T> {
         }
     }
 
-    fn record(
-        &mut self,
-        k: u64,
-        t_s: f64,
-        axes: [AxisRecord; 3],
-        latency_s: Option<f64>,
-    ) -> Result<(), RuntimeError> {
+    /// Records cycle `k` (trajectory time `t_s`): its phase, the planned tool pose and the one
+    /// the readings put the tool at, each axis's record, and the latency.
+    fn record(&mut self, k: u64, t_s: f64, latency_s: Option<f64>) -> Result<(), RuntimeError> {
         let phase = self.phase(k);
         let tool_ref = self.prep.tool_reference(self.plan_cycle(k).unwrap_or(0));
-        let tool_measured = match (axes[0].measured_m, axes[1].measured_m, axes[2].measured_m) {
-            (Some(a), Some(b), Some(c)) => self
-                .prep
-                .kinematics
-                .forward_from(
-                    &AxisVector::new(a, b, c),
-                    &ToolVector::new(tool_ref[0], tool_ref[1], tool_ref[2]),
-                )
-                .ok()
-                .map(|p| [p.x, p.y, p.z]),
-            _ => None,
-        };
-        let st = &mut self.stats;
-        for (i, a) in axes.iter().enumerate() {
-            if let Some(m) = a.measured_m {
-                let e = m - a.reference_m;
-                st.axis[i].add(phase, e, t_s);
-                st.plot_axis_err[i].push(t_s, e);
-            }
-        }
-        st.plot_tool_ref.push(tool_ref[0], tool_ref[1]);
-        if let Some(p) = tool_measured {
-            let e = (p[0] - tool_ref[0]).hypot(p[1] - tool_ref[1]);
-            let et = p[2] - tool_ref[2];
-            st.tool.add(phase, e, t_s);
-            st.tool_theta.add(phase, et, t_s);
-            st.plot_tool_meas.push(p[0], p[1]);
-        }
-        self.trace.write(&CycleRecord {
-            cycle: k,
-            t_s,
-            phase: phase.name(),
-            axes,
-            tool_ref,
-            tool_measured,
-            latency_s,
-        })?;
-        if self
-            .trace
-            .rows()
-            .is_multiple_of(self.prep.config.flush_every_cycles.max(1))
-        {
-            self.trace.flush()?;
-            self.candump.flush()?;
-        }
+        let mut measured = [0.0; MAX_AXES];
+        let all_measured = self
+            .records
+            .iter()
+            .zip(&mut measured)
+            .all(|(r, m)| r.measured_m.map(|x| *m = x).is_some());
+        let tool_measured = all_measured
+            .then(|| {
+                self.prep
+                    .tool_pose_of(&measured[..self.records.len()], tool_ref)
+            })
+            .flatten();
+        self.recorder.cycle(
+            phase,
+            &CycleRecord {
+                cycle: k,
+                t_s,
+                phase: phase.name(),
+                axes: &self.records,
+                tool_ref,
+                tool_measured,
+                latency_s,
+            },
+        )?;
         Ok(())
     }
 
     /// Flushes the streamed files and hands them (with the transport) to the summary step.
     pub(crate) fn close_streams(&mut self) -> Result<(), RuntimeError> {
-        self.log_deferred();
-        self.trace.flush()?;
-        self.candump.flush()?;
+        self.recorder.close()?;
         Ok(())
     }
 }

@@ -3,7 +3,7 @@
 //! Each reading stream (one per axis on classical CAN, the packed stream on CAN FD) has a
 //! [`SequenceTracker`] (duplicates and stale numbers are refused, gaps counted) and an offset
 //! between its `seq` and the cycle number mod 256, fixed by its first reading and fixed again
-//! when a reading maps to a cycle not yet started (see [`Intake::cycle_of`]). A sample is taken
+//! when a reading maps to a cycle not yet started (see [`cycle_of`]). A sample is taken
 //! when it belongs to the current cycle, its sensor is valid and its position finite; the
 //! verdict says why not otherwise. The intake never calls back into the controller: the
 //! controller counts the verdicts and stops on the faults.
@@ -31,15 +31,23 @@ pub(crate) enum Verdict {
     },
 }
 
-/// The stream slot of the packed readings (after the three axis streams).
-const PACKED: usize = 3;
+/// One reading stream: its sequence tracker and the offset between its `seq` and the cycle
+/// number mod 256 (fixed by its first reading).
+#[derive(Debug, Clone, Default)]
+struct ReadingStream {
+    tracker: SequenceTracker,
+    offset: Option<u8>,
+}
 
-/// The intake of a run's readings: three axis streams and the packed one.
+/// The intake of a run's readings: one stream per axis and the packed one.
 #[derive(Debug, Clone)]
 pub(crate) struct Intake {
-    trackers: [SequenceTracker; 4],
-    offsets: [Option<u8>; 4],
-    readings: [Option<(f64, Duration)>; 3],
+    /// The AXIS_READING stream of each axis of the run, in axis order.
+    axis_streams: Vec<ReadingStream>,
+    /// The PACKED_READINGS stream (CAN FD).
+    packed_stream: ReadingStream,
+    /// Each axis's reading of the current cycle: position m and receive time.
+    readings: Vec<Option<(f64, Duration)>>,
     /// Cycles ahead that mark an offset fixed by a late first reading:
     /// `max_consecutive_missed + 1`.
     window: u32,
@@ -57,12 +65,13 @@ pub(crate) struct Now {
 }
 
 impl Intake {
-    /// An intake that rides through up to `max_consecutive_missed` missed readings.
-    pub(crate) fn new(max_consecutive_missed: u32) -> Self {
+    /// An intake for `axes` axes that rides through up to `max_consecutive_missed` missed
+    /// readings.
+    pub(crate) fn new(axes: usize, max_consecutive_missed: u32) -> Self {
         Self {
-            trackers: Default::default(),
-            offsets: [None; 4],
-            readings: [None; 3],
+            axis_streams: vec![ReadingStream::default(); axes],
+            packed_stream: ReadingStream::default(),
+            readings: vec![None; axes],
             window: max_consecutive_missed.saturating_add(1),
             resyncs: 0,
         }
@@ -70,11 +79,11 @@ impl Intake {
 
     /// Forgets the readings of the last cycle (at each SYNC).
     pub(crate) fn begin_cycle(&mut self) {
-        self.readings = [None; 3];
+        self.readings.fill(None);
     }
 
     /// The readings of the current cycle: position m and receive time, per axis.
-    pub(crate) fn readings(&self) -> &[Option<(f64, Duration)>; 3] {
+    pub(crate) fn readings(&self) -> &[Option<(f64, Duration)>] {
         &self.readings
     }
 
@@ -85,10 +94,14 @@ impl Intake {
 
     /// Sequence gaps seen over all streams.
     pub(crate) fn gaps(&self) -> u64 {
-        self.trackers.iter().map(|t| t.stats().gaps).sum()
+        self.axis_streams
+            .iter()
+            .chain([&self.packed_stream])
+            .map(|s| s.tracker.stats().gaps)
+            .sum()
     }
 
-    /// Offsets fixed again (see [`Intake::cycle_of`]).
+    /// Offsets fixed again (see [`cycle_of`]).
     pub(crate) fn resyncs(&self) -> u64 {
         self.resyncs
     }
@@ -101,13 +114,11 @@ impl Intake {
         at: Duration,
     ) -> Option<Verdict> {
         let i = usize::from(r.axis.get());
-        if i >= self.readings.len() {
-            return None;
-        }
-        if !accepted(self.trackers[i].observe(r.seq)) {
+        let stream = self.axis_streams.get_mut(i)?;
+        if !accepted(stream.tracker.observe(r.seq)) {
             return Some(Verdict::Late);
         }
-        let cycle = self.cycle_of(i, r.seq, now.cycle);
+        let cycle = cycle_of(stream, r.seq, now.cycle, self.window, &mut self.resyncs);
         Some(self.take(i, cycle, now, r.status, r.position_m, at))
     }
 
@@ -119,10 +130,11 @@ impl Intake {
         now: Now,
         at: Duration,
     ) -> Vec<(usize, Verdict)> {
-        if !accepted(self.trackers[PACKED].observe(p.seq)) {
+        let stream = &mut self.packed_stream;
+        if !accepted(stream.tracker.observe(p.seq)) {
             return vec![(0, Verdict::Late)];
         }
-        let cycle = self.cycle_of(PACKED, p.seq, now.cycle);
+        let cycle = cycle_of(stream, p.seq, now.cycle, self.window, &mut self.resyncs);
         let mut out = Vec::with_capacity(self.readings.len());
         for (i, s) in p.samples.iter().enumerate().take(self.readings.len()) {
             if let Some(s) = s {
@@ -130,26 +142,6 @@ impl Intake {
             }
         }
         out
-    }
-
-    /// The cycle (mod 256) a reading of stream `slot` belongs to; `None` outside a cycle.
-    ///
-    /// A reading cannot answer a SYNC that has not been sent: one that maps up to
-    /// `max_consecutive_missed + 1` cycles *ahead* of the current cycle shows that the offset
-    /// was fixed by a late first reading (which answered an earlier SYNC than the one it
-    /// arrived after). The offset is then fixed again on this reading, which belongs to the
-    /// current cycle; otherwise every later on-time reading would count as late.
-    fn cycle_of(&mut self, slot: usize, seq: u8, current: Option<u8>) -> Option<u8> {
-        let now = current?;
-        let offset = *self.offsets[slot].get_or_insert(seq.wrapping_sub(now));
-        let rel = seq.wrapping_sub(offset);
-        let ahead = rel.wrapping_sub(now) as i8;
-        if ahead > 0 && u32::from(ahead.unsigned_abs()) <= self.window {
-            self.offsets[slot] = Some(seq.wrapping_sub(now));
-            self.resyncs += 1;
-            return Some(now);
-        }
-        Some(rel)
     }
 
     fn take(
@@ -177,6 +169,32 @@ impl Intake {
         self.readings[i] = Some((position_m, at));
         Verdict::Taken
     }
+}
+
+/// The cycle (mod 256) a reading of `stream` with `seq` belongs to; `None` outside a cycle.
+///
+/// A reading cannot answer a SYNC that has not been sent: one that maps up to `window`
+/// (`max_consecutive_missed + 1`) cycles *ahead* of the current cycle shows that the offset
+/// was fixed by a late first reading (which answered an earlier SYNC than the one it arrived
+/// after). The offset is then fixed again on this reading, which belongs to the current
+/// cycle, and `resyncs` counts it; otherwise every later on-time reading would count as late.
+fn cycle_of(
+    stream: &mut ReadingStream,
+    seq: u8,
+    current: Option<u8>,
+    window: u32,
+    resyncs: &mut u64,
+) -> Option<u8> {
+    let now = current?;
+    let offset = *stream.offset.get_or_insert(seq.wrapping_sub(now));
+    let rel = seq.wrapping_sub(offset);
+    let ahead = rel.wrapping_sub(now) as i8;
+    if ahead > 0 && u32::from(ahead.unsigned_abs()) <= window {
+        stream.offset = Some(seq.wrapping_sub(now));
+        *resyncs += 1;
+        return Some(now);
+    }
+    Some(rel)
 }
 
 /// Whether a sequence number was accepted: in order, first, resynchronised, or after a gap
@@ -218,7 +236,7 @@ mod tests {
 
     #[test]
     fn a_node_that_counts_from_elsewhere_is_followed_and_a_late_reading_is_refused() {
-        let mut intake = Intake::new(5);
+        let mut intake = Intake::new(3, 5);
         // The node answered 7 SYNCs before this run: seq = k + 7.
         for k in 0..3u8 {
             intake.begin_cycle();
@@ -242,7 +260,7 @@ mod tests {
 
     #[test]
     fn a_late_first_reading_is_corrected_by_the_next_on_time_one() {
-        let mut intake = Intake::new(5);
+        let mut intake = Intake::new(3, 5);
         // Cycle 0's reading (seq 0) arrives only in cycle 1: the offset is fixed one off.
         intake.begin_cycle();
         assert_eq!(
@@ -272,7 +290,7 @@ mod tests {
     fn the_resync_window_is_max_missed_plus_one_cycles() {
         // max_consecutive_missed 5: a reading 6 cycles ahead is a wrong offset, 7 is late.
         for (ahead, verdict, resyncs) in [(6u8, Verdict::Taken, 1), (7, Verdict::Late, 0)] {
-            let mut intake = Intake::new(5);
+            let mut intake = Intake::new(3, 5);
             intake.axis_reading(&reading(0, 100, VALID, 0.0), running(10), T);
             let v = intake.axis_reading(&reading(0, 101 + ahead, VALID, 0.0), running(11), T);
             assert_eq!(
@@ -285,7 +303,7 @@ mod tests {
 
     #[test]
     fn statuses_outside_a_cycle_and_foreign_axes() {
-        let mut intake = Intake::new(5);
+        let mut intake = Intake::new(3, 5);
         let fault = AxisStatus::AXIS_FAULT | VALID;
         assert_eq!(
             intake.axis_reading(&reading(0, 0, fault, 0.0), running(0), T),
@@ -306,7 +324,7 @@ mod tests {
             })
         );
         // Before the run, a safe stop is where the node rests: the reading is taken.
-        let mut intake = Intake::new(5);
+        let mut intake = Intake::new(3, 5);
         let starting = Now {
             cycle: Some(0),
             running: false,
@@ -340,7 +358,7 @@ mod tests {
 
     #[test]
     fn a_packed_frame_gives_one_verdict_per_axis_it_carries() {
-        let mut intake = Intake::new(5);
+        let mut intake = Intake::new(3, 5);
         let sample = |status, position_m| {
             Some(AxisSample {
                 status: AxisStatus::from_bits(status),
@@ -368,5 +386,35 @@ mod tests {
             vec![(0, Verdict::Late)],
             "duplicate"
         );
+    }
+
+    #[test]
+    fn one_to_six_axes_each_have_their_stream() {
+        for axes in [1usize, 6] {
+            let mut intake = Intake::new(axes, 5);
+            intake.begin_cycle();
+            for a in 0..axes as u8 {
+                // Each axis's node counts from elsewhere: its own offset.
+                let v =
+                    intake.axis_reading(&reading(a, 10 * a, VALID, f64::from(a)), running(0), T);
+                assert_eq!(v, Some(Verdict::Taken), "{axes} axes, axis {a}");
+                assert_eq!(intake.complete(), usize::from(a) + 1 == axes);
+            }
+            assert_eq!(intake.readings().len(), axes);
+            assert_eq!(intake.readings()[axes - 1], Some(((axes - 1) as f64, T)));
+            if axes < MAX_AXES {
+                let beyond = reading(axes as u8, 0, VALID, 0.0);
+                assert_eq!(intake.axis_reading(&beyond, running(0), T), None);
+            }
+            // The next cycle: every stream advances by one from its own offset.
+            intake.begin_cycle();
+            assert!(!intake.complete());
+            for a in 0..axes as u8 {
+                let v = intake.axis_reading(&reading(a, 10 * a + 1, VALID, 0.0), running(1), T);
+                assert_eq!(v, Some(Verdict::Taken));
+            }
+            assert!(intake.complete());
+            assert_eq!((intake.gaps(), intake.resyncs()), (0, 0));
+        }
     }
 }

@@ -8,8 +8,9 @@
 //!   [`axis_control::SampledLaw`] per axis on one trajectory clock, cycle by cycle
 //!   ([`Controller::begin_cycle`] sends SYNC, [`Controller::finish_cycle`] consumes the
 //!   readings and sends the commands), safe stops with a reason ([`StopReason`]), and
-//!   [`Controller::finish`], which writes `summary.json`, `trace.csv`, `candump.log` and the
-//!   plots.
+//!   [`Controller::finish`], which returns the summary and the series to plot. Its
+//!   collaborators never call back into it: the bring-up ([`startup`]), the reading intake
+//!   ([`intake`]) and the recorder ([`recorder`]: statistics, `trace.csv` and `candump.log`).
 //! * [`run_realtime`]: the same calls paced in real time over SocketCAN.
 //!
 //! "Moving" is every sample whose reference velocity (of any axis, or of the tool) is
@@ -31,6 +32,7 @@ mod phases;
 mod preflight;
 mod realtime;
 pub mod record;
+mod recorder;
 mod startup;
 pub mod stats;
 mod stop;
@@ -40,9 +42,10 @@ pub use approach::Approach;
 pub use config::{
     BusLayout, DEFAULT_JERK_PSD, DEFAULT_TARGET_HZ, LawDefaults, RuntimeConfig, Sampling,
 };
-pub use controller::{Controller, Counters, PLOT_POINTS, RunState, RunStreams, Stream};
+pub use controller::{Controller, Counters, RunState};
 pub use phases::Phase;
 pub use preflight::{MAX_CONSECUTIVE_MISSED, PreflightError, Prepared, prepare};
 pub use realtime::{PacingReport, RealtimeConfig, run_realtime};
+pub use recorder::{PLOT_POINTS, RunSeries, RunStreams, Stream};
 pub use stop::{RuntimeError, StopReason};
-pub use summary::{RunRecord, RunSeries, RunSummary};
+pub use summary::{RunRecord, RunSummary};

@@ -2,9 +2,9 @@
 
 use axis_control::stability::check_sampled;
 use axis_control::{ConfigError, LawConfig, Reference, SampledLaw, StabilityError};
-use can_driver::{BusLoadConfig, BusLoadReport, bus_load};
+use can_driver::{BusLoadConfig, BusLoadReport, MAX_AXES, bus_load};
 
-use crate::kinematics::{AxisState, PlanarKinematics};
+use crate::kinematics::{AxisState, AxisVector, PlanarKinematics, ToolVector};
 use crate::planner::{CheckedPlan, Plan, PlanError, PlanSampler, ToolSample, check_samples};
 use crate::stage::PlanarStage;
 
@@ -59,6 +59,14 @@ pub enum PreflightError {
         /// The failed condition.
         source: StabilityError,
     },
+    /// The stage has no axis, or more than the protocol addresses.
+    #[error("the stage has {axes} axes: a run drives 1 to {max}")]
+    AxisCount {
+        /// Axes (legs) of the stage.
+        axes: usize,
+        /// Most axes one node carries ([`MAX_AXES`]).
+        max: usize,
+    },
     /// A runtime setting is out of range.
     #[error("runtime setting {field} = {value} is invalid: {reason}")]
     Setting {
@@ -85,22 +93,28 @@ pub struct Prepared {
     pub motion: CheckedPlan,
     /// The stage's kinematics (forward map of the measured axis positions).
     pub kinematics: PlanarKinematics,
-    /// Axis names, in leg order.
-    pub axis_names: [String; 3],
+    /// Axis names, in leg order (1 to [`MAX_AXES`] axes; every per-axis field below has one
+    /// entry per axis, in this order).
+    pub axis_names: Vec<String>,
     /// Each axis's stroke (min, max), m.
-    pub strokes_m: [(f64, f64); 3],
+    pub strokes_m: Vec<(f64, f64)>,
     /// Each axis's velocity limit (m/s) and acceleration limit (m/s²) from the stage.
-    pub motion_limits: [(f64, f64); 3],
+    pub motion_limits: Vec<(f64, f64)>,
     /// Each axis's law configuration, as checked.
-    pub laws: [LawConfig; 3],
+    pub laws: Vec<LawConfig>,
     /// The bus-load evaluation.
     pub bus: BusLoadReport,
     /// Worst closed-loop spectral radius per axis (from the stability check).
-    pub stability_radius: [f64; 3],
+    pub stability_radius: Vec<f64>,
     phases: PhaseMap,
 }
 
 impl Prepared {
+    /// Axes of the run (1 to [`MAX_AXES`]).
+    pub fn axis_count(&self) -> usize {
+        self.axis_names.len()
+    }
+
     /// Cycles of the run: the plan's samples plus the final hold.
     pub fn total_cycles(&self) -> u64 {
         self.phases.total_cycles()
@@ -121,19 +135,21 @@ impl Prepared {
         Some(if i < n { (i, false) } else { (n - 1, true) })
     }
 
-    /// References of the three axes at cycle `k` (IK of the plan's sample, evaluated now);
-    /// past the plan's end the last positions at rest.
-    pub fn axis_references(&self, k: u64) -> [Reference; 3] {
+    /// References of the axes at cycle `k` (IK of the plan's sample, evaluated now), one per
+    /// entry of `out` (as many as [`Prepared::axis_count`]); past the plan's end the last
+    /// positions at rest. Allocates nothing (it runs every cycle).
+    pub fn axis_references_into(&self, k: u64, out: &mut [Reference]) {
+        out.fill(Reference::default());
         let Some((i, held)) = self.index(k) else {
-            return [Reference::default(); 3];
+            return;
         };
         let s = self.motion.sampler.sample(i);
         // Every sample passed this IK in `prepare`, so the error branch is not taken.
         let Ok(a) = self.kinematics.inverse_full(&s.pose, &s.vel, &s.acc) else {
-            return [Reference::default(); 3];
+            return;
         };
-        std::array::from_fn(|axis| {
-            if held {
+        for (axis, r) in out.iter_mut().enumerate().take(a.q.len()) {
+            *r = if held {
                 Reference {
                     x: a.q[axis],
                     v: 0.0,
@@ -145,13 +161,36 @@ impl Prepared {
                     v: a.qd[axis],
                     a: a.qdd[axis],
                 }
-            }
-        })
+            };
+        }
     }
 
-    /// Reference of `axis` (0–2) at cycle `k`; past the plan's end the last position at rest.
+    /// References of the axes at cycle `k` (see [`Prepared::axis_references_into`]).
+    pub fn axis_references(&self, k: u64) -> Vec<Reference> {
+        let mut out = vec![Reference::default(); self.axis_count()];
+        self.axis_references_into(k, &mut out);
+        out
+    }
+
+    /// Reference of `axis` at cycle `k`; past the plan's end the last position at rest.
     pub fn axis_reference(&self, axis: usize, k: u64) -> Reference {
         self.axis_references(k)[axis]
+    }
+
+    /// The tool pose (x m, y m, θz rad) the measured axis positions `measured_m` (one per axis)
+    /// put the tool at: the forward kinematics, iterated from `near` (the planned pose).
+    /// `None` when it does not converge or the positions are not one per axis.
+    pub fn tool_pose_of(&self, measured_m: &[f64], near: [f64; 3]) -> Option<[f64; 3]> {
+        let [a, b, c] = measured_m else {
+            return None;
+        };
+        self.kinematics
+            .forward_from(
+                &AxisVector::new(*a, *b, *c),
+                &ToolVector::new(near[0], near[1], near[2]),
+            )
+            .ok()
+            .map(|p| [p.x, p.y, p.z])
     }
 
     /// Planned tool pose (x m, y m, θz rad) at cycle `k`.
@@ -255,6 +294,13 @@ pub fn prepare(
     config: &RuntimeConfig,
 ) -> Result<Prepared, PreflightError> {
     check_settings(config)?;
+    let axes = stage.legs.len();
+    if !(1..=MAX_AXES).contains(&axes) {
+        return Err(PreflightError::AxisCount {
+            axes,
+            max: MAX_AXES,
+        });
+    }
     let kinematics = PlanarKinematics::new(stage);
     let samples = |s: f64| (s * config.rate_hz).round() as u64;
     // One pass over the plan: the checks, and the phases as run-length intervals.
@@ -265,13 +311,36 @@ pub fn prepare(
     })?;
     let phases = phases.finish(samples(config.hold_after_s));
     let motion = CheckedPlan { sampler, stats };
+    let bus = check_bus(config, axes)?;
+    let laws = check_laws(stage, config)?;
+    Ok(Prepared {
+        plan_name: plan.name.clone(),
+        config: config.clone(),
+        motion,
+        kinematics,
+        axis_names: stage.legs.iter().map(|l| l.actuator.clone()).collect(),
+        strokes_m: stage.legs.iter().map(|l| l.stroke_m).collect(),
+        motion_limits: stage
+            .legs
+            .iter()
+            .map(|l| (l.velocity_limit_m_per_s, l.drive.max_acceleration_m_per_s2))
+            .collect(),
+        laws: laws.iter().map(|l| l.0).collect(),
+        bus,
+        stability_radius: laws.iter().map(|l| l.1).collect(),
+        phases,
+    })
+}
 
+/// The worst-case bus load of one cycle of `axes` axes at the configured rate, bit rate and
+/// layout; refused when it does not fit.
+fn check_bus(config: &RuntimeConfig, axes: usize) -> Result<BusLoadReport, PreflightError> {
     let fd_data_bitrate_bps = match config.layout {
         BusLayout::Classical => None,
         BusLayout::Fd { data_bitrate_bps } => Some(data_bitrate_bps),
     };
     let bus = bus_load(&BusLoadConfig {
-        axes: 3,
+        axes,
         rate_hz: config.rate_hz,
         bitrate_bps: config.bitrate_bps,
         fd_data_bitrate_bps,
@@ -280,55 +349,37 @@ pub fn prepare(
         return Err(PreflightError::BusLoad {
             load_percent: bus.load * 100.0,
             rate_hz: config.rate_hz,
-            axes: 3,
+            axes,
             layout: layout_name(config.layout),
             bitrate_bps: config.bitrate_bps,
             max_rate_hz: bus.max_rate_hz,
         });
     }
+    Ok(bus)
+}
 
+/// Each leg's law from its drive's constants: validated, built at the rate and checked for
+/// stability over the plant's uncertainty box; with its worst closed-loop spectral radius.
+fn check_laws(
+    stage: &PlanarStage,
+    config: &RuntimeConfig,
+) -> Result<Vec<(LawConfig, f64)>, PreflightError> {
     let sampled = config.sampled_config();
-    let mut laws = [LawConfig::default(); 3];
-    let mut stability_radius = [0.0; 3];
-    let mut axis_names: [String; 3] = Default::default();
-    let mut strokes_m = [(0.0, 0.0); 3];
-    let mut motion_limits = [(0.0, 0.0); 3];
-    for (i, leg) in stage.legs.iter().enumerate() {
+    let mut laws = Vec::with_capacity(stage.legs.len());
+    for leg in &stage.legs {
         let law = config.law.law_config(&leg.drive);
-        law.validate().map_err(|source| PreflightError::LawConfig {
+        let refused = |source| PreflightError::LawConfig {
             axis: leg.actuator.clone(),
             source,
-        })?;
-        SampledLaw::new(law, sampled).map_err(|source| PreflightError::LawConfig {
-            axis: leg.actuator.clone(),
-            source,
-        })?;
+        };
+        law.validate().map_err(refused)?;
+        SampledLaw::new(law, sampled).map_err(refused)?;
         let report = check_sampled(&law, &sampled).map_err(|source| PreflightError::Unstable {
             axis: leg.actuator.clone(),
             rate_hz: config.rate_hz,
             source,
         })?;
-        laws[i] = law;
-        stability_radius[i] = report.worst_radius;
-        axis_names[i] = leg.actuator.clone();
-        strokes_m[i] = leg.stroke_m;
-        motion_limits[i] = (
-            leg.velocity_limit_m_per_s,
-            leg.drive.max_acceleration_m_per_s2,
-        );
+        laws.push((law, report.worst_radius));
     }
-
-    Ok(Prepared {
-        plan_name: plan.name.clone(),
-        config: config.clone(),
-        motion,
-        kinematics,
-        axis_names,
-        strokes_m,
-        motion_limits,
-        laws,
-        bus,
-        stability_radius,
-        phases,
-    })
+    Ok(laws)
 }

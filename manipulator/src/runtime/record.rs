@@ -40,15 +40,15 @@ pub struct AxisRecord {
 
 /// One cycle, as recorded.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct CycleRecord {
+pub struct CycleRecord<'a> {
     /// Cycle number k.
     pub cycle: u64,
     /// Trajectory time k·T, s.
     pub t_s: f64,
     /// Phase name.
     pub phase: &'static str,
-    /// The axes.
-    pub axes: [AxisRecord; 3],
+    /// The axes, in axis order (as many as the trace's header names).
+    pub axes: &'a [AxisRecord],
     /// Planned tool pose (x m, y m, θz rad).
     pub tool_ref: [f64; 3],
     /// Tool pose from the measured axis positions (`None` when a reading was missed or the
@@ -74,7 +74,7 @@ fn push_opt(line: &mut String, v: Option<f64>) {
 
 impl<W: Write> TraceWriter<W> {
     /// A writer; writes the header for `axis_names` at once.
-    pub fn new(out: W, axis_names: &[String; 3]) -> io::Result<Self> {
+    pub fn new(out: W, axis_names: &[String]) -> io::Result<Self> {
         let mut out = BufWriter::with_capacity(1 << 16, out);
         let mut header = String::from("cycle,t_s,phase");
         for a in axis_names {
@@ -98,7 +98,7 @@ impl<W: Write> TraceWriter<W> {
         let line = &mut self.line;
         line.clear();
         let _ = write!(line, "{},{:.9},{}", r.cycle, r.t_s, r.phase);
-        for a in &r.axes {
+        for a in r.axes {
             let _ = write!(line, ",{:e},", a.reference_m);
             push_opt(line, a.measured_m);
             line.push(',');
@@ -114,7 +114,7 @@ impl<W: Write> TraceWriter<W> {
         for v in r.tool_ref {
             let _ = write!(line, ",{v:e}");
         }
-        for i in 0..3 {
+        for i in 0..r.tool_ref.len() {
             line.push(',');
             push_opt(line, r.tool_measured.map(|p| p[i]));
         }

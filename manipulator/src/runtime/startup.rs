@@ -135,36 +135,7 @@ impl Startup {
         }
         let waited = |since: Duration| now.saturating_sub(since);
         match self.step.clone() {
-            Step::Discover { since } => {
-                if let Some(h) = self.last_heartbeat.take() {
-                    if h.state == NodeState::Fault {
-                        return Err(RuntimeError::NodeFault(format!(
-                            "node {} heartbeats in state fault (error register 0x{:02X})",
-                            self.node,
-                            h.error_register.bits()
-                        )));
-                    }
-                    let mut pending = Vec::with_capacity(self.configuration.len());
-                    for &parameter in &self.configuration {
-                        let token = tokens.take();
-                        out.push(Message::ConfigWrite(ConfigWrite {
-                            node: self.node,
-                            token,
-                            parameter,
-                        }));
-                        pending.push((token, parameter));
-                    }
-                    self.step = Step::Configure {
-                        since: now,
-                        pending,
-                    };
-                } else if waited(since) > self.discover_timeout {
-                    return Err(RuntimeError::NoHeartbeat {
-                        node: self.node.get(),
-                        waited_s: self.discover_timeout.as_secs_f64(),
-                    });
-                }
-            }
+            Step::Discover { since } => self.discover(now, since, tokens, out)?,
             Step::Configure { since, pending } => {
                 if pending.is_empty() {
                     self.step = Step::Settle {
@@ -221,6 +192,48 @@ impl Startup {
             Step::Done => return Ok(true),
         }
         Ok(false)
+    }
+
+    /// Discovery: the node's first heartbeat (refused in state fault) sends the configuration
+    /// writes, one token each; none within the discover timeout is an error.
+    fn discover(
+        &mut self,
+        now: Duration,
+        since: Duration,
+        tokens: &mut Tokens,
+        out: &mut Vec<Message>,
+    ) -> Result<(), RuntimeError> {
+        let Some(h) = self.last_heartbeat.take() else {
+            if now.saturating_sub(since) > self.discover_timeout {
+                return Err(RuntimeError::NoHeartbeat {
+                    node: self.node.get(),
+                    waited_s: self.discover_timeout.as_secs_f64(),
+                });
+            }
+            return Ok(());
+        };
+        if h.state == NodeState::Fault {
+            return Err(RuntimeError::NodeFault(format!(
+                "node {} heartbeats in state fault (error register 0x{:02X})",
+                self.node,
+                h.error_register.bits()
+            )));
+        }
+        let mut pending = Vec::with_capacity(self.configuration.len());
+        for &parameter in &self.configuration {
+            let token = tokens.take();
+            out.push(Message::ConfigWrite(ConfigWrite {
+                node: self.node,
+                token,
+                parameter,
+            }));
+            pending.push((token, parameter));
+        }
+        self.step = Step::Configure {
+            since: now,
+            pending,
+        };
+        Ok(())
     }
 
     fn timeout(&self, step: &'static str) -> RuntimeError {

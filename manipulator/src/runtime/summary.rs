@@ -1,7 +1,7 @@
 //! The end of a run: the summary (`summary.json`), its table, and the series to plot.
 //!
 //! The series are decimated ([`super::stats::Decimator`], at most
-//! [`super::controller::PLOT_POINTS`] points each), so they stay small for runs of any length.
+//! [`super::recorder::PLOT_POINTS`] points each), so they stay small for runs of any length.
 
 use std::fmt::Write as _;
 
@@ -9,6 +9,7 @@ use can_driver::Transport;
 use serde::Serialize;
 
 use super::controller::{Controller, Counters, RunState};
+use super::recorder::RunSeries;
 use super::stats::PhaseErrors;
 use super::stop::{RuntimeError, StopReason};
 
@@ -21,19 +22,6 @@ pub struct RunRecord {
     pub series: RunSeries,
 }
 
-/// The decimated series of a run (at most [`super::controller::PLOT_POINTS`] points each).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunSeries {
-    /// The plan's name.
-    pub plan_name: String,
-    /// Measured tool path (forward kinematics of the readings), (x m, y m).
-    pub tool_measured_m: Vec<(f64, f64)>,
-    /// Planned tool path, (x m, y m).
-    pub tool_planned_m: Vec<(f64, f64)>,
-    /// Per axis, its name and the tracking error x − x_d over time, (t s, e m).
-    pub axis_error_m: Vec<(String, Vec<(f64, f64)>)>,
-}
-
 /// What a run achieved; written as `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunSummary {
@@ -44,7 +32,7 @@ pub struct RunSummary {
     /// Plan name.
     pub plan: String,
     /// Axis names, in leg order.
-    pub axes: [String; 3],
+    pub axes: Vec<String>,
     /// Loop rate, Hz.
     pub rate_hz: f64,
     /// Cycles of the whole run (approach, plan and final hold).
@@ -52,7 +40,7 @@ pub struct RunSummary {
     /// Worst-case bus load of the cycle layout (1 = 100 %).
     pub bus_load: f64,
     /// Worst closed-loop spectral radius of each axis's law (stability check).
-    pub stability_radius: [f64; 3],
+    pub stability_radius: Vec<f64>,
     /// Tool translation error |(x, y) − (x_d, y_d)| while moving: max, m (`null` without
     /// moving samples, as for every figure of a phase that had none).
     pub tool_moving_max_abs_error_m: Option<f64>,
@@ -124,21 +112,35 @@ fn nan_to_zero(v: f64) -> f64 {
     if v.is_finite() { v } else { 0.0 }
 }
 
+/// A length in nm to 3 decimals, "n/a" for a phase without samples.
+fn nm(v: Option<f64>) -> String {
+    v.map_or_else(|| "n/a".to_string(), |v| format!("{:.3}", v * 1e9))
+}
+
+/// Where a run maximum occurred: "PHASE T s", or "n/a".
+fn at(phase: Option<&str>, t: Option<f64>) -> String {
+    match (phase, t) {
+        (Some(p), Some(t)) => format!("{p} {t:.4} s"),
+        _ => "n/a".into(),
+    }
+}
+
+/// One row of the error table: a label, seven figures (nm) and where the run maximum was.
+fn error_row(s: &mut String, label: &str, figures: [Option<f64>; 7], max_at: String) {
+    let _ = write!(s, "{label:<14}");
+    for f in figures {
+        let _ = write!(s, " {:>11}", nm(f));
+    }
+    let _ = writeln!(s, "  {max_at}");
+}
+
 impl RunSummary {
     /// The summary table printed at the end of a run ("n/a" for a phase without samples).
     pub fn table(&self) -> String {
-        let nm =
-            |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{:.3}", v * 1e9));
-        let at = |phase: Option<&str>, t: Option<f64>| match (phase, t) {
-            (Some(p), Some(t)) => format!("{p} {t:.4} s"),
-            _ => "n/a".into(),
-        };
         let mut s = String::new();
         let _ = writeln!(s, "run of {:?}: {}", self.plan, self.stop_reason);
-        let _ = writeln!(
-            s,
-            "{:<14} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11}  run max at",
-            "error [nm]",
+        let _ = write!(s, "{:<14}", "error [nm]");
+        for h in [
             "moving max",
             "moving RMS",
             "rest max",
@@ -146,35 +148,40 @@ impl RunSummary {
             "settle max",
             "approach",
             "run max",
-        );
-        for (i, a) in self.axes.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "{:<14} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11}  {}",
-                a,
-                nm(self.axis_moving_max_abs_error_m[i]),
-                nm(self.axis_moving_rms_error_m[i]),
-                nm(self.axis_rest_max_abs_error_m[i]),
-                nm(self.axis_rest_rms_error_m[i]),
-                nm(self.axis_settling_max_abs_error_m[i]),
-                nm(self.axis_approach_max_abs_error_m[i]),
-                nm(self.axis_max_abs_error_m[i]),
-                at(self.axis_max_error_phase[i], self.axis_max_error_t_s[i]),
-            );
+        ] {
+            let _ = write!(s, " {h:>11}");
         }
-        let _ = writeln!(
-            s,
-            "{:<14} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11}  {}",
-            "tool (x, y)",
-            nm(self.tool_moving_max_abs_error_m),
-            nm(self.tool_moving_rms_error_m),
-            nm(self.tool_rest_max_abs_error_m),
-            nm(self.tool_rest_rms_error_m),
-            nm(self.tool_settling_max_abs_error_m),
-            nm(self.tool_approach_max_abs_error_m),
-            nm(self.tool_max_abs_error_m),
-            at(self.tool_max_error_phase, self.tool_max_error_t_s),
-        );
+        let _ = writeln!(s, "  run max at");
+        for (i, a) in self.axes.iter().enumerate() {
+            let figures = [
+                self.axis_moving_max_abs_error_m[i],
+                self.axis_moving_rms_error_m[i],
+                self.axis_rest_max_abs_error_m[i],
+                self.axis_rest_rms_error_m[i],
+                self.axis_settling_max_abs_error_m[i],
+                self.axis_approach_max_abs_error_m[i],
+                self.axis_max_abs_error_m[i],
+            ];
+            let max_at = at(self.axis_max_error_phase[i], self.axis_max_error_t_s[i]);
+            error_row(&mut s, a, figures, max_at);
+        }
+        let figures = [
+            self.tool_moving_max_abs_error_m,
+            self.tool_moving_rms_error_m,
+            self.tool_rest_max_abs_error_m,
+            self.tool_rest_rms_error_m,
+            self.tool_settling_max_abs_error_m,
+            self.tool_approach_max_abs_error_m,
+            self.tool_max_abs_error_m,
+        ];
+        let max_at = at(self.tool_max_error_phase, self.tool_max_error_t_s);
+        error_row(&mut s, "tool (x, y)", figures, max_at);
+        self.footer(&mut s);
+        s
+    }
+
+    /// The table's last lines: rotation errors, samples, cycles and latency.
+    fn footer(&self, s: &mut String) {
         let rad = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.3e} rad"));
         let _ = writeln!(
             s,
@@ -209,7 +216,6 @@ impl RunSummary {
             self.latency_p99_s * 1e6,
             self.latency_max_s * 1e6
         );
-        s
     }
 }
 
@@ -217,7 +223,7 @@ impl<T: Transport> Controller<T> {
     /// The summary of the run so far.
     pub fn summary(&self) -> RunSummary {
         use super::phases::Phase::{Approach, Moving, Rest, Settling};
-        let st = &self.stats;
+        let st = self.recorder.stats();
         let tool_max = st.tool.whole_run_max();
         let per_axis = |f: fn(&PhaseErrors) -> Option<f64>| -> Vec<Option<f64>> {
             st.axis.iter().map(f).collect()
@@ -235,7 +241,7 @@ impl<T: Transport> Controller<T> {
             rate_hz: self.prep.config.rate_hz,
             planned_cycles: self.total_cycles(),
             bus_load: self.prep.bus.load,
-            stability_radius: self.prep.stability_radius,
+            stability_radius: self.prep.stability_radius.clone(),
             tool_moving_max_abs_error_m: st.tool.phase(Moving).max_abs(),
             tool_moving_rms_error_m: st.tool.phase(Moving).rms(),
             tool_rest_max_abs_error_m: st.tool.phase(Rest).max_abs(),
@@ -287,19 +293,9 @@ impl<T: Transport> Controller<T> {
             self.safe_stop(StopReason::Interrupted);
         }
         self.close_streams()?;
-        let st = &self.stats;
-        let series = RunSeries {
-            plan_name: self.prep.plan_name.clone(),
-            tool_measured_m: st.plot_tool_meas.points().to_vec(),
-            tool_planned_m: st.plot_tool_ref.points().to_vec(),
-            axis_error_m: self
-                .prep
-                .axis_names
-                .iter()
-                .zip(&st.plot_axis_err)
-                .map(|(name, d)| (name.clone(), d.points().to_vec()))
-                .collect(),
-        };
+        let series = self
+            .recorder
+            .series(&self.prep.plan_name, &self.prep.axis_names);
         Ok(RunRecord {
             summary: self.summary(),
             series,
