@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use crate::errors::Error;
-use crate::protocol::{Message, NodeState, StreamId};
+use crate::protocol::{Message, NodeState, PackedCommands, PackedReadings, StreamId};
 use crate::sequence::SequenceTracker;
 use crate::transport::socket::SocketCanTransport;
 use crate::transport::{Received, RxEvent, Transport};
@@ -82,19 +82,14 @@ fn volts(v: f64) -> String {
 
 /// The meaning of a message, on one line. Pure.
 pub fn format_message(m: &Message) -> String {
-    let mut s = String::new();
-    let w = &mut s;
-    // Writing to a String cannot fail.
-    let _ = match m {
-        Message::Nmt(n) => write!(
-            w,
+    match m {
+        Message::Nmt(n) => format!(
             "NMT {:?} node {}",
             n.command,
             n.target.map_or_else(|| "all".to_owned(), |n| n.to_string())
         ),
-        Message::Sync(x) => write!(w, "SYNC cycle {}", x.cycle),
-        Message::Emergency(e) => write!(
-            w,
+        Message::Sync(x) => format!("SYNC cycle {}", x.cycle),
+        Message::Emergency(e) => format!(
             "EMCY node {} {} code {} register {:#04x} data {:#010x}",
             e.node,
             e.axis
@@ -103,8 +98,7 @@ pub fn format_message(m: &Message) -> String {
             e.error_register.bits(),
             e.data
         ),
-        Message::AxisReading(r) => write!(
-            w,
+        Message::AxisReading(r) => format!(
             "AXIS_READING node {} axis {} seq {} position {} status {} applied-seq {}",
             r.node,
             r.axis,
@@ -113,61 +107,36 @@ pub fn format_message(m: &Message) -> String {
             r.status,
             r.applied_seq
         ),
-        Message::AxisCommand(c) => write!(
-            w,
+        Message::AxisCommand(c) => format!(
             "AXIS_COMMAND node {} axis {} seq {} voltage {}",
             c.node,
             c.axis,
             c.seq,
             volts(c.voltage_v)
         ),
-        Message::PackedReadings(p) => {
-            let _ = write!(
-                w,
-                "PACKED_READINGS node {} seq {} applied-seq {}",
-                p.node, p.seq, p.applied_seq
-            );
-            for (i, sm) in p.samples.iter().enumerate() {
-                if let Some(sm) = sm {
-                    let _ = write!(w, " | axis {i} {} {}", um(sm.position_m), sm.status);
-                }
-            }
-            Ok(())
-        }
-        Message::PackedCommands(p) => {
-            let _ = write!(w, "PACKED_COMMANDS node {} seq {}", p.node, p.seq);
-            for (i, v) in p.voltages_v.iter().enumerate() {
-                if let Some(v) = v {
-                    let _ = write!(w, " | axis {i} {}", volts(*v));
-                }
-            }
-            Ok(())
-        }
-        Message::Control(c) => write!(
-            w,
+        Message::PackedReadings(p) => format_packed_readings(p),
+        Message::PackedCommands(p) => format_packed_commands(p),
+        Message::Control(c) => format!(
             "CONTROL node {} {} axes {} token {}",
             c.node,
             c.request.name(),
             c.axes,
             c.token
         ),
-        Message::ConfigWrite(c) => write!(
-            w,
+        Message::ConfigWrite(c) => format!(
             "CONFIG_WRITE node {} {} token {}",
             c.node,
             format_parameter(&c.parameter),
             c.token
         ),
-        Message::ConfigAck(c) => write!(
-            w,
+        Message::ConfigAck(c) => format!(
             "CONFIG_ACK node {} {} token {} {}",
             c.node,
             format_parameter(&c.parameter),
             c.token,
             c.status.name()
         ),
-        Message::Heartbeat(h) => write!(
-            w,
+        Message::Heartbeat(h) => format!(
             "HEARTBEAT node {} {} counter {} enabled {} register {:#04x}",
             h.node,
             h.state.name(),
@@ -175,7 +144,33 @@ pub fn format_message(m: &Message) -> String {
             h.enabled,
             h.error_register.bits()
         ),
-    };
+    }
+}
+
+/// The header, then ` | axis i <position> <status>` for each axis present.
+fn format_packed_readings(p: &PackedReadings) -> String {
+    let mut s = format!(
+        "PACKED_READINGS node {} seq {} applied-seq {}",
+        p.node, p.seq, p.applied_seq
+    );
+    for (i, sample) in p.samples.iter().enumerate() {
+        if let Some(sample) = sample {
+            // Writing to a String cannot fail.
+            let _ = write!(s, " | axis {i} {} {}", um(sample.position_m), sample.status);
+        }
+    }
+    s
+}
+
+/// The header, then ` | axis i <voltage>` for each axis commanded.
+fn format_packed_commands(p: &PackedCommands) -> String {
+    let mut s = format!("PACKED_COMMANDS node {} seq {}", p.node, p.seq);
+    for (i, v) in p.voltages_v.iter().enumerate() {
+        if let Some(v) = v {
+            // Writing to a String cannot fail.
+            let _ = write!(s, " | axis {i} {}", volts(*v));
+        }
+    }
     s
 }
 
@@ -418,6 +413,37 @@ mod tests {
         );
         let l = m.line(&rx(0x081, &[0x01, 0xFF, 0x81, 0xFF, 0xE8, 3, 0, 0], 0));
         assert!(l.ends_with("EMCY node 1 node-wide code 0xFF01 (command watchdog expired) register 0x81 data 0x000003e8"), "{l}");
+    }
+
+    #[test]
+    fn packed_lines_list_the_axes_present() {
+        use crate::ids::NodeId;
+        use crate::protocol::AxisSample;
+        let node = NodeId::new(1).unwrap();
+        let commands = Message::PackedCommands(PackedCommands {
+            node,
+            seq: 3,
+            voltages_v: [Some(1e-6), None, Some(-2.5), None, None, None],
+        });
+        assert_eq!(
+            format_message(&commands),
+            "PACKED_COMMANDS node 1 seq 3 | axis 0 +0.000001 V | axis 2 -2.500000 V"
+        );
+        let mut samples = [None; crate::ids::MAX_AXES];
+        samples[4] = Some(AxisSample {
+            status: crate::protocol::AxisStatus::from_bits(0x01),
+            position_m: -2e-12,
+        });
+        let readings = Message::PackedReadings(PackedReadings {
+            node,
+            seq: 200,
+            applied_seq: 199,
+            samples,
+        });
+        assert_eq!(
+            format_message(&readings),
+            "PACKED_READINGS node 1 seq 200 applied-seq 199 | axis 4 -0.000002 um SensorValid"
+        );
     }
 
     #[test]

@@ -1,0 +1,424 @@
+//! The flexstage wire protocol: typed messages and their byte layouts.
+//!
+//! The same layouts are published as `flexstage.dbc` (next to this crate's
+//! `Cargo.toml`), and a test keeps the two in agreement. The CAN-ID allocation is in
+//! [`crate::ids`].
+//!
+//! All multi-byte fields are **little-endian** (Intel byte order, as in CANopen). Bytes
+//! marked *reserved* are sent as zero; a frame with a non-zero reserved byte or bit is
+//! refused with [`ErrorKind::Reserved`](crate::ErrorKind::Reserved). Every message has
+//! exactly one data length; any other length is refused with
+//! [`ErrorKind::WrongLength`](crate::ErrorKind::WrongLength).
+//!
+//! Encoding takes SI values (m, V, s, Hz, V/s) as `f64`, rounds to the nearest wire
+//! step, and refuses a value outside the field's range with
+//! [`Error::OutOfRange`] (naming the field, the value and the limits) or a NaN/infinity
+//! with [`Error::NotFinite`]. Nothing is ever saturated.
+//!
+//! # Fixed-point fields
+//!
+//! | Field            | Wire type | Step (1 LSB)        | Range                               | Unit |
+//! |------------------|-----------|---------------------|-------------------------------------|------|
+//! | position         | `i32`     | 1 pm = 1e-12 m      | ±2.147483647 mm (full `i32`)        | m    |
+//! | voltage          | `i32`     | 1 µV = 1e-6 V       | −500 V ..= +500 V                   | V    |
+//! | loop rate        | `u32`     | 1 Hz                | 1 ..= 100 000 Hz                    | Hz   |
+//! | command watchdog | `u32`     | 1 µs                | 100 µs ..= 10 s                     | s    |
+//! | heartbeat period / timeout | `u32` | 1 ms          | 1 ms ..= 60 s                       | s    |
+//! | slew / ramp rate | `u32`     | 0.01 V/s            | 0.01 ..= 10 000 000 V/s             | V/s  |
+//!
+//! # NMT (`0x000`, 2 bytes, controller → nodes)
+//!
+//! | Byte | Field   | Type | Meaning                                                        |
+//! |------|---------|------|----------------------------------------------------------------|
+//! | 0    | Command | u8   | 0x01 start (→ operational), 0x02 stop, 0x80 enter pre-operational, 0x81 reset node, 0x82 reset communication |
+//! | 1    | Node    | u8   | target node id 1–127, 0 = all nodes                            |
+//!
+//! # SYNC (`0x080`, 4 bytes, controller → nodes)
+//!
+//! | Byte | Field | Type   | Meaning                                                 |
+//! |------|-------|--------|---------------------------------------------------------|
+//! | 0–3  | Cycle | u32 LE | cycle counter, +1 per SYNC, wraps at 2³²                |
+//!
+//! Nodes sample their sensors at SYNC; commands received in cycle *k* apply at SYNC *k+1*.
+//!
+//! # EMCY (`0x080 + node`, 8 bytes, node → controller)
+//!
+//! | Byte | Field         | Type   | Meaning                                                     |
+//! |------|---------------|--------|-------------------------------------------------------------|
+//! | 0–1  | Code          | u16 LE | fault code ([`FaultCode`]); 0x0000 = fault cleared          |
+//! | 2    | ErrorRegister | u8     | CANopen error register bits ([`ErrorRegister`]); bit 6 reserved |
+//! | 3    | Axis          | u8     | axis 0–5, 0xFF = whole node; other values reserved          |
+//! | 4–7  | Data          | u32 LE | code-specific detail                                        |
+//!
+//! Fault codes are an open set (as in CANopen): a code this version does not name is
+//! passed through unchanged, so no fault report is ever dropped.
+//!
+//! # AXIS_READING (`0x180 + node`, 8 bytes, node → controller)
+//!
+//! | Byte | Field      | Type   | Meaning                                                  |
+//! |------|------------|--------|----------------------------------------------------------|
+//! | 0    | Axis       | u8     | axis 0–5                                                 |
+//! | 1    | Seq        | u8     | sequence number of this axis's reading stream (wraps)    |
+//! | 2    | Status     | u8     | [`AxisStatus`] bits                                       |
+//! | 3    | AppliedSeq | u8     | Seq of the command in effect when the sample was taken   |
+//! | 4–7  | Position   | i32 LE | position, 1 pm/LSB, ±2.147483647 mm                      |
+//!
+//! # AXIS_COMMAND (`0x200 + node`, 6 bytes, controller → node)
+//!
+//! | Byte | Field   | Type   | Meaning                                                   |
+//! |------|---------|--------|-----------------------------------------------------------|
+//! | 0    | Axis    | u8     | axis 0–5                                                  |
+//! | 1    | Seq     | u8     | sequence number of this axis's command stream (wraps)     |
+//! | 2–5  | Voltage | i32 LE | amplifier voltage setpoint, 1 µV/LSB, ±500 V              |
+//!
+//! # PACKED_READINGS (`0x280 + node`, CAN FD, 48 bytes, node → controller)
+//!
+//! | Byte           | Field       | Type   | Meaning                                      |
+//! |----------------|-------------|--------|----------------------------------------------|
+//! | 0              | Seq         | u8     | sequence number of the node's packed stream  |
+//! | 1              | AxisMask    | u8     | bit *i* set: axis *i* present; bits 6–7 reserved |
+//! | 2              | AppliedSeq  | u8     | Seq of the packed command in effect          |
+//! | 3              | reserved    |        | 0                                            |
+//! | 4 + i (i<6)    | Status_i    | u8     | [`AxisStatus`] of axis *i* (0 if absent)     |
+//! | 10–11          | reserved    |        | 0                                            |
+//! | 12 + 4i (i<6)  | Position_i  | i32 LE | position of axis *i*, 1 pm/LSB (0 if absent) |
+//! | 36–47          | reserved    |        | 0                                            |
+//!
+//! # PACKED_COMMANDS (`0x300 + node`, CAN FD, 32 bytes, controller → node)
+//!
+//! | Byte          | Field     | Type   | Meaning                                       |
+//! |---------------|-----------|--------|-----------------------------------------------|
+//! | 0             | Seq       | u8     | sequence number of the node's packed stream   |
+//! | 1             | AxisMask  | u8     | bit *i* set: axis *i* present; bits 6–7 reserved |
+//! | 2–3           | reserved  |        | 0                                             |
+//! | 4 + 4i (i<6)  | Voltage_i | i32 LE | setpoint of axis *i*, 1 µV/LSB, ±500 V (0 if absent) |
+//! | 28–31         | reserved  |        | 0                                             |
+//!
+//! # CONTROL (`0x400 + node`, 3 bytes, controller → node)
+//!
+//! | Byte | Field    | Type | Meaning                                                      |
+//! |------|----------|------|--------------------------------------------------------------|
+//! | 0    | Request  | u8   | 1 enable, 2 disable, 3 safe stop (ramp to rest voltage), 4 fault reset |
+//! | 1    | AxisMask | u8   | axes addressed; bits 6–7 reserved                            |
+//! | 2    | Token    | u8   | caller's token, echoed in EMCY data if the request is refused |
+//!
+//! The outcome shows in the node's heartbeat (`Enabled` mask, state); a refused request
+//! raises EMCY [`FaultCode::REQUEST_REFUSED`].
+//!
+//! # CONFIG_WRITE (`0x600 + node`) and CONFIG_ACK (`0x580 + node`), 8 bytes
+//!
+//! | Byte | Field  | Type        | Meaning                                                   |
+//! |------|--------|-------------|-----------------------------------------------------------|
+//! | 0    | Param  | u8          | parameter id (multiplexor), table below                   |
+//! | 1    | Axis   | u8          | axis 0–5 for per-axis parameters, 0xFF for node parameters |
+//! | 2    | Token  | u8          | caller's token, echoed in the acknowledgement             |
+//! | 3    | Status | u8          | ACK only: 0 accepted, 1 out of range, 2 not allowed in this state, 3 rejected; reserved (0) in WRITE |
+//! | 4–7  | Value  | u32/i32 LE  | value, scale by parameter; ACK: the value now in effect   |
+//!
+//! | Param | Name             | Scope | Wire type | Step     | Range               |
+//! |-------|------------------|-------|-----------|----------|---------------------|
+//! | 1     | LoopRate         | node  | u32       | 1 Hz     | 1 ..= 100 000 Hz    |
+//! | 2     | CommandWatchdog  | node  | u32       | 1 µs     | 100 µs ..= 10 s     |
+//! | 3     | HeartbeatPeriod  | node  | u32       | 1 ms     | 1 ms ..= 60 s       |
+//! | 4     | HeartbeatTimeout | node  | u32       | 1 ms     | 1 ms ..= 60 s       |
+//! | 5     | VoltageMin       | axis  | i32       | 1 µV     | ±500 V              |
+//! | 6     | VoltageMax       | axis  | i32       | 1 µV     | ±500 V              |
+//! | 7     | SlewLimit        | axis  | u32       | 0.01 V/s | 0.01 ..= 1e7 V/s    |
+//! | 8     | SafeStopRamp     | axis  | u32       | 0.01 V/s | 0.01 ..= 1e7 V/s    |
+//! | 9     | RestVoltage      | axis  | i32       | 1 µV     | ±500 V              |
+//!
+//! A node that receives an unknown parameter id raises EMCY
+//! [`FaultCode::REQUEST_REFUSED`] instead of acknowledging.
+//!
+//! # HEARTBEAT (`0x700 + node`, 4 bytes, every node and the controller)
+//!
+//! | Byte | Field         | Type | Meaning                                                 |
+//! |------|---------------|------|---------------------------------------------------------|
+//! | 0    | State         | u8   | 0x00 boot, 0x04 stopped, 0x05 operational, 0x7F pre-operational, 0x08 fault; others reserved |
+//! | 1    | Counter       | u8   | +1 per heartbeat (wraps), so missed heartbeats show     |
+//! | 2    | Enabled       | u8   | axes whose output stage is enabled; bits 6–7 reserved   |
+//! | 3    | ErrorRegister | u8   | CANopen error register bits ([`ErrorRegister`])          |
+//!
+//! Byte 0 is the CANopen heartbeat state (CiA 301), extended with 0x08 = fault.
+//!
+//! # Source layout
+//!
+//! One file per message family holds its types, their encoding and decoding, and their
+//! tests: `nmt.rs` (NMT, HEARTBEAT), `sync.rs` (SYNC), `emergency.rs` (EMCY, fault codes,
+//! error register), `readings.rs` (AXIS_READING, PACKED_READINGS), `commands.rs`
+//! (AXIS_COMMAND, PACKED_COMMANDS), `control.rs` (CONTROL) and `config.rs` (CONFIG_WRITE,
+//! CONFIG_ACK, parameters). `wire.rs` holds the field rules they share. This file holds
+//! [`Message`] and dispatches on the CAN id.
+
+mod commands;
+mod config;
+mod control;
+mod emergency;
+mod nmt;
+mod readings;
+mod sync;
+mod wire;
+
+pub use commands::{AxisCommand, PackedCommands};
+pub use config::{AckStatus, ConfigAck, ConfigWrite, Parameter};
+pub use control::{Control, ControlRequest};
+pub use emergency::{Emergency, ErrorRegister, FaultCode};
+pub use nmt::{Heartbeat, Nmt, NmtCommand, NodeState};
+pub use readings::{AxisReading, AxisSample, AxisStatus, PackedReadings};
+pub use sync::Sync;
+pub use wire::{POSITION_LSB_M, RATE_LSB_V_PER_S, VOLTAGE_LIMIT_V, VOLTAGE_LSB_V};
+
+use crate::errors::Error;
+use crate::frame::Frame;
+use crate::ids::{AxisIndex, CanId, MessageKind, NodeId};
+use wire::{payload, require_node};
+
+/// Identifies one sequence-numbered stream, for [`crate::SequenceTracker`] bookkeeping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct StreamId {
+    /// The message kind.
+    pub kind: MessageKind,
+    /// The node.
+    pub node: NodeId,
+    /// The axis, for per-axis streams.
+    pub axis: Option<AxisIndex>,
+}
+
+/// Any protocol message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum Message {
+    /// NMT node control.
+    Nmt(Nmt),
+    /// SYNC.
+    Sync(Sync),
+    /// Fault / emergency.
+    Emergency(Emergency),
+    /// Per-axis reading.
+    AxisReading(AxisReading),
+    /// Per-axis command.
+    AxisCommand(AxisCommand),
+    /// CAN FD packed readings.
+    PackedReadings(PackedReadings),
+    /// CAN FD packed commands.
+    PackedCommands(PackedCommands),
+    /// Enable / disable / safe-stop / fault-reset.
+    Control(Control),
+    /// Configuration write.
+    ConfigWrite(ConfigWrite),
+    /// Configuration acknowledgement.
+    ConfigAck(ConfigAck),
+    /// Heartbeat.
+    Heartbeat(Heartbeat),
+}
+
+macro_rules! impl_from {
+    ($($t:ident),*) => {$(
+        impl From<$t> for Message {
+            fn from(m: $t) -> Self {
+                Message::$t(m)
+            }
+        }
+    )*};
+}
+impl_from!(
+    Nmt,
+    Sync,
+    Emergency,
+    AxisReading,
+    AxisCommand,
+    PackedReadings,
+    PackedCommands,
+    Control,
+    ConfigWrite,
+    ConfigAck,
+    Heartbeat
+);
+
+impl Message {
+    /// The message kind.
+    pub const fn kind(&self) -> MessageKind {
+        match self {
+            Message::Nmt(_) => MessageKind::Nmt,
+            Message::Sync(_) => MessageKind::Sync,
+            Message::Emergency(_) => MessageKind::Emergency,
+            Message::AxisReading(_) => MessageKind::AxisReading,
+            Message::AxisCommand(_) => MessageKind::AxisCommand,
+            Message::PackedReadings(_) => MessageKind::PackedReadings,
+            Message::PackedCommands(_) => MessageKind::PackedCommands,
+            Message::Control(_) => MessageKind::Control,
+            Message::ConfigWrite(_) => MessageKind::ConfigWrite,
+            Message::ConfigAck(_) => MessageKind::ConfigAck,
+            Message::Heartbeat(_) => MessageKind::Heartbeat,
+        }
+    }
+
+    /// The node the CAN id names; `None` for NMT and SYNC.
+    pub const fn node(&self) -> Option<NodeId> {
+        Some(match self {
+            Message::Nmt(_) | Message::Sync(_) => return None,
+            Message::Emergency(m) => m.node,
+            Message::AxisReading(m) => m.node,
+            Message::AxisCommand(m) => m.node,
+            Message::PackedReadings(m) => m.node,
+            Message::PackedCommands(m) => m.node,
+            Message::Control(m) => m.node,
+            Message::ConfigWrite(m) => m.node,
+            Message::ConfigAck(m) => m.node,
+            Message::Heartbeat(m) => m.node,
+        })
+    }
+
+    /// The CAN id this message is sent with.
+    pub const fn can_id(&self) -> CanId {
+        match self.node() {
+            Some(n) => self.kind().can_id(n),
+            None => self.kind().can_id(NodeId::DEFAULT),
+        }
+    }
+
+    /// The sequence-numbered stream this message belongs to, and its number: axis
+    /// commands and readings (per node and axis), packed commands and readings (per
+    /// node), and heartbeats (per node, the counter).
+    pub const fn sequence(&self) -> Option<(StreamId, u8)> {
+        let (node, axis, seq) = match self {
+            Message::AxisReading(m) => (m.node, Some(m.axis), m.seq),
+            Message::AxisCommand(m) => (m.node, Some(m.axis), m.seq),
+            Message::PackedReadings(m) => (m.node, None, m.seq),
+            Message::PackedCommands(m) => (m.node, None, m.seq),
+            Message::Heartbeat(m) => (m.node, None, m.counter),
+            _ => return None,
+        };
+        Some((
+            StreamId {
+                kind: self.kind(),
+                node,
+                axis,
+            },
+            seq,
+        ))
+    }
+
+    /// Encodes into a frame. CAN FD kinds give CAN FD frames with bit-rate switching.
+    pub fn encode(&self) -> Result<Frame, Error> {
+        let id = self.can_id();
+        match self {
+            Message::Nmt(m) => m.encode(id),
+            Message::Sync(m) => m.encode(id),
+            Message::Emergency(m) => m.encode(id),
+            Message::AxisReading(m) => m.encode(id),
+            Message::AxisCommand(m) => m.encode(id),
+            Message::PackedReadings(m) => m.encode(id),
+            Message::PackedCommands(m) => m.encode(id),
+            Message::Control(m) => m.encode(id),
+            Message::ConfigWrite(m) => m.encode(id),
+            Message::ConfigAck(m) => m.encode(id),
+            Message::Heartbeat(m) => m.encode(id),
+        }
+    }
+
+    /// Decodes a frame. Never panics; every malformed frame gives a typed [`Error`].
+    ///
+    /// The frame format (from the [`MessageKind`]) and the data length (that of the array
+    /// the family's decoder takes) are checked here, then the family's decoder reads the
+    /// fields.
+    pub fn decode(frame: &Frame) -> Result<Message, Error> {
+        let id = frame.id();
+        let Some((kind, id_node)) = MessageKind::classify(id) else {
+            return Err(Error::UnknownId { id });
+        };
+        // Every kind but NMT and SYNC is sent by or to one node, named by the CAN id.
+        let node = || require_node(id_node, id);
+        Ok(match kind {
+            MessageKind::Nmt => Nmt::decode(payload(frame, kind)?)?.into(),
+            MessageKind::Sync => Sync::decode(payload(frame, kind)?).into(),
+            MessageKind::Emergency => Emergency::decode(node()?, payload(frame, kind)?)?.into(),
+            MessageKind::AxisReading => AxisReading::decode(node()?, payload(frame, kind)?)?.into(),
+            MessageKind::AxisCommand => AxisCommand::decode(node()?, payload(frame, kind)?)?.into(),
+            MessageKind::PackedReadings => {
+                PackedReadings::decode(node()?, payload(frame, kind)?)?.into()
+            }
+            MessageKind::PackedCommands => {
+                PackedCommands::decode(node()?, payload(frame, kind)?)?.into()
+            }
+            MessageKind::Control => Control::decode(node()?, payload(frame, kind)?)?.into(),
+            MessageKind::ConfigWrite => ConfigWrite::decode(node()?, payload(frame, kind)?)?.into(),
+            MessageKind::ConfigAck => ConfigAck::decode(node()?, payload(frame, kind)?)?.into(),
+            MessageKind::Heartbeat => Heartbeat::decode(node()?, payload(frame, kind)?)?.into(),
+        })
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    //! Byte-level expectations here are written out by hand from the layout tables in
+    //! the module docs, not computed by the codec.
+    use super::*;
+    use crate::errors::ErrorKind;
+    use crate::ids::CanId;
+
+    fn frame(id: u16, data: &[u8]) -> Frame {
+        Frame::new(CanId::standard(id).unwrap(), data).unwrap()
+    }
+
+    #[test]
+    fn decode_errors_are_typed() {
+        let k = |f: Frame| Message::decode(&f).unwrap_err().kind();
+        assert_eq!(k(frame(0x100, &[])), ErrorKind::UnknownId);
+        assert_eq!(k(frame(0x180, &[0; 8])), ErrorKind::UnknownId);
+        assert_eq!(k(frame(0x181, &[0; 7])), ErrorKind::WrongLength);
+        assert_eq!(
+            k(frame(0x181, &[6, 0, 0, 0, 0, 0, 0, 0])),
+            ErrorKind::OutOfRange
+        );
+        // 500.000001 V = 500_000_001 µV = 0x1DCD6501.
+        assert_eq!(
+            k(frame(0x201, &[0, 0, 0x01, 0x65, 0xCD, 0x1D])),
+            ErrorKind::OutOfRange
+        );
+        assert_eq!(k(frame(0x701, &[0x06, 0, 0, 0])), ErrorKind::Reserved);
+        assert_eq!(k(frame(0x701, &[0x05, 0, 0x40, 0])), ErrorKind::Reserved);
+        assert_eq!(k(frame(0x701, &[0x05, 0, 0, 0x40])), ErrorKind::Reserved);
+        assert_eq!(k(frame(0x401, &[5, 1, 0])), ErrorKind::Reserved);
+        assert_eq!(
+            k(frame(0x601, &[10, 0xFF, 0, 0, 1, 0, 0, 0])),
+            ErrorKind::Reserved
+        );
+        assert_eq!(
+            k(frame(0x601, &[1, 0, 0, 0, 1, 0, 0, 0])),
+            ErrorKind::Reserved
+        );
+        assert_eq!(
+            k(frame(0x601, &[1, 0xFF, 0, 1, 1, 0, 0, 0])),
+            ErrorKind::Reserved
+        );
+        assert_eq!(
+            k(frame(0x601, &[1, 0xFF, 0, 0, 0, 0, 0, 0])),
+            ErrorKind::OutOfRange
+        );
+        assert_eq!(
+            k(frame(0x581, &[1, 0xFF, 0, 4, 1, 0, 0, 0])),
+            ErrorKind::Reserved
+        );
+        assert_eq!(
+            k(frame(0x081, &[0, 0, 0, 6, 0, 0, 0, 0])),
+            ErrorKind::Reserved
+        );
+        assert_eq!(k(frame(0x000, &[0x03, 0])), ErrorKind::Reserved);
+        assert_eq!(k(frame(0x000, &[0x01, 0x80])), ErrorKind::OutOfRange);
+        // Packed commands in a classical frame, and axis data outside the mask.
+        assert_eq!(k(frame(0x301, &[0; 8])), ErrorKind::WrongFrameFormat);
+        let id = CanId::standard(0x301).unwrap();
+        let mut d = [0u8; 32];
+        d[1] = 0x01;
+        d[8] = 1;
+        assert_eq!(k(Frame::new_fd(id, &d, true).unwrap()), ErrorKind::Reserved);
+        // A classical message in an FD frame.
+        let id = CanId::standard(0x181).unwrap();
+        assert_eq!(
+            k(Frame::new_fd(id, &[0; 8], true).unwrap()),
+            ErrorKind::WrongFrameFormat
+        );
+    }
+}

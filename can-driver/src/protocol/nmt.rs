@@ -1,0 +1,138 @@
+//! Network management (CiA 301): NMT node control (`0x000`) and the heartbeat
+//! (`0x700 + node`) by which every node shows its state. Byte layouts in the
+//! [module docs](super).
+
+use super::emergency::ErrorRegister;
+use super::wire::{byte_enum, decode_mask};
+use crate::errors::Error;
+use crate::frame::Frame;
+use crate::ids::{AxisMask, CanId, NodeId};
+
+byte_enum! {
+    /// NMT commands (CiA 301 command specifiers).
+    pub enum NmtCommand (field "Command") {
+        /// 0x01: start remote node (→ operational).
+        Start = 0x01,
+        /// 0x02: stop remote node (→ stopped; outputs ramp to rest).
+        Stop = 0x02,
+        /// 0x80: enter pre-operational (configuration allowed, no motion).
+        EnterPreOperational = 0x80,
+        /// 0x81: reset node.
+        ResetNode = 0x81,
+        /// 0x82: reset communication.
+        ResetCommunication = 0x82,
+    }
+}
+
+byte_enum! {
+    /// Node state, in HEARTBEAT byte 0 (CANopen values plus 0x08 = fault).
+    pub enum NodeState (field "State") {
+        /// 0x00: booting (the boot-up heartbeat).
+        Boot = 0x00 => "boot",
+        /// 0x04: stopped; outputs at rest, only NMT is served.
+        Stopped = 0x04 => "stopped",
+        /// 0x05: operational; commands are applied.
+        Operational = 0x05 => "operational",
+        /// 0x08: fault; outputs at rest until a fault reset.
+        Fault = 0x08 => "fault",
+        /// 0x7F: pre-operational; configuration allowed, no motion.
+        PreOperational = 0x7F => "pre-operational",
+    }
+}
+
+/// NMT node control (`0x000`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Nmt {
+    /// The command.
+    pub command: NmtCommand,
+    /// The node addressed; `None` = all nodes (wire value 0).
+    pub target: Option<NodeId>,
+}
+
+impl Nmt {
+    pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
+        Frame::new(
+            id,
+            &[self.command as u8, self.target.map_or(0, NodeId::get)],
+        )
+    }
+
+    pub(super) fn decode(d: &[u8; 2]) -> Result<Self, Error> {
+        let command = NmtCommand::decode(d[0])?;
+        let target = match d[1] {
+            0 => None,
+            raw => Some(NodeId::new(raw).ok_or(Error::RawOutOfRange {
+                field: "Node",
+                raw: i64::from(raw),
+                min: 0,
+                max: i64::from(NodeId::MAX),
+            })?),
+        };
+        Ok(Self { command, target })
+    }
+}
+
+/// Heartbeat / node state (`0x700 + node`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Heartbeat {
+    /// The producing node.
+    pub node: NodeId,
+    /// Its state.
+    pub state: NodeState,
+    /// Heartbeat counter, +1 per heartbeat (wraps).
+    pub counter: u8,
+    /// Axes whose output stage is enabled.
+    pub enabled: AxisMask,
+    /// Error register.
+    pub error_register: ErrorRegister,
+}
+
+impl Heartbeat {
+    pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
+        Frame::new(
+            id,
+            &[
+                self.state as u8,
+                self.counter,
+                self.enabled.bits(),
+                self.error_register.encode()?,
+            ],
+        )
+    }
+
+    pub(super) fn decode(node: NodeId, d: &[u8; 4]) -> Result<Self, Error> {
+        Ok(Self {
+            node,
+            state: NodeState::decode(d[0])?,
+            counter: d[1],
+            enabled: decode_mask("Enabled", d[2])?,
+            error_register: ErrorRegister::decode(d[3])?,
+        })
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    //! Byte-level expectations here are written out by hand from the layout tables in
+    //! the module docs, not computed by the codec.
+    use super::*;
+    use crate::protocol::Message;
+
+    #[test]
+    fn heartbeat_and_nmt_bytes() {
+        let h = Message::Heartbeat(Heartbeat {
+            node: NodeId::new(0x22).unwrap(),
+            state: NodeState::Operational,
+            counter: 9,
+            enabled: AxisMask::ALL,
+            error_register: ErrorRegister::new(0).unwrap(),
+        });
+        assert_eq!(h.encode().unwrap().to_string(), "722#05093F00");
+        let n = Message::Nmt(Nmt {
+            command: NmtCommand::Start,
+            target: None,
+        });
+        assert_eq!(n.encode().unwrap().to_string(), "000#0100");
+    }
+}
