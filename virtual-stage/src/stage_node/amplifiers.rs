@@ -1,0 +1,688 @@
+//! The node's amplifiers: per axis, the voltage range, the rest voltage, the output and the
+//! ramp it follows toward its target, the command waiting for the next SYNC and the latches
+//! (enabled, safe stop, fault, watchdog expired). [`Amplifiers::step`] gives the output over
+//! time; the other methods are the state changes the services and the fault decisions ask for.
+//! They never see the bus or the node.
+
+use std::time::Duration;
+
+use can_driver::protocol::{AckStatus, AxisStatus, Parameter};
+use can_driver::{AxisIndex, AxisMask, SequenceTracker};
+
+use crate::NodeError;
+use crate::config::NodeConfig;
+
+/// One axis's amplifier: hardware range and rest voltage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisDrive {
+    /// Lowest output the amplifier can produce, V.
+    pub hardware_min_v: f64,
+    /// Highest output the amplifier can produce, V.
+    pub hardware_max_v: f64,
+    /// Voltage of the PEA at rest (safe-stop target), V.
+    pub rest_voltage_v: f64,
+}
+
+/// A command stored for the next SYNC.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PendingCommand {
+    seq: u8,
+    voltage_v: f64,
+    clamped: bool,
+    packed: bool,
+}
+
+/// What became of a received command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum CommandOutcome {
+    /// Not taken: unknown axis, node not operational, axis not enabled, safe-stopping or
+    /// faulted.
+    Ignored,
+    /// Stored for the next SYNC; `clamped` when it was clamped to the voltage range.
+    Accepted { clamped: bool },
+}
+
+/// One axis's amplifier state.
+#[derive(Debug)]
+pub(crate) struct Amplifier {
+    index: AxisIndex,
+    hardware_min_v: f64,
+    hardware_max_v: f64,
+    /// Configured voltage range, V.
+    v_min: f64,
+    v_max: f64,
+    /// Rest (safe-stop target) voltage, V.
+    rest_v: f64,
+    safe_ramp_v_per_s: f64,
+    slew_v_per_s: Option<f64>,
+    enabled: bool,
+    safe_stop: bool,
+    fault: bool,
+    watchdog_expired: bool,
+    /// Output now, V.
+    output_v: f64,
+    /// Where the output ramps to, V, at `rate_v_per_s` (V/s, ∞ = at once).
+    target_v: f64,
+    rate_v_per_s: f64,
+    pending: Option<PendingCommand>,
+    applied_seq: u8,
+    clamped: bool,
+    /// Receive time of the last command taken (arms the watchdog).
+    last_command: Option<Duration>,
+    /// The axis's command sequence numbers (single-axis commands).
+    commands: SequenceTracker,
+}
+
+impl Amplifier {
+    /// The amplifier of axis `index`, at rest, disabled; the range is the config's or the
+    /// hardware's and must hold the rest voltage.
+    pub(crate) fn new(
+        index: AxisIndex,
+        d: &AxisDrive,
+        config: &NodeConfig,
+    ) -> Result<Self, NodeError> {
+        let v_min = config.voltage_min_v.unwrap_or(d.hardware_min_v);
+        let v_max = config.voltage_max_v.unwrap_or(d.hardware_max_v);
+        let range = format!(
+            "must be within the amplifier range [{}, {}] V",
+            d.hardware_min_v, d.hardware_max_v
+        );
+        if v_min < d.hardware_min_v || v_min >= d.hardware_max_v {
+            return Err(NodeError::Config {
+                field: "voltage_min_v",
+                value: v_min.to_string(),
+                limit: range,
+            });
+        }
+        if v_max > d.hardware_max_v || v_max <= v_min {
+            return Err(NodeError::Config {
+                field: "voltage_max_v",
+                value: v_max.to_string(),
+                limit: format!("{range} and above voltage_min_v = {v_min}"),
+            });
+        }
+        if !(d.rest_voltage_v >= v_min && d.rest_voltage_v <= v_max) {
+            return Err(NodeError::Config {
+                field: "rest_voltage_v",
+                value: d.rest_voltage_v.to_string(),
+                limit: format!("must be within the voltage range [{v_min}, {v_max}] V"),
+            });
+        }
+        Ok(Self {
+            index,
+            hardware_min_v: d.hardware_min_v,
+            hardware_max_v: d.hardware_max_v,
+            v_min,
+            v_max,
+            rest_v: d.rest_voltage_v,
+            safe_ramp_v_per_s: config.safe_stop_ramp_v_per_s,
+            slew_v_per_s: config.slew_limit_v_per_s,
+            enabled: false,
+            safe_stop: false,
+            fault: false,
+            watchdog_expired: false,
+            output_v: d.rest_voltage_v,
+            target_v: d.rest_voltage_v,
+            rate_v_per_s: f64::INFINITY,
+            pending: None,
+            applied_seq: 0,
+            clamped: false,
+            last_command: None,
+            commands: SequenceTracker::new(),
+        })
+    }
+
+    /// Whether commands are taken: enabled, not safe-stopping, not faulted.
+    fn accepting(&self) -> bool {
+        self.enabled && !self.safe_stop && !self.fault
+    }
+
+    /// Moves the output toward `target` at `rate` (∞ = at once).
+    fn set_target(&mut self, target: f64, rate_v_per_s: f64) {
+        self.target_v = target;
+        self.rate_v_per_s = rate_v_per_s;
+        if rate_v_per_s.is_infinite() {
+            self.output_v = target;
+        }
+    }
+
+    fn ramp_to_rest(&mut self) {
+        self.pending = None;
+        self.set_target(self.rest_v, self.safe_ramp_v_per_s);
+    }
+
+    /// The output `dt_s` seconds from now, V: the ramp toward the target, ending there.
+    fn output_after(&self, dt_s: f64) -> f64 {
+        let step = self.rate_v_per_s * dt_s;
+        let d = self.target_v - self.output_v;
+        if d.abs() <= step {
+            self.target_v
+        } else {
+            self.output_v + step.copysign(d)
+        }
+    }
+
+    /// The amplifier's status bits ([`AxisStatus`]) after this SYNC's switch.
+    fn status_bits(&self) -> u8 {
+        let mut status = 0u8;
+        if self.enabled {
+            status |= AxisStatus::OUTPUT_ENABLED;
+        }
+        if self.clamped && self.accepting() {
+            status |= AxisStatus::VOLTAGE_LIMIT;
+        }
+        if self.accepting() && self.output_v != self.target_v {
+            status |= AxisStatus::SLEW_LIMIT;
+        }
+        if self.safe_stop {
+            status |= AxisStatus::SAFE_STOP;
+        }
+        if self.fault {
+            status |= AxisStatus::AXIS_FAULT;
+        }
+        if self.watchdog_expired {
+            status |= AxisStatus::WATCHDOG_EXPIRED;
+        }
+        status
+    }
+
+    fn enable(&mut self) {
+        self.enabled = true;
+        self.safe_stop = false;
+        self.pending = None;
+        self.last_command = None;
+        self.clamped = false;
+        self.target_v = self.output_v;
+    }
+
+    fn disable(&mut self) {
+        self.enabled = false;
+        self.safe_stop = false;
+        self.pending = None;
+        self.set_target(self.rest_v, f64::INFINITY);
+    }
+
+    fn fault_reset(&mut self) {
+        if self.fault {
+            self.fault = false;
+            self.watchdog_expired = false;
+            self.enabled = false;
+            self.last_command = None;
+        }
+    }
+
+    /// Writes a per-axis parameter (the axis is this one).
+    fn apply(&mut self, p: Parameter) -> AckStatus {
+        match p {
+            Parameter::VoltageMin { voltage_v, .. } => {
+                if voltage_v < self.hardware_min_v
+                    || voltage_v >= self.v_max
+                    || voltage_v > self.rest_v
+                {
+                    return AckStatus::OutOfRange;
+                }
+                self.v_min = voltage_v;
+            }
+            Parameter::VoltageMax { voltage_v, .. } => {
+                if voltage_v > self.hardware_max_v
+                    || voltage_v <= self.v_min
+                    || voltage_v < self.rest_v
+                {
+                    return AckStatus::OutOfRange;
+                }
+                self.v_max = voltage_v;
+            }
+            Parameter::SlewLimit { rate_v_per_s, .. } => self.slew_v_per_s = Some(rate_v_per_s),
+            Parameter::SafeStopRamp { rate_v_per_s, .. } => {
+                self.safe_ramp_v_per_s = rate_v_per_s;
+            }
+            Parameter::RestVoltage { voltage_v, .. } => {
+                if voltage_v < self.v_min || voltage_v > self.v_max {
+                    return AckStatus::OutOfRange;
+                }
+                self.rest_v = voltage_v;
+                // A disabled axis holds its rest voltage: it ramps to the new one.
+                if !self.enabled {
+                    self.ramp_to_rest();
+                }
+            }
+            _ => return AckStatus::Rejected,
+        }
+        AckStatus::Accepted
+    }
+
+    /// `p` with this axis's current value (a node-wide parameter unchanged).
+    fn current(&self, p: Parameter) -> Parameter {
+        match p {
+            Parameter::VoltageMin { axis, .. } => Parameter::VoltageMin {
+                axis,
+                voltage_v: self.v_min,
+            },
+            Parameter::VoltageMax { axis, .. } => Parameter::VoltageMax {
+                axis,
+                voltage_v: self.v_max,
+            },
+            Parameter::SlewLimit { axis, rate_v_per_s } => Parameter::SlewLimit {
+                axis,
+                rate_v_per_s: self.slew_v_per_s.unwrap_or(rate_v_per_s),
+            },
+            Parameter::SafeStopRamp { axis, .. } => Parameter::SafeStopRamp {
+                axis,
+                rate_v_per_s: self.safe_ramp_v_per_s,
+            },
+            Parameter::RestVoltage { axis, .. } => Parameter::RestVoltage {
+                axis,
+                voltage_v: self.rest_v,
+            },
+            other => other,
+        }
+    }
+}
+
+/// One reading's amplifier part: the axis, its status bits and the seq of the command in
+/// effect.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct AmplifierStatus {
+    pub(crate) axis: AxisIndex,
+    pub(crate) bits: u8,
+    pub(crate) applied_seq: u8,
+}
+
+/// The amplifiers of every axis of the node.
+#[derive(Debug)]
+pub(crate) struct Amplifiers {
+    axes: Vec<Amplifier>,
+    /// Mean output of each axis over the last [`Amplifiers::step`], V.
+    mean_v: Vec<f64>,
+    /// The packed command stream's sequence numbers.
+    packed_commands: SequenceTracker,
+    /// Seq of the last packed command that took effect.
+    packed_applied_seq: u8,
+}
+
+impl Amplifiers {
+    /// The amplifiers `axes` (axis i at index i).
+    pub(crate) fn new(axes: Vec<Amplifier>) -> Self {
+        Self {
+            mean_v: vec![0.0; axes.len()],
+            axes,
+            packed_commands: SequenceTracker::new(),
+            packed_applied_seq: 0,
+        }
+    }
+
+    /// Number of axes.
+    pub(crate) fn len(&self) -> usize {
+        self.axes.len()
+    }
+
+    /// Output of each axis now, V.
+    pub(crate) fn outputs_v(&self) -> Vec<f64> {
+        self.axes.iter().map(|a| a.output_v).collect()
+    }
+
+    /// Rest voltage of each axis, V.
+    pub(crate) fn rests_v(&self) -> Vec<f64> {
+        self.axes.iter().map(|a| a.rest_v).collect()
+    }
+
+    /// The enabled axes.
+    pub(crate) fn enabled(&self) -> AxisMask {
+        self.axes
+            .iter()
+            .filter(|a| a.enabled)
+            .fold(AxisMask::NONE, |m, a| m.with(a.index))
+    }
+
+    /// Every axis of the node.
+    pub(crate) fn all(&self) -> AxisMask {
+        self.axes
+            .iter()
+            .fold(AxisMask::NONE, |m, a| m.with(a.index))
+    }
+
+    /// Whether an output is still ramping toward its target.
+    pub(crate) fn ramping(&self) -> bool {
+        self.axes.iter().any(|a| a.output_v != a.target_v)
+    }
+
+    /// Advances every output by `dt_s` seconds along its ramp and returns each one's mean over
+    /// that time, V (the trapezoid of its start and end).
+    pub(crate) fn step(&mut self, dt_s: f64) -> &[f64] {
+        for (v, a) in self.mean_v.iter_mut().zip(self.axes.iter_mut()) {
+            let end = a.output_after(dt_s);
+            *v = 0.5 * (a.output_v + end);
+            a.output_v = end;
+        }
+        &self.mean_v
+    }
+
+    /// Receive time of the oldest last command among the axes taking commands: the watchdog
+    /// runs from it.
+    pub(crate) fn oldest_command(&self) -> Option<Duration> {
+        self.axes
+            .iter()
+            .filter(|a| a.accepting())
+            .filter_map(|a| a.last_command)
+            .min()
+    }
+
+    /// The axes taking commands whose last command is `watchdog` or more before `at`, each with
+    /// its silence.
+    pub(crate) fn silent_since(
+        &self,
+        at: Duration,
+        watchdog: Duration,
+    ) -> Vec<(AxisIndex, Duration)> {
+        self.axes
+            .iter()
+            .filter_map(|a| match a.last_command {
+                Some(last) if a.accepting() && last + watchdog <= at => {
+                    Some((a.index, at.saturating_sub(last)))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Counts a packed command frame's sequence number.
+    pub(crate) fn observe_packed(&mut self, seq: u8) {
+        // Duplicates and stale numbers are counted by the tracker; the frame still counts.
+        let _ = self.packed_commands.observe(seq);
+    }
+
+    /// A command for `axis` received at `t`, stored for the next SYNC when the node is
+    /// `operational` and the axis takes commands; clamped to the voltage range.
+    pub(crate) fn command(
+        &mut self,
+        axis: AxisIndex,
+        seq: u8,
+        voltage_v: f64,
+        t: Duration,
+        packed: bool,
+        operational: bool,
+    ) -> CommandOutcome {
+        let Some(a) = self.axes.get_mut(usize::from(axis.get())) else {
+            return CommandOutcome::Ignored;
+        };
+        if !packed {
+            // Gaps, duplicates and stale numbers are counted by the tracker (see `seq_missed`).
+            let _ = a.commands.observe(seq);
+        }
+        if !operational || !a.accepting() {
+            return CommandOutcome::Ignored;
+        }
+        let v = voltage_v.clamp(a.v_min, a.v_max);
+        let clamped = v != voltage_v;
+        a.pending = Some(PendingCommand {
+            seq,
+            voltage_v: v,
+            clamped,
+            packed,
+        });
+        a.last_command = Some(t);
+        CommandOutcome::Accepted { clamped }
+    }
+
+    /// Makes the stored commands take effect (at a SYNC); returns how many did.
+    pub(crate) fn apply_pending(&mut self) -> u64 {
+        let mut applied = 0;
+        for a in &mut self.axes {
+            if let Some(p) = a.pending.take()
+                && a.accepting()
+            {
+                let rate = a.slew_v_per_s.unwrap_or(f64::INFINITY);
+                a.set_target(p.voltage_v, rate);
+                a.applied_seq = p.seq;
+                if p.packed {
+                    self.packed_applied_seq = p.seq;
+                }
+                a.clamped = p.clamped;
+                applied += 1;
+            }
+        }
+        applied
+    }
+
+    /// Seq of the last packed command that took effect.
+    pub(crate) fn packed_applied_seq(&self) -> u8 {
+        self.packed_applied_seq
+    }
+
+    /// Each axis's status for a reading.
+    pub(crate) fn statuses(&self) -> Vec<AmplifierStatus> {
+        self.axes
+            .iter()
+            .map(|a| AmplifierStatus {
+                axis: a.index,
+                bits: a.status_bits(),
+                applied_seq: a.applied_seq,
+            })
+            .collect()
+    }
+
+    /// Command sequence numbers missed (gaps), all axes and the packed stream.
+    pub(crate) fn seq_missed(&self) -> u64 {
+        self.axes
+            .iter()
+            .map(|a| a.commands.stats().missed)
+            .sum::<u64>()
+            + self.packed_commands.stats().missed
+    }
+
+    /// Whether an axis of `mask` is faulted.
+    pub(crate) fn any_faulted(&self, mask: AxisMask) -> bool {
+        self.axes.iter().any(|a| mask.contains(a.index) && a.fault)
+    }
+
+    /// Enables the axes of `mask`; each holds its output until its first command.
+    pub(crate) fn enable(&mut self, mask: AxisMask) {
+        self.of(mask).for_each(Amplifier::enable);
+    }
+
+    /// Disables the axes of `mask`: their outputs go to rest at once.
+    pub(crate) fn disable(&mut self, mask: AxisMask) {
+        self.of(mask).for_each(Amplifier::disable);
+    }
+
+    /// Safe-stops the axes of `mask`: their outputs ramp to rest.
+    pub(crate) fn safe_stop(&mut self, mask: AxisMask) {
+        for a in self.of(mask) {
+            a.safe_stop = true;
+            a.ramp_to_rest();
+        }
+    }
+
+    /// Clears the faults of the faulted axes of `mask` (they stay disabled); returns whether an
+    /// axis is still faulted.
+    pub(crate) fn fault_reset(&mut self, mask: AxisMask) -> bool {
+        self.of(mask).for_each(Amplifier::fault_reset);
+        self.any_faulted(AxisMask::ALL)
+    }
+
+    /// Marks every axis disabled (outputs untouched).
+    pub(crate) fn clear_enabled(&mut self) {
+        for a in &mut self.axes {
+            a.enabled = false;
+        }
+    }
+
+    /// Latches a fault on the axes of `faulted`, and the watchdog flag on those of `watchdog`.
+    pub(crate) fn latch(&mut self, faulted: AxisMask, watchdog: AxisMask) {
+        for a in &mut self.axes {
+            if watchdog.contains(a.index) {
+                a.watchdog_expired = true;
+            }
+            if faulted.contains(a.index) {
+                a.fault = true;
+            }
+        }
+    }
+
+    /// Disables every axis: outputs ramp to rest.
+    pub(crate) fn disable_all(&mut self) {
+        for a in &mut self.axes {
+            a.enabled = false;
+            a.ramp_to_rest();
+        }
+    }
+
+    /// Clears every latch (fault, watchdog, safe stop) and forgets the last commands.
+    pub(crate) fn clear_latches(&mut self) {
+        for a in &mut self.axes {
+            a.fault = false;
+            a.watchdog_expired = false;
+            a.safe_stop = false;
+            a.last_command = None;
+        }
+    }
+
+    /// Writes a per-axis parameter; `Rejected` for an axis the node does not have.
+    pub(crate) fn apply(&mut self, axis: AxisIndex, p: Parameter) -> AckStatus {
+        self.axes
+            .get_mut(usize::from(axis.get()))
+            .map_or(AckStatus::Rejected, |a| a.apply(p))
+    }
+
+    /// `p` with the current value of its axis (unchanged for an axis the node does not have).
+    pub(crate) fn current(&self, axis: AxisIndex, p: Parameter) -> Parameter {
+        self.axes
+            .get(usize::from(axis.get()))
+            .map_or(p, |a| a.current(p))
+    }
+
+    fn of(&mut self, mask: AxisMask) -> impl Iterator<Item = &mut Amplifier> {
+        self.axes.iter_mut().filter(move |a| mask.contains(a.index))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DRIVE: AxisDrive = AxisDrive {
+        hardware_min_v: 0.0,
+        hardware_max_v: 100.0,
+        rest_voltage_v: 25.0,
+    };
+
+    fn axis(i: u8) -> AxisIndex {
+        AxisIndex::new(i).expect("axis")
+    }
+
+    fn amplifiers(config: &NodeConfig) -> Amplifiers {
+        let axes = (0..2)
+            .map(|i| Amplifier::new(axis(i), &DRIVE, config).expect("valid"))
+            .collect();
+        Amplifiers::new(axes)
+    }
+
+    #[test]
+    fn a_range_that_leaves_out_the_rest_voltage_is_refused() {
+        let config = NodeConfig {
+            voltage_min_v: Some(30.0),
+            ..NodeConfig::default()
+        };
+        let err = Amplifier::new(axis(0), &DRIVE, &config).expect_err("25 V is below 30 V");
+        assert!(err.to_string().contains("rest_voltage_v"), "{err}");
+    }
+
+    #[test]
+    fn a_command_is_taken_only_when_operational_and_enabled_and_clamped_to_the_range() {
+        let mut amps = amplifiers(&NodeConfig::default());
+        let t = Duration::from_millis(1);
+        assert_eq!(
+            amps.command(axis(0), 1, 40.0, t, false, true),
+            CommandOutcome::Ignored
+        );
+        amps.enable(AxisMask::single(axis(0)));
+        assert_eq!(
+            amps.command(axis(0), 2, 40.0, t, false, false),
+            CommandOutcome::Ignored
+        );
+        assert_eq!(
+            amps.command(axis(0), 3, 140.0, t, false, true),
+            CommandOutcome::Accepted { clamped: true }
+        );
+        assert_eq!(
+            amps.command(axis(5), 4, 40.0, t, false, true),
+            CommandOutcome::Ignored
+        );
+        assert_eq!(amps.oldest_command(), Some(t));
+        assert_eq!(amps.apply_pending(), 1);
+        assert_eq!(
+            amps.outputs_v(),
+            vec![100.0, 25.0],
+            "no slew limit: at once"
+        );
+        let status = amps.statuses()[0];
+        assert_eq!(status.applied_seq, 3);
+        assert_eq!(
+            status.bits,
+            AxisStatus::OUTPUT_ENABLED | AxisStatus::VOLTAGE_LIMIT
+        );
+    }
+
+    #[test]
+    fn a_slew_limited_output_ramps_and_its_mean_is_the_trapezoid() {
+        let config = NodeConfig {
+            slew_limit_v_per_s: Some(1000.0),
+            ..NodeConfig::default()
+        };
+        let mut amps = amplifiers(&config);
+        amps.enable(AxisMask::single(axis(0)));
+        let _ = amps.command(axis(0), 1, 35.0, Duration::ZERO, false, true);
+        amps.apply_pending();
+        assert!(amps.ramping());
+        // 1000 V/s for 4 ms: 25 → 29 V, mean 27 V; then 6 ms more reach 35 V (mean 32 V
+        // over that step), and the ramp stops there.
+        assert_eq!(amps.step(0.004)[0], 27.0);
+        assert_eq!(amps.step(0.008)[0], 0.5 * (29.0 + 35.0));
+        assert_eq!(amps.outputs_v()[0], 35.0);
+        assert!(!amps.ramping());
+    }
+
+    #[test]
+    fn a_latched_fault_stops_commands_and_a_fault_reset_clears_it() {
+        let mut amps = amplifiers(&NodeConfig::default());
+        amps.enable(AxisMask::ALL);
+        let _ = amps.command(axis(1), 1, 30.0, Duration::from_millis(2), false, true);
+        let silent = amps.silent_since(Duration::from_millis(7), Duration::from_millis(5));
+        assert_eq!(silent, vec![(axis(1), Duration::from_millis(5))]);
+        amps.latch(AxisMask::single(axis(1)), AxisMask::single(axis(1)));
+        amps.safe_stop(AxisMask::ALL);
+        assert!(amps.any_faulted(AxisMask::single(axis(1))));
+        assert_eq!(amps.oldest_command(), None);
+        let bits = amps.statuses()[1].bits;
+        assert_eq!(
+            bits,
+            AxisStatus::OUTPUT_ENABLED
+                | AxisStatus::SAFE_STOP
+                | AxisStatus::AXIS_FAULT
+                | AxisStatus::WATCHDOG_EXPIRED
+        );
+        assert!(!amps.fault_reset(AxisMask::single(axis(1))));
+        assert_eq!(amps.enabled(), AxisMask::single(axis(0)));
+    }
+
+    #[test]
+    fn per_axis_parameters_are_checked_against_the_range_and_the_rest_voltage() {
+        let mut amps = amplifiers(&NodeConfig::default());
+        let min = |v| Parameter::VoltageMin {
+            axis: axis(1),
+            voltage_v: v,
+        };
+        assert_eq!(amps.apply(axis(1), min(26.0)), AckStatus::OutOfRange);
+        assert_eq!(amps.apply(axis(1), min(5.0)), AckStatus::Accepted);
+        assert_eq!(amps.current(axis(1), min(0.0)), min(5.0));
+        assert_eq!(amps.apply(axis(4), min(5.0)), AckStatus::Rejected);
+        let rest = Parameter::RestVoltage {
+            axis: axis(0),
+            voltage_v: 30.0,
+        };
+        assert_eq!(amps.apply(axis(0), rest), AckStatus::Accepted);
+        // Disabled: the output ramps to the new rest voltage at the safe-stop rate.
+        assert!(amps.ramping());
+        assert_eq!(amps.rests_v(), vec![30.0, 25.0]);
+    }
+}

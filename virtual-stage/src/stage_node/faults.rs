@@ -1,0 +1,180 @@
+//! The node's faults: the error register, the EMCY frames, and the decision which axes a fault
+//! latches ([`FaultAction`]). They return what to send; the node latches the amplifiers and
+//! sends.
+
+use std::time::Duration;
+
+use can_driver::protocol::{Emergency, ErrorRegister, FaultCode};
+use can_driver::{AxisIndex, AxisMask, Message, NodeId};
+
+/// What a fault does: the axes it latches and the EMCY frames to send once every axis is
+/// ramping to rest.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct FaultAction {
+    /// Axes whose fault latch is set.
+    pub(crate) faulted: AxisMask,
+    /// Axes whose watchdog expired.
+    pub(crate) watchdog: AxisMask,
+    /// EMCY frames, in order.
+    pub(crate) emergencies: Vec<Message>,
+}
+
+/// The error register and the node's emergencies.
+#[derive(Debug)]
+pub(crate) struct Faults {
+    node: NodeId,
+    /// Every axis of the node (what a node-wide fault latches).
+    axes: AxisMask,
+    /// [`ErrorRegister`] bits.
+    error_register: u8,
+}
+
+impl Faults {
+    /// No fault, on node `node` with the axes `axes`.
+    pub(crate) fn new(node: NodeId, axes: AxisMask) -> Self {
+        Self {
+            node,
+            axes,
+            error_register: 0,
+        }
+    }
+
+    /// The error register (heartbeat and EMCY).
+    pub(crate) fn register(&self) -> ErrorRegister {
+        ErrorRegister::new(self.error_register).unwrap_or_default()
+    }
+
+    fn emergency(&self, code: FaultCode, axis: Option<AxisIndex>, data: u32) -> Message {
+        Message::Emergency(Emergency {
+            node: self.node,
+            code,
+            error_register: self.register(),
+            axis,
+            data,
+        })
+    }
+
+    fn communication_fault(&mut self) {
+        self.error_register |= ErrorRegister::GENERIC | ErrorRegister::COMMUNICATION;
+    }
+
+    /// The command watchdog ran out on the axes `silent` (each with its silence): they are
+    /// latched with the watchdog flag, one EMCY `COMMAND_WATCHDOG` each (data: silence in µs).
+    pub(crate) fn watchdog(&mut self, silent: &[(AxisIndex, Duration)]) -> FaultAction {
+        self.communication_fault();
+        let axes = silent
+            .iter()
+            .fold(AxisMask::NONE, |m, &(axis, _)| m.with(axis));
+        let emergencies = silent
+            .iter()
+            .map(|&(axis, silence)| {
+                let data = u32::try_from(silence.as_micros()).unwrap_or(u32::MAX);
+                self.emergency(FaultCode::COMMAND_WATCHDOG, Some(axis), data)
+            })
+            .collect();
+        FaultAction {
+            faulted: axes,
+            watchdog: axes,
+            emergencies,
+        }
+    }
+
+    /// The controller's heartbeat stayed away for `silence`: every axis is latched, one EMCY
+    /// `HEARTBEAT_TIMEOUT` (data: silence in ms).
+    pub(crate) fn heartbeat_timeout(&mut self, silence: Duration) -> FaultAction {
+        self.communication_fault();
+        let data = u32::try_from(silence.as_millis()).unwrap_or(u32::MAX);
+        FaultAction {
+            faulted: self.axes,
+            watchdog: AxisMask::NONE,
+            emergencies: vec![self.emergency(FaultCode::HEARTBEAT_TIMEOUT, None, data)],
+        }
+    }
+
+    /// The EMCY `REQUEST_REFUSED` for request `what` with `token` (data: `what | token << 8`).
+    pub(crate) fn refusal(&self, what: u8, token: u8) -> Message {
+        self.emergency(
+            FaultCode::REQUEST_REFUSED,
+            None,
+            u32::from(what) | (u32::from(token) << 8),
+        )
+    }
+
+    /// Every fault was reset: the register is cleared; the EMCY `NO_FAULT` to send.
+    pub(crate) fn cleared(&mut self) -> Message {
+        self.error_register = 0;
+        self.emergency(FaultCode::NO_FAULT, None, 0)
+    }
+
+    /// At NMT reset: the register is cleared, nothing is sent.
+    pub(crate) fn reset(&mut self) {
+        self.error_register = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use can_driver::CanId;
+
+    fn axis(i: u8) -> AxisIndex {
+        AxisIndex::new(i).expect("axis")
+    }
+
+    fn faults() -> Faults {
+        let node = NodeId::new(5).expect("node");
+        Faults::new(
+            node,
+            AxisMask::NONE.with(axis(0)).with(axis(1)).with(axis(2)),
+        )
+    }
+
+    #[test]
+    fn the_watchdog_latches_the_silent_axes_and_sends_one_emcy_each() {
+        let mut f = faults();
+        let silent = [(axis(1), Duration::from_micros(5_250))];
+        let action = f.watchdog(&silent);
+        assert_eq!(action.faulted, AxisMask::single(axis(1)));
+        assert_eq!(action.watchdog, AxisMask::single(axis(1)));
+        assert_eq!(f.register().bits(), 0x11, "generic | communication");
+        let [emcy] = action.emergencies.as_slice() else {
+            panic!("one EMCY, got {:?}", action.emergencies);
+        };
+        // EMCY 0x080 + 5: code 0xFF01 LE, register 0x11, axis 1, 5250 µs = 0x1482 LE.
+        let frame = emcy.encode().expect("encodes");
+        assert_eq!(frame.id(), CanId::standard(0x085).expect("id"));
+        assert_eq!(
+            frame.data(),
+            &[0x01, 0xFF, 0x11, 0x01, 0x82, 0x14, 0x00, 0x00]
+        );
+    }
+
+    #[test]
+    fn a_heartbeat_timeout_latches_every_axis_with_the_silence_in_ms() {
+        let mut f = faults();
+        let action = f.heartbeat_timeout(Duration::from_micros(301_999));
+        assert_eq!(action.faulted.bits(), 0b111);
+        assert_eq!(action.watchdog, AxisMask::NONE);
+        // Code 0x8130 LE, register 0x11, whole node 0xFF, 301 ms = 0x12D LE.
+        let frame = action.emergencies[0].encode().expect("encodes");
+        assert_eq!(
+            frame.data(),
+            &[0x30, 0x81, 0x11, 0xFF, 0x2D, 0x01, 0x00, 0x00]
+        );
+    }
+
+    #[test]
+    fn a_refusal_carries_the_request_and_token_and_clearing_resets_the_register() {
+        let mut f = faults();
+        let _ = f.heartbeat_timeout(Duration::ZERO);
+        let refusal = f.refusal(3, 0x2A).encode().expect("encodes");
+        // Code 0xFF03 LE, register still 0x11, data 3 | 0x2A << 8.
+        assert_eq!(
+            refusal.data(),
+            &[0x03, 0xFF, 0x11, 0xFF, 0x03, 0x2A, 0x00, 0x00]
+        );
+        let cleared = f.cleared().encode().expect("encodes");
+        assert_eq!(cleared.data(), &[0, 0, 0, 0xFF, 0, 0, 0, 0]);
+        assert_eq!(f.register().bits(), 0);
+    }
+}

@@ -1,0 +1,347 @@
+//! The node's protocol services: the NMT state machine ([`Services::boot`],
+//! [`Services::nmt`]), CONTROL ([`Services::control`]) and CONFIG_WRITE
+//! ([`Services::configure`]). Each maps a received message to state changes of the
+//! amplifiers, the timers and the faults it is handed, and returns what to send; the node
+//! sends it.
+
+use std::time::Duration;
+
+use can_driver::protocol::{
+    AckStatus, ConfigAck, ConfigWrite, Control, ControlRequest, Nmt, NmtCommand, NodeState,
+    Parameter,
+};
+use can_driver::{Message, NodeId};
+
+use super::amplifiers::Amplifiers;
+use super::faults::Faults;
+use super::timers::Timers;
+
+/// What an NMT command asks of the node beyond the state change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum NmtOutcome {
+    /// Addressed to another node: nothing changes.
+    Foreign,
+    /// The state changed (or stayed); the amplifiers as they were.
+    Done,
+    /// NMT stop: the axes are disabled.
+    Stopped,
+    /// Enter pre-operational: the axes are disabled.
+    PreOperational,
+    /// Reset node or communication: faults cleared, axes disabled, and a reboot.
+    Reset,
+}
+
+/// The NMT state of a node and the services that depend on it.
+#[derive(Debug)]
+pub(crate) struct Services {
+    node: NodeId,
+    state: NodeState,
+    booted: bool,
+    start_operational: bool,
+}
+
+impl Services {
+    /// Node `node` in state boot, not yet booted; after boot it enters operational when
+    /// `start_operational`, else pre-operational.
+    pub(crate) fn new(node: NodeId, start_operational: bool) -> Self {
+        Self {
+            node,
+            state: NodeState::Boot,
+            booted: false,
+            start_operational,
+        }
+    }
+
+    /// The NMT state.
+    pub(crate) fn state(&self) -> NodeState {
+        self.state
+    }
+
+    /// Whether the node has booted (sent its boot-up heartbeat).
+    pub(crate) fn booted(&self) -> bool {
+        self.booted
+    }
+
+    /// Whether the node is operational.
+    pub(crate) fn operational(&self) -> bool {
+        self.state == NodeState::Operational
+    }
+
+    /// Whether SYNCs get readings (operational or fault).
+    pub(crate) fn sends_readings(&self) -> bool {
+        matches!(self.state, NodeState::Operational | NodeState::Fault)
+    }
+
+    /// Boots once: true when the boot-up heartbeat (state [`NodeState::Boot`]) is to go out
+    /// now; the state is then already the one after boot.
+    pub(crate) fn boot(&mut self) -> bool {
+        if self.booted {
+            return false;
+        }
+        self.booted = true;
+        self.state = if self.start_operational {
+            NodeState::Operational
+        } else {
+            NodeState::PreOperational
+        };
+        true
+    }
+
+    /// A fault: the node enters state fault.
+    pub(crate) fn fault(&mut self) {
+        self.state = NodeState::Fault;
+    }
+
+    /// An NMT command. A fault state stays through stop and pre-operational; reset reboots.
+    pub(crate) fn nmt(&mut self, n: Nmt) -> NmtOutcome {
+        if n.target.is_some_and(|x| x != self.node) {
+            return NmtOutcome::Foreign;
+        }
+        match n.command {
+            NmtCommand::Start => {
+                if matches!(self.state, NodeState::PreOperational | NodeState::Stopped) {
+                    self.state = NodeState::Operational;
+                }
+                NmtOutcome::Done
+            }
+            NmtCommand::Stop => {
+                if self.state != NodeState::Fault {
+                    self.state = NodeState::Stopped;
+                }
+                NmtOutcome::Stopped
+            }
+            NmtCommand::EnterPreOperational => {
+                if self.state != NodeState::Fault {
+                    self.state = NodeState::PreOperational;
+                }
+                NmtOutcome::PreOperational
+            }
+            NmtCommand::ResetNode | NmtCommand::ResetCommunication => {
+                self.booted = false;
+                NmtOutcome::Reset
+            }
+        }
+    }
+
+    /// A CONTROL request on `amps`: the message to send, if any (EMCY `REQUEST_REFUSED` for
+    /// an unknown axis, the wrong state or enabling a faulted axis; EMCY `NO_FAULT` when a
+    /// fault reset clears the last fault).
+    pub(crate) fn control(
+        &mut self,
+        c: &Control,
+        amps: &mut Amplifiers,
+        faults: &mut Faults,
+    ) -> Option<Message> {
+        let known = c.axes.iter().all(|a| usize::from(a.get()) < amps.len());
+        let state_ok = match c.request {
+            ControlRequest::Enable => self.state == NodeState::Operational,
+            _ => self.sends_readings(),
+        };
+        if !known || !state_ok || (c.request == ControlRequest::Enable && amps.any_faulted(c.axes))
+        {
+            return Some(faults.refusal(c.request as u8, c.token));
+        }
+        match c.request {
+            ControlRequest::Enable => amps.enable(c.axes),
+            ControlRequest::Disable => amps.disable(c.axes),
+            ControlRequest::SafeStop => amps.safe_stop(c.axes),
+            ControlRequest::FaultReset => {
+                let still_faulted = amps.fault_reset(c.axes);
+                if self.state == NodeState::Fault && !still_faulted {
+                    self.state = NodeState::Operational;
+                    let cleared = faults.cleared();
+                    amps.clear_enabled();
+                    return Some(cleared);
+                }
+            }
+        }
+        None
+    }
+
+    /// A CONFIG_WRITE at `t`: written to the timers (node-wide) or the amplifiers (per axis)
+    /// unless the node is stopped or booting; the CONFIG_ACK with the value now in effect (the
+    /// written one when rejected).
+    pub(crate) fn configure(
+        &self,
+        w: ConfigWrite,
+        t: Duration,
+        timers: &mut Timers,
+        amps: &mut Amplifiers,
+    ) -> Message {
+        let status = if matches!(self.state, NodeState::Stopped | NodeState::Boot) {
+            AckStatus::WrongState
+        } else {
+            match w.parameter.axis() {
+                Some(axis) => amps.apply(axis, w.parameter),
+                None => {
+                    timers.apply(w.parameter, t);
+                    AckStatus::Accepted
+                }
+            }
+        };
+        let parameter = if status == AckStatus::Rejected {
+            w.parameter
+        } else {
+            current_value(w.parameter, timers, amps)
+        };
+        Message::ConfigAck(ConfigAck {
+            node: self.node,
+            token: w.token,
+            status,
+            parameter,
+        })
+    }
+}
+
+/// `p` with the value in effect.
+fn current_value(p: Parameter, timers: &Timers, amps: &Amplifiers) -> Parameter {
+    match p.axis() {
+        Some(axis) => amps.current(axis, p),
+        None => timers.current(p),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::NodeConfig;
+    use can_driver::protocol::FaultCode;
+    use can_driver::{AxisIndex, AxisMask};
+
+    use super::super::amplifiers::{Amplifier, AxisDrive};
+
+    fn node() -> NodeId {
+        NodeId::new(3).expect("node")
+    }
+
+    fn nmt(command: NmtCommand, target: Option<NodeId>) -> Nmt {
+        Nmt { command, target }
+    }
+
+    fn amplifiers() -> Amplifiers {
+        let drive = AxisDrive {
+            hardware_min_v: 0.0,
+            hardware_max_v: 100.0,
+            rest_voltage_v: 25.0,
+        };
+        let config = NodeConfig::default();
+        Amplifiers::new(
+            AxisIndex::all()
+                .take(3)
+                .map(|i| Amplifier::new(i, &drive, &config).expect("valid"))
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn boot_happens_once_and_nmt_moves_the_state() {
+        let mut s = Services::new(node(), false);
+        assert_eq!(s.state(), NodeState::Boot);
+        assert!(s.boot());
+        assert!(!s.boot());
+        assert_eq!(s.state(), NodeState::PreOperational);
+        let other = NodeId::new(4);
+        assert_eq!(s.nmt(nmt(NmtCommand::Start, other)), NmtOutcome::Foreign);
+        assert_eq!(s.nmt(nmt(NmtCommand::Start, None)), NmtOutcome::Done);
+        assert!(s.operational());
+        s.fault();
+        assert_eq!(
+            s.nmt(nmt(NmtCommand::Stop, Some(node()))),
+            NmtOutcome::Stopped
+        );
+        assert_eq!(s.state(), NodeState::Fault, "stop keeps a fault");
+        assert_eq!(s.nmt(nmt(NmtCommand::ResetNode, None)), NmtOutcome::Reset);
+        assert!(!s.booted());
+        assert!(s.boot());
+    }
+
+    #[test]
+    fn control_refuses_enable_outside_operational_and_on_unknown_axes() {
+        let mut s = Services::new(node(), true);
+        let mut amps = amplifiers();
+        let mut faults = Faults::new(node(), amps.all());
+        let enable = |axes, token| Control {
+            node: node(),
+            request: ControlRequest::Enable,
+            axes,
+            token,
+        };
+        let refused = s.control(&enable(AxisMask::ALL, 1), &mut amps, &mut faults);
+        assert_eq!(s.state(), NodeState::Boot);
+        let Some(Message::Emergency(e)) = refused else {
+            panic!("{refused:?}");
+        };
+        assert_eq!((e.code, e.data), (FaultCode::REQUEST_REFUSED, 1 | 1 << 8));
+        s.boot();
+        let six = AxisMask::single(AxisIndex::new(5).expect("axis"));
+        assert!(s.control(&enable(six, 2), &mut amps, &mut faults).is_some());
+        assert_eq!(
+            s.control(&enable(amps.all(), 3), &mut amps, &mut faults),
+            None
+        );
+        assert_eq!(amps.enabled().bits(), 0b111);
+    }
+
+    #[test]
+    fn a_fault_reset_of_the_last_fault_returns_to_operational_with_no_fault() {
+        let mut s = Services::new(node(), true);
+        s.boot();
+        let mut amps = amplifiers();
+        let mut faults = Faults::new(node(), amps.all());
+        let action = faults.heartbeat_timeout(Duration::ZERO);
+        amps.latch(action.faulted, action.watchdog);
+        s.fault();
+        let reset = |axes| Control {
+            node: node(),
+            request: ControlRequest::FaultReset,
+            axes,
+            token: 9,
+        };
+        let first = AxisMask::single(AxisIndex::new(0).expect("axis"));
+        assert_eq!(s.control(&reset(first), &mut amps, &mut faults), None);
+        assert_eq!(s.state(), NodeState::Fault, "two axes still faulted");
+        let cleared = s.control(&reset(amps.all()), &mut amps, &mut faults);
+        let Some(Message::Emergency(e)) = cleared else {
+            panic!("{cleared:?}");
+        };
+        assert_eq!((e.code, e.error_register.bits()), (FaultCode::NO_FAULT, 0));
+        assert!(s.operational());
+    }
+
+    #[test]
+    fn a_config_write_is_acknowledged_with_the_value_in_effect() {
+        let mut s = Services::new(node(), false);
+        let mut amps = amplifiers();
+        let mut timers = Timers::new(&NodeConfig::default(), Duration::ZERO);
+        let write = |parameter| ConfigWrite {
+            node: node(),
+            token: 4,
+            parameter,
+        };
+        let watchdog = Parameter::CommandWatchdog { timeout_s: 0.02 };
+        let ack = s.configure(write(watchdog), Duration::ZERO, &mut timers, &mut amps);
+        let Message::ConfigAck(a) = ack else {
+            panic!("{ack:?}");
+        };
+        assert_eq!(a.status, AckStatus::WrongState, "still booting");
+        assert_eq!(a.parameter, Parameter::CommandWatchdog { timeout_s: 0.005 });
+        s.boot();
+        let ack = s.configure(write(watchdog), Duration::ZERO, &mut timers, &mut amps);
+        let Message::ConfigAck(a) = ack else {
+            panic!("{ack:?}");
+        };
+        assert_eq!(
+            (a.status, a.parameter, a.token),
+            (AckStatus::Accepted, watchdog, 4)
+        );
+        let far = Parameter::SlewLimit {
+            axis: AxisIndex::new(4).expect("axis"),
+            rate_v_per_s: 5.0,
+        };
+        let ack = s.configure(write(far), Duration::ZERO, &mut timers, &mut amps);
+        let Message::ConfigAck(a) = ack else {
+            panic!("{ack:?}");
+        };
+        assert_eq!((a.status, a.parameter), (AckStatus::Rejected, far));
+    }
+}
