@@ -12,14 +12,14 @@
 //!   given, which replaces the directory's contents: everything that was in it is deleted.
 //! * The checks ([`OutputDir::check`]) run before any expensive work; they are repeated just
 //!   before the results are moved into place.
-//! * Files are written into a hidden staging directory beside `DIR` (`.DIR.partial-PID-N`) and
-//!   appear only when all are complete. The staging directory then replaces `DIR` as a whole:
-//!   the old `DIR` is moved aside (`.DIR.old-PID-N`), the staging directory renamed to `DIR`,
+//! * Files are written into a hidden pending directory beside `DIR` (`.DIR.partial-PID-N`) and
+//!   appear only when all are complete. The pending directory then replaces `DIR` as a whole:
+//!   the old `DIR` is moved aside (`.DIR.old-PID-N`), the pending directory renamed to `DIR`,
 //!   and the old one deleted, so no file of an earlier run survives next to new ones. If the
 //!   rename fails, the old `DIR` is put back.
 //! * On every error (a refusal, a failure while the files are written, a failed rename) the
-//!   staging directory is removed ([`Staging`] removes it when dropped uncommitted) and `DIR`
-//!   is left as it was. Only a killed process leaves its staging directory behind.
+//!   pending directory is removed ([`PendingOutput`] removes it when dropped uncommitted) and `DIR`
+//!   is left as it was. Only a killed process leaves its pending directory behind.
 //! * Every I/O error names the path it concerns.
 
 use std::fs::{self, File};
@@ -76,15 +76,15 @@ pub enum OutputDirError {
     },
     /// The new output could not be moved into place, nor the previous one moved back.
     #[error(
-        "cannot move the new output {staging} to {path} ({source}), nor the previous output \
+        "cannot move the new output {pending} to {path} ({source}), nor the previous output \
          back from {aside} ({restore}): the previous output is in {aside}, the new one in \
-         {staging}"
+         {pending}"
     )]
     RestoreFailed {
         /// The path given.
         path: PathBuf,
         /// Where the new output is.
-        staging: PathBuf,
+        pending: PathBuf,
         /// Where the previous output is.
         aside: PathBuf,
         /// Why the new output could not be moved into place.
@@ -131,7 +131,7 @@ pub struct OutputDir {
     force: bool,
 }
 
-/// Distinguishes the staging and aside directories of one process.
+/// Distinguishes the pending and aside directories of one process.
 static SEQUENCE: AtomicU32 = AtomicU32::new(0);
 
 impl OutputDir {
@@ -183,6 +183,36 @@ impl OutputDir {
 
     /// Applies the rules to what is at the path now.
     fn vet(&self) -> Result<Existing, OutputDirError> {
+        let Some(meta) = self.existing_metadata()? else {
+            return Ok(Existing::Nothing);
+        };
+        if !meta.is_dir() {
+            return Err(OutputDirError::NotADirectory {
+                path: self.path.clone(),
+                what: if meta.is_file() {
+                    "a file"
+                } else {
+                    "neither a file nor a directory"
+                },
+            });
+        }
+        self.refuse_irreplaceable()?;
+        let entries = self.entries()?;
+        if entries.is_empty() || self.force {
+            return Ok(Existing::Directory);
+        }
+        match self.occupant(entries)? {
+            None => Ok(Existing::Directory),
+            Some(why) => Err(OutputDirError::Occupied {
+                path: self.path.clone(),
+                why,
+            }),
+        }
+    }
+
+    /// What is at the path, a symbolic link followed; `None` when nothing is (and the path
+    /// names a directory that can be created).
+    fn existing_metadata(&self) -> Result<Option<fs::Metadata>, OutputDirError> {
         let path = &self.path;
         let meta = match fs::symlink_metadata(&self.real) {
             Ok(m) => m,
@@ -193,7 +223,7 @@ impl OutputDir {
                         why: "it does not name a directory",
                     });
                 }
-                return Ok(Existing::Nothing);
+                return Ok(None);
             }
             Err(e) if e.kind() == io::ErrorKind::NotADirectory => {
                 return Err(io_err(format!(
@@ -203,33 +233,25 @@ impl OutputDir {
             }
             Err(e) => return Err(io_err(format!("inspect {}", path.display()))(e)),
         };
-        let meta = if meta.file_type().is_symlink() {
-            match fs::metadata(&self.real) {
-                Ok(m) => m,
-                Err(_) => {
-                    return Err(OutputDirError::NotADirectory {
-                        path: path.clone(),
-                        what: "a broken symbolic link",
-                    });
-                }
-            }
-        } else {
-            meta
-        };
-        if !meta.is_dir() {
-            return Err(OutputDirError::NotADirectory {
-                path: path.clone(),
-                what: if meta.is_file() {
-                    "a file"
-                } else {
-                    "neither a file nor a directory"
-                },
-            });
+        if !meta.file_type().is_symlink() {
+            return Ok(Some(meta));
         }
+        match fs::metadata(&self.real) {
+            Ok(m) => Ok(Some(m)),
+            Err(_) => Err(OutputDirError::NotADirectory {
+                path: path.clone(),
+                what: "a broken symbolic link",
+            }),
+        }
+    }
+
+    /// Refuses a directory that even `--force` does not replace: the root directory, and one
+    /// that is or contains the current directory.
+    fn refuse_irreplaceable(&self) -> Result<(), OutputDirError> {
         let canonical = fs::canonicalize(&self.real).ok();
         if canonical.as_deref().is_some_and(|c| c.parent().is_none()) {
             return Err(OutputDirError::Unsafe {
-                path: path.clone(),
+                path: self.path.clone(),
                 why: "it is the root directory",
             });
         }
@@ -237,64 +259,68 @@ impl OutputDir {
             && fs::canonicalize(cwd).is_ok_and(|cwd| cwd.starts_with(c))
         {
             return Err(OutputDirError::Unsafe {
-                path: path.clone(),
+                path: self.path.clone(),
                 why: "it is or contains the current directory, which replacing it would delete",
             });
         }
+        Ok(())
+    }
+
+    /// The names in the existing directory, sorted.
+    fn entries(&self) -> Result<Vec<String>, OutputDirError> {
         let mut entries: Vec<String> = fs::read_dir(&self.real)
             .and_then(|rd| {
                 rd.map(|e| e.map(|e| e.file_name().to_string_lossy().into_owned()))
                     .collect()
             })
-            .map_err(io_err(format!("read the directory {}", path.display())))?;
+            .map_err(io_err(format!(
+                "read the directory {}",
+                self.path.display()
+            )))?;
         entries.sort();
-        if entries.is_empty() || self.force {
-            return Ok(Existing::Directory);
-        }
-        let why = if entries.iter().any(|e| e == MARKER) {
-            let marker = self.real.join(MARKER);
-            let text = fs::read_to_string(&marker)
-                .map_err(io_err(format!("read {}", path.join(MARKER).display())))?;
-            let mut lines = text.lines();
-            let previous = match lines.next().map(str::trim) {
-                Some(first) if !first.is_empty() => first,
-                _ => "an unknown flexstage command",
-            };
-            let listed: Vec<&str> = lines.collect();
-            let extra: Vec<String> = entries
-                .into_iter()
-                .filter(|e| e != MARKER && !listed.contains(&e.as_str()))
-                .collect();
-            if previous != format!("flexstage {}", self.command) {
-                format!(
-                    "holds the output of `{previous}`, not of `flexstage {}`",
-                    self.command
-                )
-            } else if !extra.is_empty() {
-                format!(
-                    "besides the output of `{previous}` it holds files flexstage did not write \
-                     ({})",
-                    listing(&extra)
-                )
-            } else {
-                return Ok(Existing::Directory);
-            }
-        } else {
-            format!(
+        Ok(entries)
+    }
+
+    /// Why the non-empty directory holding `entries` may not be replaced without `--force`, or
+    /// `None` when it holds an earlier output of this command and nothing else.
+    fn occupant(&self, entries: Vec<String>) -> Result<Option<String>, OutputDirError> {
+        if !entries.iter().any(|e| e == MARKER) {
+            return Ok(Some(format!(
                 "flexstage did not write it (it holds {})",
                 listing(&entries)
-            )
+            )));
+        }
+        let text = fs::read_to_string(self.real.join(MARKER))
+            .map_err(io_err(format!("read {}", self.path.join(MARKER).display())))?;
+        let mut lines = text.lines();
+        let previous = match lines.next().map(str::trim) {
+            Some(first) if !first.is_empty() => first,
+            _ => "an unknown flexstage command",
         };
-        Err(OutputDirError::Occupied {
-            path: path.clone(),
-            why,
+        let listed: Vec<&str> = lines.collect();
+        let extra: Vec<String> = entries
+            .into_iter()
+            .filter(|e| e != MARKER && !listed.contains(&e.as_str()))
+            .collect();
+        Ok(if previous != format!("flexstage {}", self.command) {
+            Some(format!(
+                "holds the output of `{previous}`, not of `flexstage {}`",
+                self.command
+            ))
+        } else if !extra.is_empty() {
+            Some(format!(
+                "besides the output of `{previous}` it holds files flexstage did not write ({})",
+                listing(&extra)
+            ))
+        } else {
+            None
         })
     }
 
-    /// Creates a fresh, empty staging directory beside the output directory (creating the
+    /// Creates a fresh, empty pending directory beside the output directory (creating the
     /// parent directories if needed; those are removed again, if still empty, when the
-    /// staging directory is dropped uncommitted).
-    pub fn stage(&self) -> Result<Staging, OutputDirError> {
+    /// pending directory is dropped uncommitted).
+    pub fn begin(&self) -> Result<PendingOutput, OutputDirError> {
         let parent = self.parent();
         let created_parent = parent
             .ancestors()
@@ -313,11 +339,11 @@ impl OutputDir {
                 .map_err(io_err(format!("remove the stale {}", dir.display())))?;
         }
         fs::create_dir(&dir).map_err(io_err(format!(
-            "create output directory {} (its staging directory {})",
+            "create output directory {} (its pending directory {})",
             self.path.display(),
             dir.display()
         )))?;
-        Ok(Staging {
+        Ok(PendingOutput {
             dir,
             target: self.clone(),
             created_parent,
@@ -325,16 +351,16 @@ impl OutputDir {
         })
     }
 
-    /// Runs `fill` on a fresh staging directory, then replaces the output directory with it;
-    /// on any error (of `fill` or of the replacement) the staging directory is removed and the
+    /// Runs `fill` on a fresh pending directory, then replaces the output directory with it;
+    /// on any error (of `fill` or of the replacement) the pending directory is removed and the
     /// output directory is left as it was.
     pub fn write<E: From<OutputDirError>>(
         &self,
         fill: impl FnOnce(&Path) -> Result<(), E>,
     ) -> Result<(), E> {
-        let staging = self.stage()?;
-        fill(staging.path())?;
-        staging.commit()?;
+        let pending = self.begin()?;
+        fill(pending.path())?;
+        pending.commit()?;
         Ok(())
     }
 }
@@ -349,19 +375,19 @@ fn listing(names: &[String]) -> String {
     }
 }
 
-/// A staging directory being filled; [`Staging::commit`] puts it in place of the output
+/// A pending directory being filled; [`PendingOutput::commit`] puts it in place of the output
 /// directory, dropping it uncommitted removes it.
 #[derive(Debug)]
-pub struct Staging {
+pub struct PendingOutput {
     dir: PathBuf,
     target: OutputDir,
-    /// The topmost parent directory [`OutputDir::stage`] created, if any.
+    /// The topmost parent directory [`OutputDir::begin`] created, if any.
     created_parent: Option<PathBuf>,
     committed: bool,
 }
 
-impl Staging {
-    /// The staging directory (write the output's files here).
+impl PendingOutput {
+    /// The pending directory (write the output's files here).
     pub fn path(&self) -> &Path {
         &self.dir
     }
@@ -371,7 +397,7 @@ impl Staging {
         &self.target
     }
 
-    /// Creates the file `name` in the staging directory; its write errors name its path.
+    /// Creates the file `name` in the pending directory; its write errors name its path.
     pub fn create_file(&self, name: &str) -> Result<OutputFile, OutputDirError> {
         let path = self.dir.join(name);
         let file = File::create(&path).map_err(io_err(format!("create {}", path.display())))?;
@@ -379,7 +405,7 @@ impl Staging {
     }
 
     /// Checks the output path again, writes the [`MARKER`], and replaces the output directory
-    /// with the staging directory (see the module docs). On error the staging directory is
+    /// with the pending directory (see the module docs). On error the pending directory is
     /// removed and the output directory is as it was (or, if even putting it back failed, the
     /// error says where both are).
     pub fn commit(self) -> Result<(), OutputDirError> {
@@ -431,7 +457,7 @@ impl Staging {
                             self.committed = true;
                             Err(OutputDirError::RestoreFailed {
                                 path: target.path.clone(),
-                                staging: self.dir.clone(),
+                                pending: self.dir.clone(),
                                 aside,
                                 source,
                                 restore,
@@ -468,7 +494,7 @@ impl Staging {
     }
 }
 
-impl Drop for Staging {
+impl Drop for PendingOutput {
     fn drop(&mut self) {
         if !self.committed {
             let _ = fs::remove_dir_all(&self.dir);
@@ -484,7 +510,7 @@ impl Drop for Staging {
     }
 }
 
-/// A file in a staging directory whose I/O errors name its path.
+/// A file in a pending directory whose I/O errors name its path.
 #[derive(Debug)]
 pub struct OutputFile {
     file: File,
@@ -542,15 +568,15 @@ mod tests {
     }
 
     #[test]
-    fn a_staged_file_holds_what_was_written_to_it() {
-        let root = scratch("staged-file");
+    fn a_file_of_a_pending_output_holds_what_was_written_to_it() {
+        let root = scratch("pending-file");
         let out = OutputDir::check(&root.join("out"), "run", false).expect("check");
-        let staging = out.stage().expect("stage");
-        let mut f = staging.create_file("trace.csv").expect("create");
+        let pending = out.begin().expect("begin");
+        let mut f = pending.create_file("trace.csv").expect("create");
         f.write_all(b"cycle,t_s\n0,0\n").expect("write");
         f.flush().expect("flush");
         drop(f);
-        staging.commit().expect("commit");
+        pending.commit().expect("commit");
         let text = fs::read_to_string(root.join("out/trace.csv")).expect("read");
         assert_eq!(text, "cycle,t_s\n0,0\n");
         let _ = fs::remove_dir_all(&root);
@@ -582,7 +608,7 @@ mod tests {
     }
 
     #[test]
-    fn a_failing_fill_leaves_the_previous_output_and_no_staging_directory() {
+    fn a_failing_fill_leaves_the_previous_output_and_no_pending_directory() {
         let root = scratch("fill-fails");
         let path = root.join("out");
         let out = OutputDir::check(&path, "plan", false).expect("check");
@@ -630,13 +656,13 @@ mod tests {
         let path = root.join("out");
         let out = OutputDir::check(&path, "plan", false).expect("check");
         write_files(&out, &["old.csv"]).expect("first");
-        let staging = out.stage().expect("stage");
-        fs::write(staging.path().join("new.csv"), "new").expect("write");
-        let staging_path = staging.path().to_path_buf();
-        // The first rename (previous output aside) works, the second (staging into place)
+        let pending = out.begin().expect("begin");
+        fs::write(pending.path().join("new.csv"), "new").expect("write");
+        let pending_path = pending.path().to_path_buf();
+        // The first rename (previous output aside) works, the second (pending into place)
         // fails, the third (previous output back) works.
         let calls = std::cell::Cell::new(0);
-        let err = staging
+        let err = pending
             .commit_with(|from, to| {
                 calls.set(calls.get() + 1);
                 if calls.get() == 2 {
@@ -653,7 +679,7 @@ mod tests {
         );
         assert!(msg.contains(&path.display().to_string()), "{msg}");
         assert_eq!(calls.get(), 3);
-        assert!(!staging_path.exists());
+        assert!(!pending_path.exists());
         assert_eq!(names(&root), ["out"]);
         assert_eq!(names(&path), [MARKER, "old.csv"]);
         let _ = fs::remove_dir_all(&root);
@@ -665,10 +691,10 @@ mod tests {
         let path = root.join("out");
         let out = OutputDir::check(&path, "plan", false).expect("check");
         write_files(&out, &["old.csv"]).expect("first");
-        let staging = out.stage().expect("stage");
-        let staging_path = staging.path().to_path_buf();
+        let pending = out.begin().expect("begin");
+        let pending_path = pending.path().to_path_buf();
         let calls = std::cell::Cell::new(0);
-        let err = staging
+        let err = pending
             .commit_with(|from, to| {
                 calls.set(calls.get() + 1);
                 if calls.get() >= 2 {
@@ -681,7 +707,7 @@ mod tests {
         let OutputDirError::RestoreFailed { aside, .. } = &err else {
             panic!("unexpected error {err}");
         };
-        assert!(staging_path.is_dir(), "the new output is kept");
+        assert!(pending_path.is_dir(), "the new output is kept");
         assert!(
             aside.join("old.csv").is_file(),
             "the previous output is kept"
@@ -691,17 +717,17 @@ mod tests {
     }
 
     #[test]
-    fn a_refusal_at_commit_removes_the_staging_directory() {
+    fn a_refusal_at_commit_removes_the_pending_directory() {
         let root = scratch("late-refusal");
         let path = root.join("out");
         let out = OutputDir::check(&path, "plan", false).expect("check");
-        let staging = out.stage().expect("stage");
-        let staging_path = staging.path().to_path_buf();
+        let pending = out.begin().expect("begin");
+        let pending_path = pending.path().to_path_buf();
         // Someone puts a file at the path while the output is being written.
         fs::write(&path, "user's file").expect("write");
-        let err = staging.commit().expect_err("refused");
+        let err = pending.commit().expect_err("refused");
         assert!(matches!(err, OutputDirError::NotADirectory { .. }), "{err}");
-        assert!(!staging_path.exists());
+        assert!(!pending_path.exists());
         assert_eq!(fs::read_to_string(&path).expect("read"), "user's file");
         let _ = fs::remove_dir_all(&root);
     }

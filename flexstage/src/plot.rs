@@ -632,6 +632,12 @@ fn draw_png(path: &Path, width: u32, panel_height: u32, panels: &[Panel]) -> Res
     Ok(())
 }
 
+/// The chart of a panel, in the panel's display units.
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws one panel: the title, the chart with its mesh, the curves and any clip marks, and the
+/// legend strip below the chart.
 fn draw_panel(area: &Area<'_>, panel: &Panel) -> Result<(), PlotError> {
     let body = area
         .titled(&panel.title, ("sans-serif", TITLE_FONT))
@@ -639,63 +645,87 @@ fn draw_panel(area: &Area<'_>, panel: &Panel) -> Result<(), PlotError> {
     let (bw, bh) = body.dim_in_pixel();
 
     // Ranges before the equal-aspect widening (which needs the chart's size in pixels).
-    let xr0 = pad_range(extent(
+    let xr0 = x_range(panel);
+    let (yr0, clipped) = y_range(panel);
+    let legend = Legend::for_panel(panel, xr0, yr0, clipped.as_ref());
+    let left = (MARGIN + Y_LABELS) as i32;
+    let layout = legend_layout(&body, &legend.entries, left, bw as i32 - MARGIN as i32)?;
+    let legend_rows = layout.last().map_or(0, |&(_, r)| r + 1);
+    let legend_h = legend_rows * LEGEND_ROW + if legend_rows > 0 { 4 } else { 0 };
+    let (chart_area, legend_area) = body.split_vertically(bh.saturating_sub(legend_h));
+
+    let (xr, yr) = if panel.equal_aspect {
+        // Building a chart draws nothing; this one only measures the plotting area.
+        let (pw, ph) = build_chart(&chart_area, xr0, yr0)?
+            .plotting_area()
+            .dim_in_pixel();
+        equalize(xr0, yr0, (f64::from(pw), f64::from(ph)))
+    } else {
+        (xr0, yr0)
+    };
+    let mut chart = build_chart(&chart_area, xr, yr)?;
+    draw_mesh(&mut chart, panel, xr, yr)?;
+
+    // Lines are mapped to pixels here and drawn by [`stroke`].
+    let plot = chart.plotting_area().strip_coord_spec();
+    let base = chart.plotting_area().get_base_pixel();
+    let to_px = |p: (f64, f64)| {
+        let q = chart.backend_coord(&p);
+        (q.0 - base.0, q.1 - base.1)
+    };
+    // Solid lines first, dashed on top.
+    let styles = &legend.styles;
+    let order = (0..panel.series.len())
+        .filter(|&i| styles[i] == LineStyle::Solid)
+        .chain((0..panel.series.len()).filter(|&i| styles[i] == LineStyle::Dashed));
+    for i in order {
+        let curve = Curve {
+            points: &panel.series[i].points,
+            color: PALETTE[i % PALETTE.len()],
+            style: styles[i],
+        };
+        curve.draw(&plot, &to_px, xr, yr)?;
+    }
+    if clipped.is_some() {
+        draw_clip_marks(&plot, panel, xr, yr)?;
+    }
+    draw_legend(&legend_area, &legend.entries, &layout)
+}
+
+/// The padded x range of a panel's points (those with a finite y).
+fn x_range(panel: &Panel) -> (f64, f64) {
+    pad_range(extent(
         panel
             .series
             .iter()
             .flat_map(|s| s.points.iter())
             .filter(|p| p.1.is_finite())
             .map(|p| p.0),
-    ));
-    let (yr0, clipped) = y_range(panel);
+    ))
+}
 
-    // Legend: curves that coincide with an earlier one are drawn dashed and say so.
-    let tol = (COINCIDE * (xr0.1 - xr0.0), COINCIDE * (yr0.1 - yr0.0));
-    let mut styles: Vec<LineStyle> = panel.series.iter().map(|s| s.style).collect();
-    let mut entries: Vec<LegendEntry> = Vec::with_capacity(panel.series.len() + 1);
-    for (j, s) in panel.series.iter().enumerate() {
-        let same = (0..j).find(|&i| coincides(&panel.series[i].points, &s.points, tol));
-        let text = match same {
-            Some(i) => {
-                styles[j] = LineStyle::Dashed;
-                format!("{} (coincides with {})", s.label, panel.series[i].label)
-            }
-            None => s.label.clone(),
-        };
-        entries.push(LegendEntry {
-            text,
-            mark: Mark::Line(PALETTE[j % PALETTE.len()], styles[j]),
-        });
-    }
-    if let Some(c) = &clipped {
-        entries.push(LegendEntry {
-            text: clip_note(panel, c),
-            mark: Mark::Clip,
-        });
-    }
-    let left = (MARGIN + Y_LABELS) as i32;
-    let layout = legend_layout(&body, &entries, left, bw as i32 - MARGIN as i32)?;
-    let legend_rows = layout.last().map_or(0, |&(_, r)| r + 1);
-    let legend_h = legend_rows * LEGEND_ROW + if legend_rows > 0 { 4 } else { 0 };
-    let (chart_area, legend_area) = body.split_vertically(bh.saturating_sub(legend_h));
+/// A chart over `xr` × `yr` in `area`, with the panel layout's margins and label areas.
+fn build_chart<'a, 'b>(
+    area: &'a Area<'b>,
+    xr: (f64, f64),
+    yr: (f64, f64),
+) -> Result<Chart<'a, 'b>, PlotError> {
+    ChartBuilder::on(area)
+        .margin(MARGIN)
+        .margin_bottom(MARGIN_BOTTOM)
+        .x_label_area_size(X_LABELS)
+        .y_label_area_size(Y_LABELS)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+        .map_err(PlotError::draw)
+}
 
-    let build = |xr: (f64, f64), yr: (f64, f64)| {
-        ChartBuilder::on(&chart_area)
-            .margin(MARGIN)
-            .margin_bottom(MARGIN_BOTTOM)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(PlotError::draw)
-    };
-    let (xr, yr) = if panel.equal_aspect {
-        // Building a chart draws nothing; this one only measures the plotting area.
-        let (pw, ph) = build(xr0, yr0)?.plotting_area().dim_in_pixel();
-        equalize(xr0, yr0, (f64::from(pw), f64::from(ph)))
-    } else {
-        (xr0, yr0)
-    };
-    let mut chart = build(xr, yr)?;
+/// The grid, the tick labels (as many decimals as the step needs) and the axis labels.
+fn draw_mesh(
+    chart: &mut Chart<'_, '_>,
+    panel: &Panel,
+    xr: (f64, f64),
+    yr: (f64, f64),
+) -> Result<(), PlotError> {
     let (xd, yd) = (tick_decimals(xr, N_X_LABELS), tick_decimals(yr, N_Y_LABELS));
     let x_fmt = move |v: &f64| format_tick(*v, xd);
     let y_fmt = move |v: &f64| format_tick(*v, yd);
@@ -714,28 +744,72 @@ fn draw_panel(area: &Area<'_>, panel: &Panel) -> Result<(), PlotError> {
         .label_style(("sans-serif", TEXT_FONT))
         .axis_desc_style(("sans-serif", DESC_FONT))
         .draw()
-        .map_err(PlotError::draw)?;
+        .map_err(PlotError::draw)
+}
 
-    // Lines are mapped to pixels here and drawn by [`stroke`].
-    let plot = chart.plotting_area().strip_coord_spec();
-    let base = chart.plotting_area().get_base_pixel();
-    let to_px = |p: (f64, f64)| {
-        let q = chart.backend_coord(&p);
-        (q.0 - base.0, q.1 - base.1)
-    };
-    // Solid lines first, dashed on top.
-    let order = (0..panel.series.len())
-        .filter(|&i| styles[i] == LineStyle::Solid)
-        .chain((0..panel.series.len()).filter(|&i| styles[i] == LineStyle::Dashed));
-    for i in order {
-        let color = PALETTE[i % PALETTE.len()];
-        let pieces = clip_polyline(&panel.series[i].points, xr, yr);
-        if let ([], [p]) = (pieces.as_slice(), panel.series[i].points.as_slice()) {
+/// A panel's legend entries, and the style each curve is drawn in: a curve that coincides with
+/// an earlier one is drawn dashed, and its entry says so.
+struct Legend {
+    entries: Vec<LegendEntry>,
+    /// One per series of the panel.
+    styles: Vec<LineStyle>,
+}
+
+impl Legend {
+    /// The legend of `panel` with the ranges `xr` × `yr` (which set the coincidence tolerance,
+    /// [`COINCIDE`]), and the clip note last.
+    fn for_panel(panel: &Panel, xr: (f64, f64), yr: (f64, f64), clipped: Option<&Clipped>) -> Self {
+        let tol = (COINCIDE * (xr.1 - xr.0), COINCIDE * (yr.1 - yr.0));
+        let mut styles: Vec<LineStyle> = panel.series.iter().map(|s| s.style).collect();
+        let mut entries: Vec<LegendEntry> = Vec::with_capacity(panel.series.len() + 1);
+        for (j, s) in panel.series.iter().enumerate() {
+            let same = (0..j).find(|&i| coincides(&panel.series[i].points, &s.points, tol));
+            let text = match same {
+                Some(i) => {
+                    styles[j] = LineStyle::Dashed;
+                    format!("{} (coincides with {})", s.label, panel.series[i].label)
+                }
+                None => s.label.clone(),
+            };
+            entries.push(LegendEntry {
+                text,
+                mark: Mark::Line(PALETTE[j % PALETTE.len()], styles[j]),
+            });
+        }
+        if let Some(c) = clipped {
+            entries.push(LegendEntry {
+                text: clip_note(panel, c),
+                mark: Mark::Clip,
+            });
+        }
+        Self { entries, styles }
+    }
+}
+
+/// One series as it is drawn.
+struct Curve<'a> {
+    points: &'a [(f64, f64)],
+    color: RGBColor,
+    style: LineStyle,
+}
+
+impl Curve<'_> {
+    /// Draws the curve clipped to `xr` × `yr` into `plot`, mapping points to its pixels with
+    /// `to_px`; a single point is drawn as a dot.
+    fn draw(
+        &self,
+        plot: &Area<'_>,
+        to_px: &impl Fn((f64, f64)) -> (i32, i32),
+        xr: (f64, f64),
+        yr: (f64, f64),
+    ) -> Result<(), PlotError> {
+        let pieces = clip_polyline(self.points, xr, yr);
+        if let ([], [p]) = (pieces.as_slice(), self.points) {
             // A single point is a dot.
             if p.0.is_finite() && p.1.is_finite() {
                 let (x, y) = to_px(*p);
                 stroke(
-                    &plot,
+                    plot,
                     &[
                         (x - 1, y - 1),
                         (x + 1, y - 1),
@@ -743,7 +817,7 @@ fn draw_panel(area: &Area<'_>, panel: &Panel) -> Result<(), PlotError> {
                         (x - 1, y + 1),
                         (x - 1, y - 1),
                     ],
-                    color,
+                    self.color,
                 )?;
             }
         }
@@ -755,88 +829,113 @@ fn draw_panel(area: &Area<'_>, panel: &Panel) -> Result<(), PlotError> {
                     path.push(q);
                 }
             }
-            match styles[i] {
-                LineStyle::Solid => stroke(&plot, &path, color)?,
-                LineStyle::Dashed => {
-                    for dash in dashes(&path, DASH) {
-                        stroke(&plot, &dash, color)?;
-                    }
-                }
+            draw_path(plot, &path, self.color, self.style)?;
+        }
+        Ok(())
+    }
+}
+
+/// Strokes a pixel path solid or dashed.
+fn draw_path(
+    area: &Area<'_>,
+    path: &[(i32, i32)],
+    color: RGBColor,
+    style: LineStyle,
+) -> Result<(), PlotError> {
+    match style {
+        LineStyle::Solid => stroke(area, path, color),
+        LineStyle::Dashed => {
+            for dash in dashes(path, DASH) {
+                stroke(area, &dash, color)?;
             }
+            Ok(())
         }
     }
+}
 
-    // Clip marks: a triangle at the chart's edge above/below each clipped excursion's extreme.
-    if clipped.is_some() {
-        let (pw, ph) = plot.dim_in_pixel();
-        let (pw, ph) = (pw as i32, ph as i32);
-        let to_px = |x: f64| (((x - xr.0) / (xr.1 - xr.0)) * f64::from(pw)).round() as i32;
-        for (i, s) in panel.series.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            for (above, side) in [(true, 0), (false, ph - 1)] {
-                let ext = s
-                    .points
-                    .iter()
-                    .filter(|p| p.0.is_finite() && if above { p.1 > yr.1 } else { p.1 < yr.0 })
-                    .max_by(|a, b| {
-                        let (ea, eb) = if above { (a.1, b.1) } else { (-a.1, -b.1) };
-                        ea.total_cmp(&eb)
-                    });
-                if let Some(&(x, _)) = ext {
-                    let cx = to_px(x).clamp(6, pw - 7);
-                    let dir = if above { 1 } else { -1 };
-                    let tri = vec![
-                        (cx, side),
-                        (cx - 6, side + dir * 10),
-                        (cx + 6, side + dir * 10),
-                    ];
-                    plot.draw(&Polygon::new(tri, color.filled()))
-                        .map_err(PlotError::draw)?;
-                }
+/// Clip marks: a triangle at the chart's edge above/below each clipped excursion's extreme.
+fn draw_clip_marks(
+    plot: &Area<'_>,
+    panel: &Panel,
+    xr: (f64, f64),
+    yr: (f64, f64),
+) -> Result<(), PlotError> {
+    let (pw, ph) = plot.dim_in_pixel();
+    let (pw, ph) = (pw as i32, ph as i32);
+    let to_px = |x: f64| (((x - xr.0) / (xr.1 - xr.0)) * f64::from(pw)).round() as i32;
+    for (i, s) in panel.series.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        for (above, side) in [(true, 0), (false, ph - 1)] {
+            if let Some(x) = clipped_extreme_x(&s.points, above, yr) {
+                let cx = to_px(x).clamp(6, pw - 7);
+                let dir = if above { 1 } else { -1 };
+                let tri = vec![
+                    (cx, side),
+                    (cx - 6, side + dir * 10),
+                    (cx + 6, side + dir * 10),
+                ];
+                plot.draw(&Polygon::new(tri, color.filled()))
+                    .map_err(PlotError::draw)?;
             }
         }
-    }
-
-    // The legend strip.
-    let font = ("sans-serif", TEXT_FONT).into_text_style(&legend_area);
-    for (e, &(x, row)) in entries.iter().zip(&layout) {
-        let yc = (row * LEGEND_ROW + LEGEND_ROW / 2) as i32;
-        match e.mark {
-            Mark::Line(color, LineStyle::Solid) => {
-                stroke(&legend_area, &[(x, yc), (x + LEGEND_SAMPLE, yc)], color)?;
-                Ok(())
-            }
-            Mark::Line(color, LineStyle::Dashed) => {
-                for dash in dashes(&[(x, yc), (x + LEGEND_SAMPLE, yc)], DASH) {
-                    stroke(&legend_area, &dash, color)?;
-                }
-                Ok(())
-            }
-            Mark::Clip => {
-                let m = x + LEGEND_SAMPLE / 2;
-                legend_area
-                    .draw(&Polygon::new(
-                        vec![(m - 10, yc + 4), (m - 4, yc - 6), (m + 2, yc + 4)],
-                        RGBColor(90, 90, 90).filled(),
-                    ))
-                    .and_then(|()| {
-                        legend_area.draw(&Polygon::new(
-                            vec![(m + 4, yc - 4), (m + 10, yc + 6), (m + 16, yc - 4)],
-                            RGBColor(90, 90, 90).filled(),
-                        ))
-                    })
-            }
-        }
-        .map_err(PlotError::draw)?;
-        legend_area
-            .draw(&Text::new(
-                e.text.as_str(),
-                (x + LEGEND_SAMPLE + LEGEND_GAP, yc),
-                font.pos(Pos::new(HPos::Left, VPos::Center)),
-            ))
-            .map_err(PlotError::draw)?;
     }
     Ok(())
+}
+
+/// The x of the farthest point above (`above`) or below the y range `yr`, if any lies there.
+fn clipped_extreme_x(points: &[(f64, f64)], above: bool, yr: (f64, f64)) -> Option<f64> {
+    points
+        .iter()
+        .filter(|p| p.0.is_finite() && if above { p.1 > yr.1 } else { p.1 < yr.0 })
+        .max_by(|a, b| {
+            let (ea, eb) = if above { (a.1, b.1) } else { (-a.1, -b.1) };
+            ea.total_cmp(&eb)
+        })
+        .map(|&(x, _)| x)
+}
+
+/// The legend strip: each entry's mark and text at its place in `layout` (x, row).
+fn draw_legend(
+    area: &Area<'_>,
+    entries: &[LegendEntry],
+    layout: &[(i32, u32)],
+) -> Result<(), PlotError> {
+    let font = ("sans-serif", TEXT_FONT).into_text_style(area);
+    for (e, &(x, row)) in entries.iter().zip(layout) {
+        let yc = (row * LEGEND_ROW + LEGEND_ROW / 2) as i32;
+        draw_legend_mark(area, &e.mark, x, yc)?;
+        area.draw(&Text::new(
+            e.text.as_str(),
+            (x + LEGEND_SAMPLE + LEGEND_GAP, yc),
+            font.pos(Pos::new(HPos::Left, VPos::Center)),
+        ))
+        .map_err(PlotError::draw)?;
+    }
+    Ok(())
+}
+
+/// A legend entry's mark at (`x`, `yc`): a line sample, or for a clip note two triangles.
+fn draw_legend_mark(area: &Area<'_>, mark: &Mark, x: i32, yc: i32) -> Result<(), PlotError> {
+    match *mark {
+        Mark::Line(color, style) => {
+            draw_path(area, &[(x, yc), (x + LEGEND_SAMPLE, yc)], color, style)
+        }
+        Mark::Clip => {
+            let m = x + LEGEND_SAMPLE / 2;
+            let grey = RGBColor(90, 90, 90).filled();
+            area.draw(&Polygon::new(
+                vec![(m - 10, yc + 4), (m - 4, yc - 6), (m + 2, yc + 4)],
+                grey,
+            ))
+            .and_then(|()| {
+                area.draw(&Polygon::new(
+                    vec![(m + 4, yc - 4), (m + 10, yc + 6), (m + 16, yc - 4)],
+                    grey,
+                ))
+            })
+            .map_err(PlotError::draw)
+        }
+    }
 }
 
 /// A figure could not be drawn or written.

@@ -1,10 +1,10 @@
 //! The output directory of a run (`flexstage run`, `flexstage demo`).
 //!
-//! While the run goes, the controller streams `trace.csv` and `candump.log` into a staging
+//! While the run goes, the controller streams `trace.csv` and `candump.log` into a pending
 //! directory beside the output directory ([`RunOutput::open`]). When it has finished,
 //! [`RunOutput::commit`] writes `summary.json`, `tool_path.png` and `axis_error.png` next to
-//! them and puts the staging directory in place of the output directory: all or nothing (see
-//! [`crate::output_dir`]). A `RunOutput` dropped before its commit removes the staging
+//! them and puts the pending directory in place of the output directory: all or nothing (see
+//! [`crate::output_dir`]). A `RunOutput` dropped before its commit removes the pending
 //! directory and leaves the output directory as it was.
 
 use std::path::Path;
@@ -12,44 +12,44 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use manipulator::runtime::{RunRecord, RunSeries, RunStreams};
 
-use crate::output_dir::{OutputDir, OutputDirError, Staging};
+use crate::output_dir::{OutputDir, OutputDirError, PendingOutput};
 use crate::plot::{Panel, si_text, write_png};
 
-/// A run's output directory, staged.
+/// A run's output directory, pending until its commit.
 #[derive(Debug)]
 pub struct RunOutput {
-    staging: Staging,
+    pending: PendingOutput,
 }
 
 impl RunOutput {
-    /// Stages `out` and opens the run's two streams in the staging directory.
+    /// Begins the output `out` and opens the run's two streams in its pending directory.
     pub fn open(out: &OutputDir) -> Result<(Self, RunStreams), OutputDirError> {
-        let staging = out.stage()?;
-        let trace = staging.create_file("trace.csv")?;
-        let candump = staging.create_file("candump.log")?;
+        let pending = out.begin()?;
+        let trace = pending.create_file("trace.csv")?;
+        let candump = pending.create_file("candump.log")?;
         let streams = RunStreams {
             trace: Box::new(trace),
             candump: Box::new(candump),
         };
-        Ok((Self { staging }, streams))
+        Ok((Self { pending }, streams))
     }
 
-    /// The staging directory the streams are written into.
-    pub fn staging_path(&self) -> &Path {
-        self.staging.path()
+    /// The pending directory the streams are written into.
+    pub fn pending_path(&self) -> &Path {
+        self.pending.path()
     }
 
     /// Writes `summary.json` and the plots of `record` beside the streams and puts the
-    /// directory in place. On error the staging directory is removed and the output
+    /// directory in place. On error the pending directory is removed and the output
     /// directory is left as it was.
     pub fn commit(self, record: &RunRecord) -> Result<()> {
-        let dir = self.staging.path().to_path_buf();
+        let dir = self.pending.path().to_path_buf();
         let json = serde_json::to_string_pretty(&record.summary)?;
         let path = dir.join("summary.json");
         std::fs::write(&path, json + "\n")
             .with_context(|| format!("writing {}", path.display()))?;
         write_plots(&dir, &record.series)?;
-        self.staging.commit()?;
+        self.pending.commit()?;
         Ok(())
     }
 }

@@ -1,7 +1,7 @@
 //! The plan findings of "trust the numbers", through the real binary: a plan too fast for its
 //! limits, a plan faster than a sample, a rate too low for the plan, and plans without motion.
 //! Each case checks the exit code, the key words of the message, and that nothing was written
-//! (no output directory, no staging directory beside it). `plan`, `demo` and `run` must refuse
+//! (no output directory, no pending directory beside it). `plan`, `demo` and `run` must refuse
 //! alike; `run` refuses before it opens its interface.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -35,7 +35,7 @@ fn flexstage(dir: &Path, args: &[&str]) -> (i32, String) {
     (o.status.code().unwrap_or(-1), text)
 }
 
-/// Nothing but the plan file is left in `dir`: no output, no hidden staging directory.
+/// Nothing but the plan file is left in `dir`: no output, no hidden pending directory.
 fn assert_nothing_written(dir: &Path, plan: &str) {
     let left: Vec<String> = std::fs::read_dir(dir)
         .unwrap()

@@ -1,6 +1,6 @@
-//! `--out` is all-or-nothing (manipulator/src/output_dir.rs): the real `flexstage` binary
+//! `--out` is all-or-nothing (flexstage/src/output_dir.rs): the real `flexstage` binary
 //! against a file, an unwritable path, foreign and earlier output directories, with and without
-//! `--force`; and the controller runtime's staging directory when a run is dropped unfinished or
+//! `--force`; and the controller runtime's pending directory when a run is dropped unfinished or
 //! its `finish` fails.
 //!
 //! Every case uses its own temporary directory and checks the exit code, the key words of the
@@ -143,7 +143,7 @@ fn names(dir: &Path) -> Vec<String> {
     v
 }
 
-/// Asserts no staging (`.partial-`) or moved-aside (`.old-`) directory is in `dir`.
+/// Asserts no pending (`.partial-`) or moved-aside (`.old-`) directory is in `dir`.
 fn assert_nothing_left(dir: &Path) {
     let left: Vec<String> = names(dir)
         .into_iter()
@@ -190,7 +190,7 @@ fn an_uncreatable_out_names_the_path() {
             !names(Path::new("/proc"))
                 .iter()
                 .any(|n| n.contains(".partial-")),
-            "staging directory left in /proc"
+            "pending directory left in /proc"
         );
     }
     // The same anywhere: below a file.
@@ -440,7 +440,7 @@ fn every_command_with_out_has_force() {
 }
 
 /// A controller for the shipped 50 µm plan over an in-process bus (no node), recording into
-/// `out` (staged).
+/// `out` (pending until committed).
 fn controller(out: &OutputDir) -> (Controller<can_driver::BusEndpoint>, RunOutput) {
     let stage = PlanarStage::from_urdf_str(FLEXSTAGE_3PRR_URDF).expect("stage");
     let plan = Plan::from_file(&plan_file()).expect("plan");
@@ -450,7 +450,7 @@ fn controller(out: &OutputDir) -> (Controller<can_driver::BusEndpoint>, RunOutpu
     };
     let prep = prepare(&plan, &stage, &config).expect("prepare");
     let bus = InProcessBus::new(BusConfig::default(), ManualClock::new()).expect("bus");
-    let (output, streams) = RunOutput::open(out).expect("stage");
+    let (output, streams) = RunOutput::open(out).expect("begin");
     (
         Controller::new(prep, bus.endpoint(), streams).expect("controller"),
         output,
@@ -466,8 +466,8 @@ fn finish(
     Ok(record.summary)
 }
 
-/// The staging directories in `dir`.
-fn staging_dirs(dir: &Path) -> Vec<String> {
+/// The pending directories in `dir`.
+fn pending_dirs(dir: &Path) -> Vec<String> {
     names(dir)
         .into_iter()
         .filter(|n| n.contains(".partial-"))
@@ -475,7 +475,7 @@ fn staging_dirs(dir: &Path) -> Vec<String> {
 }
 
 #[test]
-fn the_runtime_replaces_its_output_and_removes_staging_on_every_error() {
+fn the_runtime_replaces_its_output_and_removes_the_pending_directory_on_every_error() {
     let root = scratch("runtime");
     let path = root.join("run");
     // An earlier output of `run`.
@@ -494,11 +494,11 @@ fn the_runtime_replaces_its_output_and_removes_staging_on_every_error() {
     }
 
     // A run that ends in an error (dropped unfinished, as `?` in the run loop does): its
-    // staging directory goes, the earlier output stays.
+    // pending directory goes, the earlier output stays.
     let ctl = controller(&OutputDir::check(&path, "run", false).expect("check"));
-    assert_eq!(staging_dirs(&root).len(), 1, "the record is staged");
+    assert_eq!(pending_dirs(&root).len(), 1, "the record is pending");
     drop(ctl);
-    assert!(staging_dirs(&root).is_empty());
+    assert!(pending_dirs(&root).is_empty());
     assert_eq!(snapshot(&path), earlier);
 
     // `finish` refused: --out became a file while the run was going on.

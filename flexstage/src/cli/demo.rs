@@ -1,26 +1,20 @@
 //! `flexstage demo`: the virtual stage and the controller in one process, over the in-process
-//! bus, in simulated time.
-//!
-//! Both sides run their production code paths — the same [`StageNode`] that `flexstage sim`
-//! runs and the same [`Controller`] that `flexstage run` runs — and exchange byte-identical
-//! frames through [`InProcessBus`] endpoints. A [`ManualClock`] is the only clock: per cycle k
-//! the loop sets it to k·T, the controller sends SYNC, the node samples and answers, the
-//! controller computes and sends its commands, and the node stores them for SYNC k+1.
+//! bus, in simulated time ([`crate::cosim`]); writes the run's output directory and plots.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use axis_control::{Coefficient, Num, PlantEstimate, bound_violations};
-use can_driver::{BusConfig, InProcessBus, ManualClock};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use crate::cosim::{CoSim, CoSimConfig, coarse_solver_node_config};
 use crate::output_dir::OutputDir;
 use crate::run_output::RunOutput;
 use manipulator::planner::Plan;
-use manipulator::runtime::{BusLayout, Controller, RuntimeConfig, prepare};
+use manipulator::runtime::{BusLayout, RuntimeConfig};
 use manipulator::stage::{PlanarStage, actuator_attribute_pos};
-use virtual_stage::{NodeConfig, PhysicsModel, StageNode};
+use virtual_stage::{NodeConfig, PhysicsModel};
 
 /// The shipped plan the demo runs by default.
 const DEFAULT_PLAN: &str = include_str!("../../../models/plans/quintic_50um.toml");
@@ -131,13 +125,10 @@ fn bounds_origin(config: &RuntimeConfig) -> String {
     }
 }
 
-/// Simulated seconds allowed for the bus bring-up before the demo gives up.
-const STARTUP_LIMIT_S: f64 = 10.0;
-
-/// Runs the demo.
-pub fn run(args: &DemoArgs) -> Result<()> {
-    // Refused before anything is planned or simulated.
-    let out = OutputDir::check(&args.out, "demo", args.force)?;
+/// The co-simulation `args` ask for: the stages, the plan, the controller's rate, bit rates and
+/// law tuning, and the node's configuration. Refuses (or warns about, without `--strict`) a
+/// `--sim-stage` outside the bounds (12) the controller derives from `--stage`.
+fn cosim_config(args: &DemoArgs) -> Result<CoSimConfig> {
     let stage = super::load_stage("--stage", args.stage.as_deref())?;
     let sim_stage = match &args.sim_stage {
         Some(p) => super::load_stage("--sim-stage", Some(p))?,
@@ -148,93 +139,80 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         None => Plan::from_toml_str(DEFAULT_PLAN).context("the embedded plan")?,
     };
     super::check_fd_bitrates(args.bitrate, args.fd_data_bitrate)?;
-    let mut config = RuntimeConfig {
-        rate_hz: args.rate,
-        bitrate_bps: args.bitrate,
-        layout: BusLayout::Fd {
-            data_bitrate_bps: args.fd_data_bitrate,
-        },
-        log_iface: "inproc0".into(),
-        ..RuntimeConfig::default()
+    let mut config = CoSimConfig::new(stage, plan);
+    config.sim_stage = sim_stage;
+    config.controller.rate_hz = args.rate;
+    config.controller.bitrate_bps = args.bitrate;
+    config.controller.layout = BusLayout::Fd {
+        data_bitrate_bps: args.fd_data_bitrate,
     };
-    args.law.apply(&mut config);
+    args.law.apply(&mut config.controller);
     if let Some(path) = &args.sim_stage {
-        let lines = sim_stage_outside_bounds(&stage, &sim_stage, &config, path);
-        let heading = format!(
-            "the simulated stage lies outside the bounds (12) around {} that the law is designed \
-             and checked for, so its robustness does not cover it",
-            bounds_origin(&config)
-        );
-        super::reproduce::bounds_check(&heading, &lines, args.strict)?;
+        check_sim_stage_bounds(&config, path, args.strict)?;
     }
-    let prep = prepare(&plan, &stage, &config).context("refused before motion")?;
+    config.node = node_config(args)?;
+    Ok(config)
+}
 
-    let clock = ManualClock::new();
-    let bus = InProcessBus::new(BusConfig::default(), clock.clone())
-        .context("creating the in-process bus")?;
-    let mut node_cfg = match &args.stage_config {
+/// The `--sim-stage` bounds check: a warning per drive constant outside the bounds (12), or
+/// with `strict` a refusal.
+fn check_sim_stage_bounds(config: &CoSimConfig, sim_path: &Path, strict: bool) -> Result<()> {
+    let lines = sim_stage_outside_bounds(
+        &config.stage,
+        &config.sim_stage,
+        &config.controller,
+        sim_path,
+    );
+    let heading = format!(
+        "the simulated stage lies outside the bounds (12) around {} that the law is designed \
+         and checked for, so its robustness does not cover it",
+        bounds_origin(&config.controller)
+    );
+    super::reproduce::bounds_check(&heading, &lines, strict)
+}
+
+/// The virtual node's configuration: the `--stage-config` file or the
+/// [`coarse_solver_node_config`], with `--physics` over it.
+fn node_config(args: &DemoArgs) -> Result<NodeConfig> {
+    let mut config = match &args.stage_config {
         Some(path) => super::sim::read_node_config(path)?,
-        None => {
-            let mut c = NodeConfig::default();
-            // 8 substeps x 4 PGS iterations: 5x cheaper than the mechanism's 32 x 8 default,
-            // with axis positions within 0.01 nm of it (measured on this stage).
-            c.physics.solver_substeps = 8;
-            c.physics.pgs_iterations = 4;
-            c
-        }
+        None => coarse_solver_node_config(),
     };
-    node_cfg.loop_rate_hz = args.rate;
     if let Some(model) = args.physics {
-        node_cfg.physics.model = model;
+        config.physics.model = model;
     }
-    let mut node = StageNode::for_stage(bus.endpoint(), &sim_stage, node_cfg)
-        .context("building the virtual stage")?;
-    let (output, streams) = RunOutput::open(&out)?;
-    let mut ctl = Controller::new(prep, bus.endpoint(), streams)?;
-    let period = Duration::from_secs_f64(1.0 / args.rate);
-    let started = Instant::now();
+    Ok(config)
+}
 
-    // Bring-up: heartbeat, configuration, NMT start, enable — in simulated time.
-    let mut t = Duration::ZERO;
-    while !ctl.poll_startup()? {
-        node.poll(t)?;
-        t += period;
-        clock.set(t);
-        if t.as_secs_f64() > STARTUP_LIMIT_S {
-            bail!("the virtual stage did not come up within {STARTUP_LIMIT_S} s of simulated time");
-        }
-    }
-
-    let bar = ProgressBar::new(ctl.total_cycles());
+/// The progress bar of the loop, `total` cycles long.
+fn progress_bar(total: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
     bar.set_style(
         ProgressStyle::with_template("demo {bar:40} {pos}/{len} cycles ({eta})")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let t0 = t;
-    let mut k: u32 = 0;
-    while ctl.is_running() {
-        let now = t0 + period * k;
-        clock.set(now);
-        ctl.begin_cycle()?;
-        node.poll(now)?;
-        ctl.finish_cycle()?;
-        node.poll(now)?;
-        k += 1;
-        if k.is_multiple_of(256) {
-            bar.set_position(ctl.cycle());
-        }
-    }
+    bar
+}
+
+/// Runs the demo.
+pub fn run(args: &DemoArgs) -> Result<()> {
+    // Refused before anything is planned or simulated.
+    let out = OutputDir::check(&args.out, "demo", args.force)?;
+    let cosim = CoSim::new(cosim_config(args)?)?;
+    let (output, streams) = RunOutput::open(&out)?;
+    let bar = progress_bar(cosim.total_cycles());
+    let started = Instant::now();
+    let run = cosim.run(streams, |cycle| bar.set_position(cycle))?;
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
-    let simulated_s = (t0 + period * k).as_secs_f64();
-    let record = ctl.finish()?;
-    output.commit(&record)?;
-    let summary = record.summary;
+    output.commit(&run.record)?;
+    let summary = &run.record.summary;
     print!("{}", summary.table());
     println!(
-        "simulated {simulated_s:.3} s in {wall_s:.3} s of wall time: {:.2}x real time ({} physics)",
-        simulated_s / wall_s,
-        node.physics().name()
+        "simulated {:.3} s in {wall_s:.3} s of wall time: {:.2}x real time ({} physics)",
+        run.simulated_s,
+        run.simulated_s / wall_s,
+        run.physics
     );
     println!("wrote {}", args.out.display());
     if !summary.completed {

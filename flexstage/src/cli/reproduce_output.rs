@@ -2,7 +2,7 @@
 //! (and `sweep.json` for a sweep).
 //!
 //! [`write`] goes through [`crate::output_dir`], so an interrupted run never leaves half a
-//! result; `flexstage reproduce` calls [`write_into`] and [`write_json`] on the staging
+//! result; `flexstage reproduce` calls [`write_into`] and [`write_json`] on the pending
 //! directory itself, so the sweep lands in the same all-or-nothing output.
 
 use std::fs;
@@ -36,8 +36,8 @@ pub fn write_json(value: &impl serde::Serialize, dir: &Path, name: &str) -> Resu
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// Writes the run's files into the directory `dir` (no staging: use [`write`] or
-/// [`OutputDir::write`]).
+/// Writes the run's files into the directory `dir` as they come (for all or nothing, use
+/// [`write`] or [`OutputDir::write`]).
 pub fn write_into(o: &Outcome, dir: &Path) -> Result<()> {
     write_json(&o.summary, dir, "summary.json")?;
     let trace = dir.join("trace.csv");

@@ -74,15 +74,9 @@ pub struct RunArgs {
     pub force: bool,
 }
 
-/// Runs `flexstage run`.
-pub fn run(args: &RunArgs) -> Result<()> {
-    // Refused before the plan is checked and before anything moves.
-    let out = OutputDir::check(&args.out, "run", args.force)?;
-    if !args.classical {
-        super::check_fd_bitrates(args.bitrate, args.fd_data_bitrate)?;
-    }
-    let stage = super::load_stage("--stage", args.stage.as_deref())?;
-    let plan = Plan::from_file(&args.plan)?;
+/// The runtime configuration `args` ask for (the node id checked, the layout from
+/// `--classical`).
+fn runtime_config(args: &RunArgs) -> Result<RuntimeConfig> {
     let node = NodeId::new(args.node)
         .with_context(|| format!("node id {} is outside 1..=127", args.node))?;
     let mut config = RuntimeConfig {
@@ -102,15 +96,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
         ..RuntimeConfig::default()
     };
     args.law.apply(&mut config);
-    let prep = prepare(&plan, &stage, &config)
-        .with_context(|| format!("refused before motion: {}", args.plan.display()))?;
-    println!(
-        "preflight: {} cycles at {} Hz, bus load {:.1} %, worst law spectral radius {:.4}",
-        prep.total_cycles(),
-        config.rate_hz,
-        prep.bus.load * 100.0,
-        prep.stability_radius.iter().fold(0.0f64, |a, b| a.max(*b))
-    );
+    Ok(config)
+}
+
+/// Opens `--iface`; refuses a classical interface for the packed (CAN FD) layout.
+fn open_transport(args: &RunArgs) -> Result<SocketCanTransport> {
     let transport =
         SocketCanTransport::open(&args.iface).with_context(|| format!("opening {}", args.iface))?;
     if !args.classical && !transport.supports_fd() {
@@ -121,17 +111,55 @@ pub fn run(args: &RunArgs) -> Result<()> {
             can_driver::errors::fd_hint(&args.iface)
         );
     }
+    Ok(transport)
+}
+
+/// The progress bar of the loop, `total` cycles long.
+fn progress_bar(total: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("run {bar:40} {pos}/{len} cycles ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// The command's result from how the run ended: success only for a completed run.
+fn outcome(state: RunState) -> Result<()> {
+    match state {
+        RunState::Stopped(StopReason::Completed) => Ok(()),
+        RunState::Stopped(reason) => bail!("run stopped safely: {reason}"),
+        RunState::Running | RunState::Starting => bail!("run ended before its last cycle"),
+    }
+}
+
+/// Runs `flexstage run`.
+pub fn run(args: &RunArgs) -> Result<()> {
+    // Refused before the plan is checked and before anything moves.
+    let out = OutputDir::check(&args.out, "run", args.force)?;
+    if !args.classical {
+        super::check_fd_bitrates(args.bitrate, args.fd_data_bitrate)?;
+    }
+    let stage = super::load_stage("--stage", args.stage.as_deref())?;
+    let plan = Plan::from_file(&args.plan)?;
+    let config = runtime_config(args)?;
+    let prep = prepare(&plan, &stage, &config)
+        .with_context(|| format!("refused before motion: {}", args.plan.display()))?;
+    println!(
+        "preflight: {} cycles at {} Hz, bus load {:.1} %, worst law spectral radius {:.4}",
+        prep.total_cycles(),
+        config.rate_hz,
+        prep.bus.load * 100.0,
+        prep.stability_radius.iter().fold(0.0f64, |a, b| a.max(*b))
+    );
+    let transport = open_transport(args)?;
     let (output, streams) = RunOutput::open(&out)?;
     let mut ctl = Controller::new(prep, transport, streams)?;
     let flag = ctl.stop_handle();
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("installing the Ctrl-C handler")?;
 
-    let bar = ProgressBar::new(ctl.total_cycles());
-    bar.set_style(
-        ProgressStyle::with_template("run {bar:40} {pos}/{len} cycles ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = progress_bar(ctl.total_cycles());
     let result = run_realtime(&mut ctl, &RealtimeConfig::default(), |k| {
         if k % 64 == 0 {
             bar.set_position(k);
@@ -141,8 +169,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let state = ctl.state().clone();
     let record = ctl.finish().context("writing the record")?;
     output.commit(&record).context("writing the record")?;
-    let summary = record.summary;
-    print!("{}", summary.table());
+    print!("{}", record.summary.table());
     println!("results in {}", args.out.display());
     let report = result?;
     if report.overruns > 0 {
@@ -152,9 +179,5 @@ pub fn run(args: &RunArgs) -> Result<()> {
             report.max_start_delay_s * 1e6
         );
     }
-    match state {
-        RunState::Stopped(StopReason::Completed) => Ok(()),
-        RunState::Stopped(reason) => bail!("run stopped safely: {reason}"),
-        RunState::Running | RunState::Starting => bail!("run ended before its last cycle"),
-    }
+    outcome(state)
 }

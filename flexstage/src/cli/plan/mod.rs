@@ -113,7 +113,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     let solver = SolverConfig::default();
     let names = kin.axis_names();
 
-    // Every file is written into a staging directory that replaces --out only when all are
+    // Every file is written into a pending directory that replaces --out only when all are
     // complete, so a failure never leaves half a result in --out.
     let mut figures = None;
     out.write(|dir| {
