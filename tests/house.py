@@ -34,8 +34,12 @@ def strip_tests(lines):
     """The lines outside `#[cfg(test)] mod ... { }` blocks, each as (number, text)."""
     kept, i = [], 0
     while i < len(lines):
-        if lines[i].strip() == "#[cfg(test)]" and i + 1 < len(lines) and re.match(r"\s*(pub )?mod \w+ \{", lines[i + 1]):
-            depth, i = 0, i + 1
+        # Other attributes may stand between `#[cfg(test)]` and the `mod` line.
+        j = i + 1
+        while j < len(lines) and lines[i].strip() == "#[cfg(test)]" and lines[j].strip().startswith("#["):
+            j += 1
+        if lines[i].strip() == "#[cfg(test)]" and j < len(lines) and re.match(r"\s*(pub )?mod \w+ \{", lines[j]):
+            depth, i = 0, j
             while i < len(lines):
                 depth += lines[i].count("{") - lines[i].count("}")
                 i += 1
@@ -61,8 +65,16 @@ def long_functions(path, kept):
             code = re.sub(r"//.*", "", t2)
             code = re.sub(r"'[^'\\]'|'\\.'", "", code)
             code = re.sub(r'"([^"\\]|\\.)*"', "", code)
-            if ";" in code and not started and "{" not in code:
-                break  # a declaration without a body
+            # A `;` outside brackets and parentheses (not the one of `[T; N]`) before any
+            # `{` ends a declaration without a body.
+            bare = code
+            while True:
+                b = re.sub(r"\[[^\[\]]*\]|\([^()]*\)", "", bare)
+                if b == bare:
+                    break
+                bare = b
+            if ";" in bare and not started and "{" not in code:
+                break
             depth += code.count("{") - code.count("}")
             started = started or "{" in code
             if started and depth <= 0:

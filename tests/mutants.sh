@@ -80,7 +80,7 @@ COMMON_EXCLUDES=(
 # not in the module list below at all: they are not safety checks, and their mutants would
 # only measure how much of the CLI the integration tests drive.
 
-# Modules, in priority order: name | crate | file | extra exclude-re ('' for none; ';'-separated)
+# Modules, in priority order: name | crate | files (space-separated) | extra exclude-re ('' for none; ';'-separated)
 # | test selection ('' = all of the crate's targets). The selection is passed with --cargo-arg to
 # the build as well as to the test run, so a mutant rebuilds only the test binaries that cover
 # its file (manipulator has ~25; building them all costs ~30 s per mutant).
@@ -98,14 +98,17 @@ MODULES=(
     # (skipped without one) and time the bus: only the unit tests, the DBC, fuzz and rule tests.
     # FaultCode::name is log text: it names an EMCY code in messages and `monitor` output
     # (the codes themselves are constants the DBC test checks).
-    "cd-protocol|can-driver|can-driver/src/protocol.rs|FaultCode::name|--lib --test=dbc_agreement --test=decode_fuzz --test=codec_checks"
+    # The protocol, one file per message family (protocol/mod.rs: the dispatch).
+    "cd-protocol|can-driver|$(echo can-driver/src/protocol/*.rs)|FaultCode::name|--lib --test=dbc_agreement --test=decode_fuzz --test=codec_checks"
     "cd-sequence|can-driver|can-driver/src/sequence.rs||--lib --test=sequence_rules --test=dbc_agreement"
     # manipulator: watchdog, limits and faults of the stage node; the controller's safety
     # checks; statistics; the planner's limit checks; kinematics; the output directory.
-    "vs-stage-node|virtual-stage|virtual-stage/src/stage_node.rs||--lib --test=node_faults --test=node_protocol --test=node_coupled --test=node_physics"
+    # The node and its collaborators (amplifiers, faults, timers, readings, services).
+    "vs-stage-node|virtual-stage|virtual-stage/src/stage_node.rs $(echo virtual-stage/src/stage_node/*.rs)||--lib --test=node_faults --test=node_protocol --test=node_coupled --test=node_physics"
     # flexstage: the output directory (all or nothing).
     "fs-output-dir|flexstage|flexstage/src/output_dir.rs||--lib --test=output_dir"
     "mp-stats|manipulator|manipulator/src/runtime/stats.rs||--lib --test=runtime_record --test=runtime_loop"
+    "mp-recorder|manipulator|manipulator/src/runtime/recorder.rs||--lib --test=runtime_record --test=runtime_loop"
     "mp-summary|manipulator|manipulator/src/runtime/summary.rs||--lib --test=runtime_record --test=runtime_loop"
     "mp-plan-check|manipulator|manipulator/src/planner/check.rs||--lib --test=plan_limits --test=planner"
     "mp-plan-extrema|manipulator|manipulator/src/planner/extrema.rs||--lib --test=plan_limits --test=planner"
@@ -152,11 +155,15 @@ tot_c=0 tot_m=0 tot_u=0 tot_t=0 tot_k=0
 for entry in "${MODULES[@]}"; do
     IFS='|' read -r name crate file extra tests <<<"$entry"
     if [ -n "$ONLY" ] && [[ ",$ONLY," != *",$name,"* ]]; then continue; fi
-    if [ "$MODE" = changed ] && ! grep -qxF "$file" <<<"$CHANGED"; then continue; fi
-    [ -f "$file" ] || { echo "mutants.sh: $file does not exist (module $name): update MODULES" >&2; exit 1; }
+    read -ra files <<<"$file"
+    if [ "$MODE" = changed ] && ! printf '%s\n' "${files[@]}" | grep -qxFf - <<<"$CHANGED"; then continue; fi
+    for f in "${files[@]}"; do
+        [ -f "$f" ] || { echo "mutants.sh: $f does not exist (module $name): update MODULES" >&2; exit 1; }
+    done
     # Test timeout: cargo-mutants' own, 5 x the unmutated run but at least 20 s (a mutant
     # that makes a loop wait forever on a zero deadline then costs 20 s, not minutes).
-    args=(--in-place -p "$crate" -f "$file" --minimum-test-timeout 20 --build-timeout 600 --no-shuffle)
+    args=(--in-place -p "$crate" --minimum-test-timeout 20 --build-timeout 600 --no-shuffle)
+    for f in "${files[@]}"; do args+=(-f "$f"); done
     for re in "${COMMON_EXCLUDES[@]}"; do args+=(-E "$re"); done
     if [ -n "$extra" ]; then
         IFS=';' read -ra ex <<<"$extra"
