@@ -17,8 +17,11 @@
 //! and horizontal; out-of-plane loads are carried by the joints' locked axes). Lengths are in
 //! metres, so `length_unit` stays 1.
 
+mod builder;
+
 use crate::kinematics::{AxisVector, ToolVector};
-use crate::stage::{JointInfo, JointKind, PlanarStage, Stage};
+use crate::stage::PlanarStage;
+use builder::ModelBuilder;
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use thiserror::Error;
@@ -88,56 +91,6 @@ fn iso(p: &Pose) -> Isometry3<f64> {
     )
 }
 
-/// Rotation taking the local x axis onto `axis` (rapier's free joint axis is the frame's x).
-fn align_x_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
-    UnitQuaternion::rotation_between(&Vector3::x(), axis).unwrap_or_else(|| {
-        // axis = −x: half turn about z.
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
-    })
-}
-
-/// Joint frames `(in parent body, in child body)` for a URDF joint whose child body frame is the
-/// joint frame, with the joint axis mapped to the frames' x.
-fn frames(j: &JointInfo) -> (Pose, Pose) {
-    let a = Isometry3::from_parts(Translation3::identity(), align_x_to(&j.axis));
-    (pose(&(j.origin * a)), pose(&a))
-}
-
-fn locked(kind: JointKind) -> JointAxesMask {
-    match kind {
-        JointKind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
-        JointKind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
-        _ => JointAxesMask::LOCKED_FIXED_AXES,
-    }
-}
-
-fn body_for(stage: &Stage, link: &str, at: &Isometry3<f64>, body: RigidBodyBuilder) -> RigidBody {
-    let mut b = body.pose(pose(at));
-    if let Some(l) = stage.link(link)
-        && l.mass_kg > 0.0
-    {
-        let r = l.inertial_origin.rotation.to_rotation_matrix();
-        let i: Matrix3<f64> = r.matrix() * l.inertia * r.matrix().transpose();
-        let m = Matrix::from_cols_array(&[
-            i[(0, 0)],
-            i[(1, 0)],
-            i[(2, 0)],
-            i[(0, 1)],
-            i[(1, 1)],
-            i[(2, 1)],
-            i[(0, 2)],
-            i[(1, 2)],
-            i[(2, 2)],
-        ]);
-        b = b.additional_mass_properties(MassProperties::with_inertia_matrix(
-            v(&l.inertial_origin.translation.vector),
-            l.mass_kg,
-            m,
-        ));
-    }
-    b.build()
-}
-
 struct Leg {
     slider_body: RigidBodyHandle,
     slider_joint: MultibodyJointHandle,
@@ -170,159 +123,13 @@ impl Model {
         mode: Mode,
         dt: f64,
     ) -> Result<Self, MechanismError> {
-        let s = &stage.stage;
-        let poses = s.zero_configuration_poses()?;
-        let at = |l: &str| poses.get(l).copied().unwrap_or_else(Isometry3::identity);
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::ZERO;
-        world.integration_parameters.dt = dt;
-        world.integration_parameters.num_solver_iterations = solver.substeps;
-        world.integration_parameters.num_internal_pgs_iterations = solver.pgs_iterations;
-        world.integration_parameters.length_unit = 1.0;
-
-        let platform_body = match mode {
-            Mode::Kinematic => RigidBodyBuilder::kinematic_velocity_based(),
-            Mode::Dynamic { .. } => RigidBodyBuilder::dynamic(),
-        };
-        let platform = world.insert_body(body_for(s, &s.platform, &at(&s.platform), platform_body));
-        let damping_ratio = match mode {
-            Mode::Dynamic { damping_ratio } => damping_ratio,
-            Mode::Kinematic => 0.0,
-        };
-        let mass_of = |link: &str| s.link(link).map_or(0.0, |l| l.mass_kg);
-        let izz_of = |link: &str| s.link(link).map_or(0.0, |l| l.inertia[(2, 2)]);
-        let mut legs = Vec::new();
-        let mut springs: Vec<(MultibodyJointHandle, usize, f64, f64)> = Vec::new();
-        for leg in &stage.legs {
-            let joint = |name: &str| {
-                s.joint(name).ok_or_else(|| MechanismError::MultibodyJoint {
-                    joint: name.to_string(),
-                })
-            };
-            let act = joint(&leg.actuator)?;
-            let ha = joint(&leg.hinge_a)?;
-            let hb = joint(&leg.hinge_b)?;
-            for l in [&act.child, &ha.child] {
-                if mass_of(l) <= 0.0 {
-                    return Err(MechanismError::Massless { link: l.clone() });
-                }
-            }
-            let ground = world.insert_body(RigidBodyBuilder::fixed().pose(pose(&at(&s.base))));
-            let slider_body = world.insert_body(body_for(
-                s,
-                &act.child,
-                &at(&act.child),
-                RigidBodyBuilder::dynamic(),
-            ));
-            let link_body = world.insert_body(body_for(
-                s,
-                &ha.child,
-                &at(&ha.child),
-                RigidBodyBuilder::dynamic(),
-            ));
-            let mb = |world: &mut PhysicsWorld, j: &JointInfo, b1, b2| {
-                let (f1, f2) = frames(j);
-                let g = GenericJointBuilder::new(locked(j.kind))
-                    .local_frame1(f1)
-                    .local_frame2(f2)
-                    .build();
-                world.insert_multibody_joint(b1, b2, g).ok_or_else(|| {
-                    MechanismError::MultibodyJoint {
-                        joint: j.name.clone(),
-                    }
-                })
-            };
-            let slider_joint = mb(&mut world, act, ground, slider_body)?;
-            let hinge_a_joint = mb(&mut world, ha, slider_body, link_body)?;
-            // Spring data: (joint, spatial axis index, stiffness, damping).
-            let k_of = |j: &JointInfo| j.flexure.map_or((0.0, 0.0), |f| (f.stiffness, f.damping));
-            let c_of = |k: f64, c_file: f64, inertia: f64| {
-                if c_file > 0.0 {
-                    c_file
-                } else {
-                    2.0 * damping_ratio * (k * inertia).sqrt()
-                }
-            };
-            let mut closure = None;
-            let tree_platform = hb.child == s.platform;
-            if tree_platform && matches!(mode, Mode::Dynamic { .. }) {
-                let h = mb(&mut world, hb, link_body, platform)?;
-                let (k, c) = k_of(hb);
-                springs.push((h, 3, k, c_of(k, c, izz_of(&ha.child))));
-            } else {
-                let (f1, _) = frames(hb);
-                let cut = if tree_platform {
-                    Isometry3::identity()
-                } else {
-                    s.loop_closures
-                        .iter()
-                        .find(|lc| lc.joint == hb.name)
-                        .map(|lc| lc.origin)
-                        .unwrap_or_else(Isometry3::identity)
-                };
-                let a = Isometry3::from_parts(Translation3::identity(), align_x_to(&hb.axis));
-                let mut g = GenericJointBuilder::new(locked(hb.kind))
-                    .local_frame1(f1)
-                    .local_frame2(pose(&(cut * a)));
-                if let Mode::Dynamic { .. } = mode {
-                    // Measured (tests/mechanism.rs, static deflection): rapier 0.36's force-based
-                    // angular position motor on an impulse revolute joint acts with half the
-                    // stiffness and damping it is given at small angles (its error angle behaves
-                    // as θ/2). Hence the factor 2, so the hinge acts with k and c.
-                    let (k, c) = k_of(hb);
-                    let c = c_of(k, c, izz_of(&ha.child));
-                    g = g
-                        .motor_model(JointAxis::AngX, MotorModel::ForceBased)
-                        .motor_position(JointAxis::AngX, 0.0, 2.0 * k, 2.0 * c);
-                }
-                closure = Some(world.insert_impulse_joint(link_body, platform, g.build()));
-            }
-            if let Mode::Dynamic { .. } = mode {
-                let (k, c) = k_of(act);
-                let m = mass_of(&act.child) + mass_of(&ha.child) + mass_of(&s.platform) / 3.0;
-                springs.push((slider_joint, 0, k, c_of(k, c, m)));
-                let (k, c) = k_of(ha);
-                springs.push((hinge_a_joint, 3, k, c_of(k, c, izz_of(&ha.child))));
-            }
-            let axis_world = at(&act.parent).rotation * (act.origin.rotation * act.axis);
-            legs.push(Leg {
-                slider_body,
-                slider_joint,
-                closure,
-                axis_world,
-            });
-        }
-        // Clear rapier's default multibody damping, then set the flexure springs and dampers.
-        let handles: Vec<MultibodyJointHandle> = legs.iter().map(|l| l.slider_joint).collect();
-        for h in &handles {
-            if let Some((mb, _)) = world.multibody_joints.get_mut(*h) {
-                mb.damping_mut().fill(0.0);
-            }
-        }
-        for (h, axis, k, c) in springs {
-            if let Some((mb, id)) = world.multibody_joints.get_mut(h) {
-                let dof = mb.link(id).map(|l| l.assembly_id());
-                if let Some(link) = mb.link_mut(id) {
-                    link.joint.set_spring(axis, k, 0.0);
-                }
-                if let Some(dof) = dof {
-                    mb.damping_mut()[dof] = c;
-                }
-            }
-        }
-        let tool_home = stage.tool_home;
-        let platform_from_tool = at(&s.platform).inverse() * tool_home;
-        let platform_com = s
-            .link(&s.platform)
-            .map_or_else(Vector3::zeros, |l| l.inertial_origin.translation.vector);
-        Ok(Self {
-            world,
-            platform,
-            legs,
-            tool_home,
-            platform_from_tool,
-            platform_com,
-        })
+        let mut builder = ModelBuilder::new(&stage.stage, solver, mode, dt)?;
+        let legs = stage
+            .legs
+            .iter()
+            .map(|leg| builder.leg(leg))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(builder.finish(legs, stage.tool_home))
     }
 
     fn platform_pose_for(&self, x: &ToolVector) -> Isometry3<f64> {

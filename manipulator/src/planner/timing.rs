@@ -1,7 +1,9 @@
 //! Path geometries, timing laws, and the expansion of plan segments into timed pieces.
 
 use super::PlanError;
-use super::plan::{Segment, SegmentLimits};
+use super::plan::{
+    Arc, Circle, Dwell, Line, Point, PoseTarget, Quintic, Raster, Segment, SegmentLimits, Spiral,
+};
 use crate::kinematics::ToolVector;
 use std::f64::consts::TAU;
 
@@ -295,7 +297,7 @@ fn finite(seg: usize, kind: &'static str, vals: &[(&str, f64)]) -> Result<(), Pl
     Ok(())
 }
 
-fn target(pose: &ToolVector, to: &super::plan::PoseTarget) -> ToolVector {
+fn target(pose: &ToolVector, to: &PoseTarget) -> ToolVector {
     ToolVector::new(
         to.x_m.unwrap_or(pose.x),
         to.y_m.unwrap_or(pose.y),
@@ -318,203 +320,257 @@ fn timed(g: Geometry, lim: &[f64; 4], quintic: bool) -> Option<(Geometry, TimeLa
     Some((g, law))
 }
 
+/// The timed pieces of one plan segment.
+type Pieces = Vec<(Geometry, TimeLaw)>;
+
 /// Expands one plan segment, starting at `pose`, into timed pieces.
 pub(super) fn pieces_for(
     seg: &Segment,
     index: usize,
     pose: &ToolVector,
     defaults: &SegmentLimits,
-) -> Result<Vec<(Geometry, TimeLaw)>, PlanError> {
-    let invalid = |kind: &'static str, reason: String| PlanError::InvalidSegment {
-        segment: index,
-        kind,
-        reason,
+) -> Result<Pieces, PlanError> {
+    let start = SegmentStart {
+        index,
+        pose,
+        defaults,
     };
-    let polar =
-        |cx: f64, cy: f64, r1: Option<f64>, sweep: f64, th_to: f64, amp: f64, start_angle| {
-            let (dx, dy) = (pose.x - cx, pose.y - cy);
-            let r0 = dx.hypot(dy);
-            let phi0 = if r0 > 0.0 { dy.atan2(dx) } else { start_angle };
-            let len = sweep.abs();
-            Geometry::Polar {
-                cx,
-                cy,
-                r0,
-                dr: r1.map_or(0.0, |r1| (r1 - r0) / len),
-                phi0,
-                dir: sweep.signum(),
-                len,
-                th0: pose.z,
-                dth: th_to - pose.z,
-                amp,
-            }
+    match seg {
+        Segment::Quintic(q) => start.quintic(q),
+        Segment::Line(l) => start.line(l),
+        Segment::Arc(a) => start.arc(a),
+        Segment::Circle(c) => start.circle(c),
+        Segment::Spiral(s) => start.spiral(s),
+        Segment::Raster(r) => start.raster(r),
+        Segment::Dwell(d) => start.dwell(d),
+    }
+}
+
+/// Where a segment starts and what it falls back on: each method checks one segment type's
+/// fields and expands it into timed pieces from here.
+struct SegmentStart<'a> {
+    /// The segment's 1-based index in the plan file.
+    index: usize,
+    /// The tool pose at the segment's start (m, m, rad).
+    pose: &'a ToolVector,
+    /// The plan's limits, for those the segment does not set.
+    defaults: &'a SegmentLimits,
+}
+
+impl SegmentStart<'_> {
+    fn invalid(&self, kind: &'static str, reason: String) -> PlanError {
+        PlanError::InvalidSegment {
+            segment: self.index,
+            kind,
+            reason,
+        }
+    }
+
+    fn limits(&self, own: &SegmentLimits, kind: &'static str) -> Result<[f64; 4], PlanError> {
+        limits(own, self.defaults, self.index, kind)
+    }
+
+    fn finite(&self, kind: &'static str, vals: &[(&str, f64)]) -> Result<(), PlanError> {
+        finite(self.index, kind, vals)
+    }
+
+    /// The polar path about `center` from the current point, sweeping `sweep_rad` (signed)
+    /// while the radius goes to `end_radius_m` (kept when `None`) and the tool turns to
+    /// `theta_to_rad` plus `amplitude_rad · sin(swept angle)`. `start_angle_rad` is the
+    /// path's first angle when the current point is the centre.
+    fn polar(
+        &self,
+        center: &Point,
+        sweep_rad: f64,
+        end_radius_m: Option<f64>,
+        theta_to_rad: f64,
+        amplitude_rad: f64,
+        start_angle_rad: f64,
+    ) -> Geometry {
+        let pose = self.pose;
+        let (cx, cy) = (center.x_m, center.y_m);
+        let (dx, dy) = (pose.x - cx, pose.y - cy);
+        let r0 = dx.hypot(dy);
+        let phi0 = if r0 > 0.0 {
+            dy.atan2(dx)
+        } else {
+            start_angle_rad
         };
-    let out = match seg {
-        Segment::Quintic(q) => {
-            let kind = "quintic";
-            let lim = limits(&q.limits, defaults, index, kind)?;
-            let to = target(pose, &q.to);
-            finite(index, kind, &target_fields(&to))?;
-            let g = Geometry::Line { from: *pose, to };
-            match q.duration_s {
-                Some(d) if d.is_finite() && d > 0.0 => {
-                    vec![(
-                        g,
-                        TimeLaw::Quintic {
-                            len: 1.0,
-                            t_total: d,
-                        },
-                    )]
-                }
-                Some(d) => return Err(invalid(kind, format!("duration_s = {d} must be > 0"))),
-                None => timed(g, &lim, true).into_iter().collect(),
+        let len = sweep_rad.abs();
+        Geometry::Polar {
+            cx,
+            cy,
+            r0,
+            dr: end_radius_m.map_or(0.0, |r1| (r1 - r0) / len),
+            phi0,
+            dir: sweep_rad.signum(),
+            len,
+            th0: pose.z,
+            dth: theta_to_rad - pose.z,
+            amp: amplitude_rad,
+        }
+    }
+
+    /// `g`, refused when the current point is its centre (an arc or circle of radius 0).
+    fn off_centre(&self, kind: &'static str, g: Geometry) -> Result<Geometry, PlanError> {
+        match g {
+            Geometry::Polar { r0, .. } if r0 == 0.0 => {
+                Err(self.invalid(kind, "the current point is the centre".into()))
             }
+            g => Ok(g),
         }
-        Segment::Line(l) => {
-            let kind = "line";
-            let lim = limits(&l.limits, defaults, index, kind)?;
-            let to = target(pose, &l.to);
-            finite(index, kind, &target_fields(&to))?;
-            timed(Geometry::Line { from: *pose, to }, &lim, false)
-                .into_iter()
-                .collect()
+    }
+
+    fn quintic(&self, q: &Quintic) -> Result<Pieces, PlanError> {
+        let kind = "quintic";
+        let lim = self.limits(&q.limits, kind)?;
+        let to = target(self.pose, &q.to);
+        self.finite(kind, &target_fields(&to))?;
+        let g = Geometry::Line {
+            from: *self.pose,
+            to,
+        };
+        match q.duration_s {
+            Some(d) if d.is_finite() && d > 0.0 => Ok(vec![(
+                g,
+                TimeLaw::Quintic {
+                    len: 1.0,
+                    t_total: d,
+                },
+            )]),
+            Some(d) => Err(self.invalid(kind, format!("duration_s = {d} must be > 0"))),
+            None => Ok(timed(g, &lim, true).into_iter().collect()),
         }
-        Segment::Arc(a) => {
-            let kind = "arc";
-            let lim = limits(&a.limits, defaults, index, kind)?;
-            finite(
-                index,
+    }
+
+    fn line(&self, l: &Line) -> Result<Pieces, PlanError> {
+        let kind = "line";
+        let lim = self.limits(&l.limits, kind)?;
+        let to = target(self.pose, &l.to);
+        self.finite(kind, &target_fields(&to))?;
+        let g = Geometry::Line {
+            from: *self.pose,
+            to,
+        };
+        Ok(timed(g, &lim, false).into_iter().collect())
+    }
+
+    fn arc(&self, a: &Arc) -> Result<Pieces, PlanError> {
+        let kind = "arc";
+        let lim = self.limits(&a.limits, kind)?;
+        self.finite(
+            kind,
+            &[
+                ("center.x_m", a.center.x_m),
+                ("center.y_m", a.center.y_m),
+                ("sweep_rad", a.sweep_rad),
+                ("theta_to_rad", a.theta_to_rad.unwrap_or(0.0)),
+            ],
+        )?;
+        if a.sweep_rad == 0.0 {
+            return Err(self.invalid(kind, "sweep_rad must not be 0".into()));
+        }
+        let theta_to = a.theta_to_rad.unwrap_or(self.pose.z);
+        let g = self.polar(&a.center, a.sweep_rad, None, theta_to, 0.0, 0.0);
+        let g = self.off_centre(kind, g)?;
+        Ok(timed(g, &lim, false).into_iter().collect())
+    }
+
+    fn circle(&self, c: &Circle) -> Result<Pieces, PlanError> {
+        let kind = "circle";
+        let lim = self.limits(&c.limits, kind)?;
+        self.finite(
+            kind,
+            &[
+                ("center.x_m", c.center.x_m),
+                ("center.y_m", c.center.y_m),
+                ("turns", c.turns),
+                ("rotation_amplitude_rad", c.rotation_amplitude_rad),
+            ],
+        )?;
+        if c.turns == 0.0 {
+            return Err(self.invalid(kind, "turns must not be 0".into()));
+        }
+        let g = self.polar(
+            &c.center,
+            c.turns * TAU,
+            None,
+            self.pose.z,
+            c.rotation_amplitude_rad,
+            0.0,
+        );
+        let g = self.off_centre(kind, g)?;
+        Ok(timed(g, &lim, false).into_iter().collect())
+    }
+
+    fn spiral(&self, s: &Spiral) -> Result<Pieces, PlanError> {
+        let kind = "spiral";
+        let lim = self.limits(&s.limits, kind)?;
+        self.finite(
+            kind,
+            &[
+                ("center.x_m", s.center.x_m),
+                ("center.y_m", s.center.y_m),
+                ("turns", s.turns),
+                ("end_radius_m", s.end_radius_m),
+                ("start_angle_rad", s.start_angle_rad),
+            ],
+        )?;
+        if s.turns == 0.0 || s.end_radius_m < 0.0 {
+            return Err(self.invalid(
                 kind,
-                &[
-                    ("center.x_m", a.center.x_m),
-                    ("center.y_m", a.center.y_m),
-                    ("sweep_rad", a.sweep_rad),
-                    ("theta_to_rad", a.theta_to_rad.unwrap_or(0.0)),
-                ],
-            )?;
-            if a.sweep_rad == 0.0 {
-                return Err(invalid(kind, "sweep_rad must not be 0".into()));
-            }
-            let g = polar(
-                a.center.x_m,
-                a.center.y_m,
-                None,
-                a.sweep_rad,
-                a.theta_to_rad.unwrap_or(pose.z),
-                0.0,
-                0.0,
-            );
-            if let Geometry::Polar { r0, .. } = g
-                && r0 == 0.0
-            {
-                return Err(invalid(kind, "the current point is the centre".into()));
-            }
-            timed(g, &lim, false).into_iter().collect()
+                "turns must not be 0 and end_radius_m must be >= 0".into(),
+            ));
         }
-        Segment::Circle(c) => {
-            let kind = "circle";
-            let lim = limits(&c.limits, defaults, index, kind)?;
-            finite(
-                index,
+        let g = self.polar(
+            &s.center,
+            s.turns * TAU,
+            Some(s.end_radius_m),
+            self.pose.z,
+            0.0,
+            s.start_angle_rad,
+        );
+        Ok(timed(g, &lim, false).into_iter().collect())
+    }
+
+    /// A serpentine: `lines` strokes of `width_m` along x, alternating in direction, each but
+    /// the last followed by a step along y; `height_m` in all.
+    fn raster(&self, r: &Raster) -> Result<Pieces, PlanError> {
+        let kind = "raster";
+        let lim = self.limits(&r.limits, kind)?;
+        self.finite(kind, &[("width_m", r.width_m), ("height_m", r.height_m)])?;
+        if r.lines < 2 || r.width_m <= 0.0 || r.height_m <= 0.0 {
+            return Err(self.invalid(
                 kind,
-                &[
-                    ("center.x_m", c.center.x_m),
-                    ("center.y_m", c.center.y_m),
-                    ("turns", c.turns),
-                    ("rotation_amplitude_rad", c.rotation_amplitude_rad),
-                ],
-            )?;
-            if c.turns == 0.0 {
-                return Err(invalid(kind, "turns must not be 0".into()));
-            }
-            let g = polar(
-                c.center.x_m,
-                c.center.y_m,
-                None,
-                c.turns * TAU,
-                pose.z,
-                c.rotation_amplitude_rad,
-                0.0,
-            );
-            if let Geometry::Polar { r0, .. } = g
-                && r0 == 0.0
-            {
-                return Err(invalid(kind, "the current point is the centre".into()));
-            }
-            timed(g, &lim, false).into_iter().collect()
+                "needs lines >= 2 and positive width_m and height_m".into(),
+            ));
         }
-        Segment::Spiral(s) => {
-            let kind = "spiral";
-            let lim = limits(&s.limits, defaults, index, kind)?;
-            finite(
-                index,
-                kind,
-                &[
-                    ("center.x_m", s.center.x_m),
-                    ("center.y_m", s.center.y_m),
-                    ("turns", s.turns),
-                    ("end_radius_m", s.end_radius_m),
-                    ("start_angle_rad", s.start_angle_rad),
-                ],
-            )?;
-            if s.turns == 0.0 || s.end_radius_m < 0.0 {
-                return Err(invalid(
-                    kind,
-                    "turns must not be 0 and end_radius_m must be >= 0".into(),
-                ));
-            }
-            let g = polar(
-                s.center.x_m,
-                s.center.y_m,
-                Some(s.end_radius_m),
-                s.turns * TAU,
-                pose.z,
-                0.0,
-                s.start_angle_rad,
-            );
-            timed(g, &lim, false).into_iter().collect()
-        }
-        Segment::Raster(r) => {
-            let kind = "raster";
-            let lim = limits(&r.limits, defaults, index, kind)?;
-            finite(
-                index,
-                kind,
-                &[("width_m", r.width_m), ("height_m", r.height_m)],
-            )?;
-            if r.lines < 2 || r.width_m <= 0.0 || r.height_m <= 0.0 {
-                return Err(invalid(
-                    kind,
-                    "needs lines >= 2 and positive width_m and height_m".into(),
-                ));
-            }
-            let step = r.height_m / (r.lines - 1) as f64;
-            let mut out = Vec::new();
-            let mut p = *pose;
-            for i in 0..r.lines {
-                let dir = if i % 2 == 0 { 1.0 } else { -1.0 };
-                let to = p + ToolVector::new(dir * r.width_m, 0.0, 0.0);
+        let step = r.height_m / (r.lines - 1) as f64;
+        let mut out = Vec::new();
+        let mut p = *self.pose;
+        for i in 0..r.lines {
+            let dir = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let to = p + ToolVector::new(dir * r.width_m, 0.0, 0.0);
+            out.extend(timed(Geometry::Line { from: p, to }, &lim, false));
+            p = to;
+            if i + 1 < r.lines {
+                let to = p + ToolVector::new(0.0, step, 0.0);
                 out.extend(timed(Geometry::Line { from: p, to }, &lim, false));
                 p = to;
-                if i + 1 < r.lines {
-                    let to = p + ToolVector::new(0.0, step, 0.0);
-                    out.extend(timed(Geometry::Line { from: p, to }, &lim, false));
-                    p = to;
-                }
             }
-            out
         }
-        Segment::Dwell(d) => {
-            if !(d.duration_s.is_finite() && d.duration_s > 0.0) {
-                return Err(invalid("dwell", "duration_s must be > 0".into()));
-            }
-            vec![(
-                Geometry::Hold { pose: *pose },
-                TimeLaw::Still {
-                    t_total: d.duration_s,
-                },
-            )]
+        Ok(out)
+    }
+
+    fn dwell(&self, d: &Dwell) -> Result<Pieces, PlanError> {
+        if !(d.duration_s.is_finite() && d.duration_s > 0.0) {
+            return Err(self.invalid("dwell", "duration_s must be > 0".into()));
         }
-    };
-    Ok(out)
+        Ok(vec![(
+            Geometry::Hold { pose: *self.pose },
+            TimeLaw::Still {
+                t_total: d.duration_s,
+            },
+        )])
+    }
 }

@@ -26,13 +26,14 @@
 //! Unknown elements *in the flexstage namespace* are an error (they are most likely typos).
 
 mod error;
+mod extensions;
 mod planar;
 
 pub use error::{StageError, StageFileError, TextPos};
 pub use planar::{ActuatorParams, PlanarLeg, PlanarStage};
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 /// Namespace URI of the flexstage URDF extension elements.
 pub const FLEXSTAGE_NS: &str = "https://example.invalid/flexstage/urdf/1";
@@ -245,12 +246,7 @@ fn attr_pos(n: &roxmltree::Node, name: &str) -> TextPos {
 impl Stage {
     /// Loads a stage from a file; the error names the file and, where it can, the line.
     pub fn from_urdf_file(path: &std::path::Path) -> Result<Self, StageFileError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| StageFileError {
-            origin: origin.clone(),
-            pos: None,
-            source: Box::new(StageError::Read(e.to_string())),
-        })?;
+        let (text, origin) = read_stage_file(path)?;
         Self::from_urdf_text(&text, &origin)
     }
 
@@ -274,187 +270,24 @@ impl Stage {
         Self::parse(text).map_err(|l| l.error)
     }
 
+    /// The two passes and the checks that tie them together: every link a joint, loop closure
+    /// or the `<flexstage:stage>` element names exists, and the links form one tree.
     fn parse(text: &str) -> Result<Self, Located> {
-        // XML syntax first: roxmltree says where the file breaks.
-        let doc = roxmltree::Document::parse(text).map_err(|e| {
-            let p = e.pos();
-            Located {
-                error: StageError::Xml(e.to_string()),
-                pos: Some(TextPos {
-                    line: p.row,
-                    column: p.col,
-                }),
-            }
-        })?;
+        let doc = parse_xml(text)?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| StageError::Urdf(e.to_string()))?;
         let ext = extensions::read(&doc)?;
-        let joint_at = |e: StageError, name: &str| match joint_element(&doc, name) {
-            Some(n) => e.at(&n),
-            None => e.into(),
-        };
-
-        let links: Vec<LinkInfo> = robot
-            .links
+        let places = JointPlaces { doc: &doc };
+        let links: Vec<LinkInfo> = robot.links.iter().map(LinkInfo::from_urdf).collect();
+        let link_names: HashSet<&str> = links.iter().map(|l| l.name.as_str()).collect();
+        let joints = robot
+            .joints
             .iter()
-            .map(|l| {
-                let i = &l.inertial.inertia;
-                LinkInfo {
-                    name: l.name.clone(),
-                    mass_kg: l.inertial.mass.value,
-                    inertial_origin: iso_from_xyz_rpy(
-                        l.inertial.origin.xyz.0,
-                        l.inertial.origin.rpy.0,
-                    ),
-                    inertia: Matrix3::new(
-                        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
-                    ),
-                }
-            })
-            .collect();
-        let link_names: HashMap<&str, ()> = links.iter().map(|l| (l.name.as_str(), ())).collect();
-
-        let mut joints = Vec::with_capacity(robot.joints.len());
-        for j in &robot.joints {
-            for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
-                if !link_names.contains_key(link.as_str()) {
-                    let e = StageError::UnknownLink {
-                        referenced_by: format!("joint `{}` ({role})", j.name),
-                        link: link.clone(),
-                    };
-                    let el = joint_element(&doc, &j.name)
-                        .and_then(|n| n.children().find(|c| c.has_tag_name(role)));
-                    return Err(match el {
-                        Some(n) => e.at_attr(&n, "link"),
-                        None => joint_at(e, &j.name),
-                    });
-                }
-            }
-            let kind = match j.joint_type {
-                urdf_rs::JointType::Revolute => JointKind::Revolute,
-                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-                urdf_rs::JointType::Fixed => JointKind::Fixed,
-                _ => JointKind::Other,
-            };
-            let axis = Vector3::from(j.axis.xyz.0);
-            let norm = axis.norm();
-            if kind != JointKind::Fixed && !(norm.is_finite() && norm > 0.0) {
-                let [x, y, z] = j.axis.xyz.0;
-                let e = StageError::BadAttribute {
-                    element: format!("axis (joint `{}`)", j.name),
-                    attribute: "xyz".into(),
-                    value: format!("{x} {y} {z}"),
-                    reason: "axis must be a non-zero vector".into(),
-                };
-                let el = joint_element(&doc, &j.name)
-                    .and_then(|n| n.children().find(|c| c.has_tag_name("axis")));
-                return Err(match el {
-                    Some(n) => e.at_attr(&n, "xyz"),
-                    None => joint_at(e, &j.name),
-                });
-            }
-            let je = ext.joints.get(j.name.as_str());
-            let flexure = je.and_then(|e| e.flexure);
-            let actuator = je.and_then(|e| e.actuator.clone());
-            if actuator.is_some() && kind != JointKind::Prismatic {
-                let e = StageError::ActuatorNotPrismatic {
-                    joint: j.name.clone(),
-                    joint_type: kind.name().into(),
-                };
-                return Err(match joint_element(&doc, &j.name) {
-                    Some(n) => e.at_attr(&n, "type"),
-                    None => e.into(),
-                });
-            }
-            if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && flexure.is_none() {
-                let e = StageError::MissingStiffness {
-                    joint: j.name.clone(),
-                };
-                return Err(joint_at(e, &j.name));
-            }
-            joints.push(JointInfo {
-                name: j.name.clone(),
-                kind,
-                parent: j.parent.link.clone(),
-                child: j.child.link.clone(),
-                origin: iso_from_xyz_rpy(j.origin.xyz.0, j.origin.rpy.0),
-                axis: if norm > 0.0 { axis / norm } else { axis },
-                lower: j.limit.lower,
-                upper: j.limit.upper,
-                effort: j.limit.effort,
-                velocity: j.limit.velocity,
-                flexure,
-                actuator,
-            });
-        }
-        for name in ext.joints.keys() {
-            if !joints.iter().any(|j| j.name == *name) {
-                return Err(joint_at(
-                    StageError::UnknownJoint {
-                        referenced_by: "a flexstage extension element".into(),
-                        joint: (*name).to_string(),
-                    },
-                    name,
-                ));
-            }
-        }
-
-        let (platform, tool) = ext.stage;
-        for (role, link) in [("platform", &platform), ("tool", &tool)] {
-            if !link_names.contains_key(link.as_str()) {
-                let e = StageError::UnknownLink {
-                    referenced_by: format!("<flexstage:stage {role}=…>"),
-                    link: link.clone(),
-                };
-                return Err(e.at_attr(&ext.stage_node, role));
-            }
-        }
-        for (lc, n) in ext.loops.iter().zip(&ext.loop_nodes) {
-            if !joints.iter().any(|j| j.name == lc.joint) {
-                let e = StageError::UnknownJoint {
-                    referenced_by: "<flexstage:loop_closure>".into(),
-                    joint: lc.joint.clone(),
-                };
-                return Err(e.at_attr(n, "joint"));
-            }
-            if !link_names.contains_key(lc.link.as_str()) {
-                let e = StageError::UnknownLink {
-                    referenced_by: format!("<flexstage:loop_closure joint=\"{}\">", lc.joint),
-                    link: lc.link.clone(),
-                };
-                return Err(e.at_attr(n, "link"));
-            }
-        }
-
-        // Tree check: exactly one root, every other link the child of exactly one joint.
-        let mut parent_count: HashMap<&str, usize> = HashMap::new();
-        for j in &joints {
-            *parent_count.entry(j.child.as_str()).or_default() += 1;
-        }
-        if let Some((link, _)) = parent_count.iter().find(|(_, n)| **n > 1) {
-            let e = StageError::Topology {
-                reason: format!("link `{link}` is the child of more than one joint"),
-            };
-            // At the second joint that claims it.
-            return Err(match joints.iter().filter(|j| j.child == *link).nth(1) {
-                Some(j) => joint_at(e, &j.name),
-                None => e.into(),
-            });
-        }
-        let roots: Vec<&str> = links
-            .iter()
-            .map(|l| l.name.as_str())
-            .filter(|n| !parent_count.contains_key(n))
-            .collect();
-        let base = match roots.as_slice() {
-            [one] => (*one).to_string(),
-            _ => {
-                return Err(StageError::Topology {
-                    reason: format!("expected one root link, found {roots:?}"),
-                }
-                .into());
-            }
-        };
-
+            .map(|j| JointInfo::from_urdf(j, &ext, &link_names, &places))
+            .collect::<Result<Vec<_>, _>>()?;
+        check_extension_joints(&ext, &joints, &places)?;
+        let (platform, tool) = check_stage_links(&ext, &link_names)?;
+        check_loop_closures(&ext, &joints, &link_names)?;
+        let base = tree_root(&links, &joints, &places)?;
         let stage = Stage {
             name: robot.name.clone(),
             base,
@@ -505,235 +338,262 @@ impl Stage {
     }
 }
 
-mod extensions {
-    //! Second XML pass: the `flexstage` extension elements. Every error carries the position of
-    //! the element or attribute at fault.
-
-    use super::{
-        ActuatorParams, FLEXSTAGE_NS, Flexure, Located, LoopClosure, StageError, iso_from_xyz_rpy,
-    };
-    use roxmltree::Node;
-    use std::collections::HashMap;
-
-    #[derive(Default)]
-    pub(super) struct JointExt {
-        pub flexure: Option<Flexure>,
-        pub actuator: Option<ActuatorParams>,
+/// The text of the stage file at `path` and the name errors give it (the path as written); a
+/// file that cannot be read is a [`StageError::Read`] naming it.
+fn read_stage_file(path: &std::path::Path) -> Result<(String, String), StageFileError> {
+    let origin = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((text, origin)),
+        Err(e) => Err(StageFileError {
+            origin,
+            pos: None,
+            source: Box::new(StageError::Read(e.to_string())),
+        }),
     }
+}
 
-    pub(super) struct Extensions<'a, 'i> {
-        pub stage: (String, String),
-        /// The `<flexstage:stage>` element, for positions.
-        pub stage_node: Node<'a, 'i>,
-        pub loops: Vec<LoopClosure>,
-        /// The `<flexstage:loop_closure>` element of each of `loops`, for positions.
-        pub loop_nodes: Vec<Node<'a, 'i>>,
-        pub joints: HashMap<&'a str, JointExt>,
-    }
-
-    fn is_ext(n: &Node) -> bool {
-        n.is_element() && n.tag_name().namespace() == Some(FLEXSTAGE_NS)
-    }
-
-    fn attr<'a>(n: &Node<'a, '_>, el: &str, a: &str) -> Result<&'a str, Located> {
-        n.attribute(a).ok_or_else(|| {
-            StageError::MissingAttribute {
-                element: el.to_string(),
-                attribute: a.to_string(),
-            }
-            .at(n)
-        })
-    }
-
-    fn bad(n: &Node, el: &str, a: &str, raw: &str, reason: &str) -> Located {
-        StageError::BadAttribute {
-            element: el.to_string(),
-            attribute: a.to_string(),
-            value: raw.to_string(),
-            reason: reason.to_string(),
+/// The XML syntax pass: roxmltree says where the file breaks.
+fn parse_xml(text: &str) -> Result<roxmltree::Document<'_>, Located> {
+    roxmltree::Document::parse(text).map_err(|e| {
+        let p = e.pos();
+        Located {
+            error: StageError::Xml(e.to_string()),
+            pos: Some(TextPos {
+                line: p.row,
+                column: p.col,
+            }),
         }
-        .at_attr(n, a)
-    }
+    })
+}
 
-    /// Attribute `a` of `n` as a finite number.
-    fn num(n: &Node, el: &str, a: &str) -> Result<f64, Located> {
-        let raw = attr(n, el, a)?;
-        let v: f64 = raw
-            .trim()
-            .parse()
-            .map_err(|_| bad(n, el, a, raw, "not a number"))?;
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(bad(n, el, a, raw, "not finite"))
+/// Where a joint's elements are written in the URDF document, to place an error about it.
+struct JointPlaces<'a, 'i> {
+    doc: &'a roxmltree::Document<'i>,
+}
+
+impl JointPlaces<'_, '_> {
+    /// `e` at the `<joint name="joint">` element, or without a position when there is none.
+    fn joint(&self, e: StageError, joint: &str) -> Located {
+        match joint_element(self.doc, joint) {
+            Some(n) => e.at(&n),
+            None => e.into(),
         }
     }
 
-    fn positive(n: &Node, el: &str, a: &str) -> Result<f64, Located> {
-        let v = num(n, el, a)?;
-        if v > 0.0 {
-            Ok(v)
-        } else {
-            Err(bad(n, el, a, attr(n, el, a)?, "must be > 0"))
+    /// `e` at attribute `attribute` of the joint's element, or without a position.
+    fn joint_attribute(&self, e: StageError, joint: &str, attribute: &str) -> Located {
+        match joint_element(self.doc, joint) {
+            Some(n) => e.at_attr(&n, attribute),
+            None => e.into(),
         }
     }
 
-    fn triple(n: &Node, el: &str, a: &str) -> Result<[f64; 3], Located> {
-        let Some(raw) = n.attribute(a) else {
-            return Ok([0.0; 3]);
-        };
-        let parts: Vec<&str> = raw.split_whitespace().collect();
-        if parts.len() != 3 {
-            return Err(bad(n, el, a, raw, "expected three numbers"));
+    /// `e` at attribute `attribute` of the joint's `<tag>` child (`<parent link>`, `<axis
+    /// xyz>`), or at the joint when it has no such child.
+    fn child_attribute(&self, e: StageError, joint: &str, tag: &str, attribute: &str) -> Located {
+        let child =
+            joint_element(self.doc, joint).and_then(|n| n.children().find(|c| c.has_tag_name(tag)));
+        match child {
+            Some(n) => e.at_attr(&n, attribute),
+            None => self.joint(e, joint),
         }
-        let mut out = [0.0; 3];
-        for (o, p) in out.iter_mut().zip(parts) {
-            *o = p
-                .parse()
-                .ok()
-                .filter(|v: &f64| v.is_finite())
-                .ok_or_else(|| bad(n, el, a, raw, "expected three finite numbers"))?;
-        }
-        Ok(out)
     }
+}
 
-    pub(super) fn read<'a, 'i>(
-        doc: &'a roxmltree::Document<'i>,
-    ) -> Result<Extensions<'a, 'i>, Located> {
-        let robot = doc.root_element();
-        let mut stage = Vec::new();
-        let mut loops = Vec::new();
-        let mut loop_nodes = Vec::new();
-        let mut joints: HashMap<&'a str, JointExt> = HashMap::new();
+impl JointKind {
+    fn from_urdf(t: &urdf_rs::JointType) -> Self {
+        match t {
+            urdf_rs::JointType::Revolute => JointKind::Revolute,
+            urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+            urdf_rs::JointType::Fixed => JointKind::Fixed,
+            _ => JointKind::Other,
+        }
+    }
+}
 
-        for n in robot.children().filter(is_ext) {
-            match n.tag_name().name() {
-                "stage" => {
-                    let el = "flexstage:stage";
-                    stage.push((
-                        (
-                            attr(&n, el, "platform")?.to_string(),
-                            attr(&n, el, "tool")?.to_string(),
-                        ),
-                        n,
-                    ));
-                }
-                "loop_closure" => {
-                    let el = "flexstage:loop_closure";
-                    let joint = attr(&n, el, "joint")?.to_string();
-                    let link = attr(&n, el, "link")?.to_string();
-                    let origin = n
-                        .children()
-                        .find(|c| c.is_element() && c.tag_name().name() == "origin");
-                    let el_o = format!("origin of loop_closure `{joint}`");
-                    let origin = match origin {
-                        Some(o) => {
-                            iso_from_xyz_rpy(triple(&o, &el_o, "xyz")?, triple(&o, &el_o, "rpy")?)
-                        }
-                        None => {
-                            return Err(StageError::MissingAttribute {
-                                element: format!("flexstage:loop_closure joint=\"{joint}\""),
-                                attribute: "<origin> child".into(),
-                            }
-                            .at(&n));
-                        }
-                    };
-                    loops.push(LoopClosure {
-                        joint,
-                        link,
-                        origin,
-                    });
-                    loop_nodes.push(n);
-                }
-                other => {
-                    return Err(StageError::UnknownExtension {
-                        element: other.to_string(),
-                    }
-                    .at(&n));
-                }
+impl LinkInfo {
+    /// Mass properties of a URDF link; the inertia matrix is made symmetric from its six
+    /// entries.
+    fn from_urdf(l: &urdf_rs::Link) -> Self {
+        let i = &l.inertial.inertia;
+        LinkInfo {
+            name: l.name.clone(),
+            mass_kg: l.inertial.mass.value,
+            inertial_origin: iso_from_xyz_rpy(l.inertial.origin.xyz.0, l.inertial.origin.rpy.0),
+            inertia: Matrix3::new(
+                i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+            ),
+        }
+    }
+}
+
+impl JointInfo {
+    /// A URDF joint with its extension data, checked: its links exist, a movable joint has a
+    /// non-zero axis (made unit) and a flexure, an actuator is prismatic.
+    fn from_urdf(
+        j: &urdf_rs::Joint,
+        ext: &extensions::Extensions,
+        links: &HashSet<&str>,
+        places: &JointPlaces,
+    ) -> Result<Self, Located> {
+        for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+            if !links.contains(link.as_str()) {
+                let e = StageError::UnknownLink {
+                    referenced_by: format!("joint `{}` ({role})", j.name),
+                    link: link.clone(),
+                };
+                return Err(places.child_attribute(e, &j.name, role, "link"));
             }
         }
-
-        for j in robot
-            .children()
-            .filter(|c| c.is_element() && c.tag_name().name() == "joint")
-        {
-            let Some(name) = j.attribute("name") else {
-                continue;
+        let kind = JointKind::from_urdf(&j.joint_type);
+        let axis = unit_axis(j, kind, places)?;
+        let je = ext.joints.get(j.name.as_str());
+        let flexure = je.and_then(|e| e.flexure);
+        let actuator = je.and_then(|e| e.actuator.clone());
+        if actuator.is_some() && kind != JointKind::Prismatic {
+            let e = StageError::ActuatorNotPrismatic {
+                joint: j.name.clone(),
+                joint_type: kind.name().into(),
             };
-            for n in j.children().filter(is_ext) {
-                let entry = joints.entry(name).or_default();
-                match n.tag_name().name() {
-                    "flexure" => {
-                        let el = format!("flexstage:flexure (joint `{name}`)");
-                        let stiffness = positive(&n, &el, "stiffness")?;
-                        let damping = if n.has_attribute("damping") {
-                            let d = num(&n, &el, "damping")?;
-                            if d < 0.0 {
-                                return Err(bad(
-                                    &n,
-                                    &el,
-                                    "damping",
-                                    attr(&n, &el, "damping")?,
-                                    "must be >= 0",
-                                ));
-                            }
-                            d
-                        } else {
-                            0.0
-                        };
-                        entry.flexure = Some(Flexure { stiffness, damping });
-                    }
-                    "actuator" => {
-                        let el = format!("flexstage:actuator (joint `{name}`)");
-                        let p = ActuatorParams {
-                            rest_extension_m: num(&n, &el, "rest_extension_m")?,
-                            max_acceleration_m_per_s2: positive(
-                                &n,
-                                &el,
-                                "max_acceleration_m_per_s2",
-                            )?,
-                            k_v_per_m: positive(&n, &el, "k_v_per_m")?,
-                            b_v_s_per_m: num(&n, &el, "b_v_s_per_m")?,
-                            m_v_s2_per_m: num(&n, &el, "m_v_s2_per_m")?,
-                            voltage_min_v: num(&n, &el, "voltage_min_v")?,
-                            voltage_max_v: num(&n, &el, "voltage_max_v")?,
-                        };
-                        if p.voltage_max_v <= p.voltage_min_v {
-                            return Err(bad(
-                                &n,
-                                &el,
-                                "voltage_max_v",
-                                attr(&n, &el, "voltage_max_v")?,
-                                &format!("must exceed voltage_min_v = {}", p.voltage_min_v),
-                            ));
-                        }
-                        entry.actuator = Some(p);
-                    }
-                    other => {
-                        return Err(StageError::UnknownExtension {
-                            element: other.to_string(),
-                        }
-                        .at(&n));
-                    }
-                }
-            }
+            return Err(places.joint_attribute(e, &j.name, "type"));
         }
-
-        if stage.len() != 1 {
-            let e = StageError::StageElement { found: stage.len() };
-            return Err(match stage.get(1) {
-                Some((_, second)) => e.at(second),
-                None => e.at(&robot),
-            });
+        if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && flexure.is_none() {
+            let e = StageError::MissingStiffness {
+                joint: j.name.clone(),
+            };
+            return Err(places.joint(e, &j.name));
         }
-        let (stage, stage_node) = stage.remove(0);
-        Ok(Extensions {
-            stage,
-            stage_node,
-            loops,
-            loop_nodes,
-            joints,
+        Ok(JointInfo {
+            name: j.name.clone(),
+            kind,
+            parent: j.parent.link.clone(),
+            child: j.child.link.clone(),
+            origin: iso_from_xyz_rpy(j.origin.xyz.0, j.origin.rpy.0),
+            axis,
+            lower: j.limit.lower,
+            upper: j.limit.upper,
+            effort: j.limit.effort,
+            velocity: j.limit.velocity,
+            flexure,
+            actuator,
         })
+    }
+}
+
+/// The joint's axis made unit; a movable joint's axis must be a finite non-zero vector (a
+/// fixed joint's is kept as written when it is zero).
+fn unit_axis(
+    j: &urdf_rs::Joint,
+    kind: JointKind,
+    places: &JointPlaces,
+) -> Result<Vector3<f64>, Located> {
+    let axis = Vector3::from(j.axis.xyz.0);
+    let norm = axis.norm();
+    if kind != JointKind::Fixed && !(norm.is_finite() && norm > 0.0) {
+        let [x, y, z] = j.axis.xyz.0;
+        let e = StageError::BadAttribute {
+            element: format!("axis (joint `{}`)", j.name),
+            attribute: "xyz".into(),
+            value: format!("{x} {y} {z}"),
+            reason: "axis must be a non-zero vector".into(),
+        };
+        return Err(places.child_attribute(e, &j.name, "axis", "xyz"));
+    }
+    Ok(if norm > 0.0 { axis / norm } else { axis })
+}
+
+/// Every joint an extension element sits in is a joint of the URDF tree.
+fn check_extension_joints(
+    ext: &extensions::Extensions,
+    joints: &[JointInfo],
+    places: &JointPlaces,
+) -> Result<(), Located> {
+    for name in ext.joints.keys() {
+        if !joints.iter().any(|j| j.name == *name) {
+            let e = StageError::UnknownJoint {
+                referenced_by: "a flexstage extension element".into(),
+                joint: (*name).to_string(),
+            };
+            return Err(places.joint(e, name));
+        }
+    }
+    Ok(())
+}
+
+/// `(platform, tool)` of the `<flexstage:stage>` element, both links of the tree.
+fn check_stage_links(
+    ext: &extensions::Extensions,
+    links: &HashSet<&str>,
+) -> Result<(String, String), Located> {
+    let (platform, tool) = ext.stage.clone();
+    for (role, link) in [("platform", &platform), ("tool", &tool)] {
+        if !links.contains(link.as_str()) {
+            let e = StageError::UnknownLink {
+                referenced_by: format!("<flexstage:stage {role}=…>"),
+                link: link.clone(),
+            };
+            return Err(e.at_attr(&ext.stage_node, role));
+        }
+    }
+    Ok((platform, tool))
+}
+
+/// Every loop closure cuts a joint of the tree and welds to a link of it.
+fn check_loop_closures(
+    ext: &extensions::Extensions,
+    joints: &[JointInfo],
+    links: &HashSet<&str>,
+) -> Result<(), Located> {
+    for (lc, n) in ext.loops.iter().zip(&ext.loop_nodes) {
+        if !joints.iter().any(|j| j.name == lc.joint) {
+            let e = StageError::UnknownJoint {
+                referenced_by: "<flexstage:loop_closure>".into(),
+                joint: lc.joint.clone(),
+            };
+            return Err(e.at_attr(n, "joint"));
+        }
+        if !links.contains(lc.link.as_str()) {
+            let e = StageError::UnknownLink {
+                referenced_by: format!("<flexstage:loop_closure joint=\"{}\">", lc.joint),
+                link: lc.link.clone(),
+            };
+            return Err(e.at_attr(n, "link"));
+        }
+    }
+    Ok(())
+}
+
+/// The root link of the tree (the base), after the tree check: exactly one root, every other
+/// link the child of exactly one joint.
+fn tree_root(
+    links: &[LinkInfo],
+    joints: &[JointInfo],
+    places: &JointPlaces,
+) -> Result<String, Located> {
+    let mut parent_count: HashMap<&str, usize> = HashMap::new();
+    for j in joints {
+        *parent_count.entry(j.child.as_str()).or_default() += 1;
+    }
+    if let Some((link, _)) = parent_count.iter().find(|(_, n)| **n > 1) {
+        let e = StageError::Topology {
+            reason: format!("link `{link}` is the child of more than one joint"),
+        };
+        // At the second joint that claims it.
+        return Err(match joints.iter().filter(|j| j.child == *link).nth(1) {
+            Some(j) => places.joint(e, &j.name),
+            None => e.into(),
+        });
+    }
+    let roots: Vec<&str> = links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| !parent_count.contains_key(n))
+        .collect();
+    match roots.as_slice() {
+        [one] => Ok((*one).to_string()),
+        _ => Err(StageError::Topology {
+            reason: format!("expected one root link, found {roots:?}"),
+        }
+        .into()),
     }
 }

@@ -1,8 +1,9 @@
 //! The planar 3-DOF view of a stage: three P-R-R legs between the base and the platform.
 
-use super::{JointInfo, JointKind, Stage, StageError, StageFileError, locate};
+use super::{JointInfo, JointKind, Stage, StageError, StageFileError, locate, read_stage_file};
 use axis_control::Num;
 use nalgebra::{Isometry3, Vector2, Vector3};
+use std::collections::HashMap;
 
 /// Tolerance for "in plane" checks on unit vectors (dimensionless).
 const PLANAR_TOL: f64 = 1e-9;
@@ -135,12 +136,7 @@ impl PlanarStage {
     /// Reads a stage file and checks it for the planar solver; errors as
     /// [`PlanarStage::from_urdf_text`].
     pub fn from_urdf_file(path: &std::path::Path) -> Result<Self, StageFileError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| StageFileError {
-            origin: origin.clone(),
-            pos: None,
-            source: Box::new(StageError::Read(e.to_string())),
-        })?;
+        let (text, origin) = read_stage_file(path)?;
         Self::from_urdf_text(&text, &origin)
     }
 
@@ -153,53 +149,8 @@ impl PlanarStage {
     /// hinge B chain that ends on the platform or on a loop cut; and with
     /// [`StageError::LoopNotClosed`] if a loop closure does not close at the zero configuration.
     pub fn new(stage: Stage) -> Result<Self, StageError> {
-        let poses = stage.zero_configuration_poses()?;
-        let pose = |link: &str| {
-            poses
-                .get(link)
-                .copied()
-                .ok_or_else(|| StageError::Topology {
-                    reason: format!("link `{link}` has no pose"),
-                })
-        };
-        for j in &stage.joints {
-            if !yaw_only(&j.origin) {
-                return Err(StageError::NotPlanar {
-                    joint: j.name.clone(),
-                    reason: "origin rotates the z axis (rpy roll/pitch not zero)".into(),
-                });
-            }
-            let world_axis = pose(&j.parent)?.rotation * (j.origin.rotation * j.axis);
-            match j.kind {
-                JointKind::Revolute if (world_axis.z.abs() - 1.0).abs() > PLANAR_TOL => {
-                    return Err(StageError::NotPlanar {
-                        joint: j.name.clone(),
-                        reason: format!("revolute axis {} is not along z", Xyz(&world_axis)),
-                    });
-                }
-                JointKind::Prismatic if world_axis.z.abs() > PLANAR_TOL => {
-                    return Err(StageError::NotPlanar {
-                        joint: j.name.clone(),
-                        reason: format!("prismatic axis {} leaves the x-y plane", Xyz(&world_axis)),
-                    });
-                }
-                JointKind::Other => {
-                    return Err(StageError::Topology {
-                        reason: format!("joint `{}` must be revolute, prismatic or fixed", j.name),
-                    });
-                }
-                _ => {}
-            }
-        }
-        for lc in &stage.loop_closures {
-            if !yaw_only(&lc.origin) {
-                return Err(StageError::NotPlanar {
-                    joint: lc.joint.clone(),
-                    reason: "loop closure origin rotates the z axis".into(),
-                });
-            }
-        }
-
+        let poses = HomePoses(stage.zero_configuration_poses()?);
+        check_planar(&stage, &poses)?;
         let actuators: Vec<&JointInfo> = stage
             .joints
             .iter()
@@ -210,133 +161,19 @@ impl PlanarStage {
                 found: actuators.len(),
             });
         }
-        let tool_home = pose(&stage.tool)?;
-        let platform_pose = pose(&stage.platform)?;
-        // The tool must be rigid on the platform: only fixed joints between them.
-        {
-            let mut link = stage.tool.as_str();
-            while link != stage.platform {
-                let j = stage
-                    .joints
-                    .iter()
-                    .find(|j| j.child == link)
-                    .ok_or_else(|| StageError::Topology {
-                        reason: format!(
-                            "tool link `{}` is not rigidly attached to platform `{}`",
-                            stage.tool, stage.platform
-                        ),
-                    })?;
-                if j.kind != JointKind::Fixed {
-                    return Err(StageError::Topology {
-                        reason: format!(
-                            "joint `{}` between platform and tool must be fixed",
-                            j.name
-                        ),
-                    });
-                }
-                link = j.parent.as_str();
-            }
-        }
-
-        let single_child = |link: &str, what: &str| -> Result<&JointInfo, StageError> {
-            let children: Vec<&JointInfo> = stage
-                .joints
-                .iter()
-                .filter(|j| j.parent == link && j.kind != JointKind::Fixed)
-                .collect();
-            match children.as_slice() {
-                [one] if one.kind == JointKind::Revolute => Ok(one),
-                _ => Err(StageError::Topology {
-                    reason: format!("link `{link}` must carry exactly one revolute {what}"),
-                }),
-            }
+        let tool_home = poses.of(&stage.tool)?;
+        let platform_pose = poses.of(&stage.platform)?;
+        check_tool_rigid(&stage)?;
+        let finder = LegFinder {
+            stage: &stage,
+            poses: &poses,
+            tool_home,
+            platform_pose,
         };
-
-        let mut legs = Vec::with_capacity(3);
-        for act in actuators {
-            if act.parent != stage.base {
-                return Err(StageError::Topology {
-                    reason: format!(
-                        "actuator `{}` must be attached to the base `{}`",
-                        act.name, stage.base
-                    ),
-                });
-            }
-            let hinge_a = single_child(&act.child, "hinge (hinge A)")?;
-            let hinge_b = single_child(&hinge_a.child, "hinge (hinge B)")?;
-            let hinge_b_child_pose = pose(&hinge_b.child)?;
-            if hinge_b.child != stage.platform {
-                let lc = stage
-                    .loop_closures
-                    .iter()
-                    .find(|lc| lc.joint == hinge_b.name)
-                    .ok_or_else(|| StageError::Topology {
-                        reason: format!(
-                            "hinge `{}` ends the leg of `{}` but is neither attached to the \
-                             platform nor cut by a <flexstage:loop_closure>",
-                            hinge_b.name, act.name
-                        ),
-                    })?;
-                if lc.link != stage.platform {
-                    return Err(StageError::Topology {
-                        reason: format!(
-                            "loop closure at `{}` must weld to the platform `{}`, not `{}`",
-                            lc.joint, stage.platform, lc.link
-                        ),
-                    });
-                }
-                let expected = platform_pose * lc.origin;
-                let d = expected.inverse() * hinge_b_child_pose;
-                let gap_m = d.translation.vector.norm();
-                let angle_rad = d.rotation.angle();
-                if gap_m > LOOP_GAP_TOL_M || angle_rad > PLANAR_TOL {
-                    return Err(StageError::LoopNotClosed {
-                        joint: lc.joint.clone(),
-                        gap_m,
-                        angle_rad,
-                    });
-                }
-            }
-            let a_world = pose(&hinge_a.parent)? * hinge_a.origin;
-            let b_world = pose(&hinge_b.parent)? * hinge_b.origin;
-            let u_world = pose(&act.parent)?.rotation * (act.origin.rotation * act.axis);
-            let a0 = to_plane(&tool_home, &a_world.translation.vector);
-            let b = to_plane(&tool_home, &b_world.translation.vector);
-            let u3 = tool_home.rotation.inverse() * u_world;
-            let u = Vector2::new(u3.x, u3.y).normalize();
-            let length_m = (b - a0).norm();
-            if (b - a0).dot(&u).abs() < 1e-6 * length_m {
-                return Err(StageError::SingularLeg {
-                    joint: act.name.clone(),
-                });
-            }
-            if act.lower.partial_cmp(&act.upper) != Some(std::cmp::Ordering::Less)
-                || act.velocity <= 0.0
-            {
-                return Err(StageError::BadAttribute {
-                    element: format!("limit (joint `{}`)", act.name),
-                    attribute: "lower/upper/velocity".into(),
-                    value: format!("{} {} {}", act.lower, act.upper, act.velocity),
-                    reason: "an actuator needs lower < upper and velocity > 0".into(),
-                });
-            }
-            let drive = act.actuator.clone().ok_or_else(|| StageError::Topology {
-                reason: format!("actuator `{}` lost its drive data", act.name),
-            })?;
-            legs.push(PlanarLeg {
-                actuator: act.name.clone(),
-                hinge_a: hinge_a.name.clone(),
-                hinge_b: hinge_b.name.clone(),
-                a0,
-                u,
-                b,
-                length_m,
-                stroke_m: (act.lower, act.upper),
-                velocity_limit_m_per_s: act.velocity,
-                hinge_limits_rad: [z_limits(hinge_a), z_limits(hinge_b)],
-                drive,
-            });
-        }
+        let legs = actuators
+            .into_iter()
+            .map(|act| finder.leg(act))
+            .collect::<Result<Vec<_>, _>>()?;
         let legs: [PlanarLeg; 3] = legs
             .try_into()
             .map_err(|_| StageError::ActuatorCount { found: 0 })?;
@@ -355,4 +192,231 @@ impl PlanarStage {
             self.legs[2].actuator.as_str(),
         ]
     }
+}
+
+/// World (base-frame) pose of every link at the zero configuration, m.
+struct HomePoses(HashMap<String, Isometry3<f64>>);
+
+impl HomePoses {
+    /// The pose of `link`.
+    fn of(&self, link: &str) -> Result<Isometry3<f64>, StageError> {
+        self.0
+            .get(link)
+            .copied()
+            .ok_or_else(|| StageError::Topology {
+                reason: format!("link `{link}` has no pose"),
+            })
+    }
+
+    /// The pose of joint `j`'s frame.
+    fn joint_frame(&self, j: &JointInfo) -> Result<Isometry3<f64>, StageError> {
+        Ok(self.of(&j.parent)? * j.origin)
+    }
+
+    /// Joint `j`'s axis in the base frame (unit).
+    fn world_axis(&self, j: &JointInfo) -> Result<Vector3<f64>, StageError> {
+        Ok(self.of(&j.parent)?.rotation * (j.origin.rotation * j.axis))
+    }
+}
+
+/// Every joint frame and loop-closure origin turns about z only, revolute axes lie along z,
+/// prismatic axes in the x-y plane, and no joint is of another type.
+fn check_planar(stage: &Stage, poses: &HomePoses) -> Result<(), StageError> {
+    for j in &stage.joints {
+        if !yaw_only(&j.origin) {
+            return Err(StageError::NotPlanar {
+                joint: j.name.clone(),
+                reason: "origin rotates the z axis (rpy roll/pitch not zero)".into(),
+            });
+        }
+        let world_axis = poses.world_axis(j)?;
+        match j.kind {
+            JointKind::Revolute if (world_axis.z.abs() - 1.0).abs() > PLANAR_TOL => {
+                return Err(StageError::NotPlanar {
+                    joint: j.name.clone(),
+                    reason: format!("revolute axis {} is not along z", Xyz(&world_axis)),
+                });
+            }
+            JointKind::Prismatic if world_axis.z.abs() > PLANAR_TOL => {
+                return Err(StageError::NotPlanar {
+                    joint: j.name.clone(),
+                    reason: format!("prismatic axis {} leaves the x-y plane", Xyz(&world_axis)),
+                });
+            }
+            JointKind::Other => {
+                return Err(StageError::Topology {
+                    reason: format!("joint `{}` must be revolute, prismatic or fixed", j.name),
+                });
+            }
+            _ => {}
+        }
+    }
+    for lc in &stage.loop_closures {
+        if !yaw_only(&lc.origin) {
+            return Err(StageError::NotPlanar {
+                joint: lc.joint.clone(),
+                reason: "loop closure origin rotates the z axis".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The tool must be rigid on the platform: only fixed joints between them.
+fn check_tool_rigid(stage: &Stage) -> Result<(), StageError> {
+    let mut link = stage.tool.as_str();
+    while link != stage.platform {
+        let j = stage
+            .joints
+            .iter()
+            .find(|j| j.child == link)
+            .ok_or_else(|| StageError::Topology {
+                reason: format!(
+                    "tool link `{}` is not rigidly attached to platform `{}`",
+                    stage.tool, stage.platform
+                ),
+            })?;
+        if j.kind != JointKind::Fixed {
+            return Err(StageError::Topology {
+                reason: format!("joint `{}` between platform and tool must be fixed", j.name),
+            });
+        }
+        link = j.parent.as_str();
+    }
+    Ok(())
+}
+
+/// Follows each actuator's chain base → slider → hinge A → link → hinge B → platform and
+/// reads its leg in the tool's home frame.
+struct LegFinder<'a> {
+    stage: &'a Stage,
+    poses: &'a HomePoses,
+    /// Tool home pose in the base frame.
+    tool_home: Isometry3<f64>,
+    /// Platform pose at the zero configuration, in the base frame.
+    platform_pose: Isometry3<f64>,
+}
+
+impl LegFinder<'_> {
+    /// The leg driven by actuator joint `act`.
+    fn leg(&self, act: &JointInfo) -> Result<PlanarLeg, StageError> {
+        let stage = self.stage;
+        if act.parent != stage.base {
+            return Err(StageError::Topology {
+                reason: format!(
+                    "actuator `{}` must be attached to the base `{}`",
+                    act.name, stage.base
+                ),
+            });
+        }
+        let hinge_a = self.single_hinge(&act.child, "hinge (hinge A)")?;
+        let hinge_b = self.single_hinge(&hinge_a.child, "hinge (hinge B)")?;
+        let hinge_b_child_pose = self.poses.of(&hinge_b.child)?;
+        if hinge_b.child != stage.platform {
+            self.check_closure(act, hinge_b, &hinge_b_child_pose)?;
+        }
+        let a_world = self.poses.joint_frame(hinge_a)?;
+        let b_world = self.poses.joint_frame(hinge_b)?;
+        let u_world = self.poses.world_axis(act)?;
+        let a0 = to_plane(&self.tool_home, &a_world.translation.vector);
+        let b = to_plane(&self.tool_home, &b_world.translation.vector);
+        let u3 = self.tool_home.rotation.inverse() * u_world;
+        let u = Vector2::new(u3.x, u3.y).normalize();
+        let length_m = (b - a0).norm();
+        if (b - a0).dot(&u).abs() < 1e-6 * length_m {
+            return Err(StageError::SingularLeg {
+                joint: act.name.clone(),
+            });
+        }
+        check_actuator_limits(act)?;
+        let drive = act.actuator.clone().ok_or_else(|| StageError::Topology {
+            reason: format!("actuator `{}` lost its drive data", act.name),
+        })?;
+        Ok(PlanarLeg {
+            actuator: act.name.clone(),
+            hinge_a: hinge_a.name.clone(),
+            hinge_b: hinge_b.name.clone(),
+            a0,
+            u,
+            b,
+            length_m,
+            stroke_m: (act.lower, act.upper),
+            velocity_limit_m_per_s: act.velocity,
+            hinge_limits_rad: [z_limits(hinge_a), z_limits(hinge_b)],
+            drive,
+        })
+    }
+
+    /// The one movable joint on `link`, which must be revolute (`what` names it in the error).
+    fn single_hinge(&self, link: &str, what: &str) -> Result<&JointInfo, StageError> {
+        let children: Vec<&JointInfo> = self
+            .stage
+            .joints
+            .iter()
+            .filter(|j| j.parent == link && j.kind != JointKind::Fixed)
+            .collect();
+        match children.as_slice() {
+            [one] if one.kind == JointKind::Revolute => Ok(one),
+            _ => Err(StageError::Topology {
+                reason: format!("link `{link}` must carry exactly one revolute {what}"),
+            }),
+        }
+    }
+
+    /// Hinge B of `act`'s leg does not end on the platform: it must be cut by a loop closure
+    /// that welds to the platform and closes at the zero configuration (`cut_pose`: the pose
+    /// of hinge B's child frame).
+    fn check_closure(
+        &self,
+        act: &JointInfo,
+        hinge_b: &JointInfo,
+        cut_pose: &Isometry3<f64>,
+    ) -> Result<(), StageError> {
+        let stage = self.stage;
+        let lc = stage
+            .loop_closures
+            .iter()
+            .find(|lc| lc.joint == hinge_b.name)
+            .ok_or_else(|| StageError::Topology {
+                reason: format!(
+                    "hinge `{}` ends the leg of `{}` but is neither attached to the \
+                     platform nor cut by a <flexstage:loop_closure>",
+                    hinge_b.name, act.name
+                ),
+            })?;
+        if lc.link != stage.platform {
+            return Err(StageError::Topology {
+                reason: format!(
+                    "loop closure at `{}` must weld to the platform `{}`, not `{}`",
+                    lc.joint, stage.platform, lc.link
+                ),
+            });
+        }
+        let expected = self.platform_pose * lc.origin;
+        let d = expected.inverse() * cut_pose;
+        let gap_m = d.translation.vector.norm();
+        let angle_rad = d.rotation.angle();
+        if gap_m > LOOP_GAP_TOL_M || angle_rad > PLANAR_TOL {
+            return Err(StageError::LoopNotClosed {
+                joint: lc.joint.clone(),
+                gap_m,
+                angle_rad,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// An actuator joint needs `lower < upper` and `velocity > 0` in its `<limit>`; the error names
+/// the three values.
+fn check_actuator_limits(act: &JointInfo) -> Result<(), StageError> {
+    if act.lower.partial_cmp(&act.upper) != Some(std::cmp::Ordering::Less) || act.velocity <= 0.0 {
+        return Err(StageError::BadAttribute {
+            element: format!("limit (joint `{}`)", act.name),
+            attribute: "lower/upper/velocity".into(),
+            value: format!("{} {} {}", act.lower, act.upper, act.velocity),
+            reason: "an actuator needs lower < upper and velocity > 0".into(),
+        });
+    }
+    Ok(())
 }
