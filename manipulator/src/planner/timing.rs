@@ -413,12 +413,12 @@ impl SegmentStart<'_> {
 
     /// `g`, refused when the current point is its centre (an arc or circle of radius 0).
     fn off_centre(&self, kind: &'static str, g: Geometry) -> Result<Geometry, PlanError> {
-        match g {
-            Geometry::Polar { r0, .. } if r0 == 0.0 => {
-                Err(self.invalid(kind, "the current point is the centre".into()))
-            }
-            g => Ok(g),
+        if let Geometry::Polar { r0, .. } = g
+            && r0 == 0.0
+        {
+            return Err(self.invalid(kind, "the current point is the centre".into()));
         }
+        Ok(g)
     }
 
     fn quintic(&self, q: &Quintic) -> Result<Pieces, PlanError> {
