@@ -5,12 +5,14 @@ over 80 lines.
 
     python3 tests/house.py            the figures
     python3 tests/house.py --check    also exit 1 when a rule of ARCHITECTURE.md is broken:
-                                      an import circle, a crate over 35 % of the code
+                                      an import circle, a crate over 35 % of the code, a
+                                      non-test function over 80 lines that is not a numeric
+                                      kernel
 
 Code counts non-blank lines of src/ (tests/ and benches/ are left out; a `#[cfg(test)] mod`
 inside src/ is counted as test code and left out too). Functions are found by their `fn`
-line and matching braces; a numeric kernel may be long when its comment says why, so long
-functions are listed, not refused.
+line and matching braces; a numeric kernel may be long when its comment says why: the comment
+block right above its `fn` line contains "numeric kernel" and the reason.
 """
 import json
 import re
@@ -54,6 +56,16 @@ def strip_tests(lines):
 FN = re.compile(r"^\s*(pub(\([^)]*\))? )?(const )?(async )?(unsafe )?fn (\w+)")
 
 
+def is_kernel(kept, idx):
+    """Whether the comment and attribute lines right above line `idx` call it a numeric kernel."""
+    j = idx - 1
+    while j >= 0 and kept[j][1].strip().startswith(("//", "#[")):
+        if "numeric kernel" in kept[j][1]:
+            return True
+        j -= 1
+    return False
+
+
 def long_functions(path, kept):
     found = []
     for idx, (n, text) in enumerate(kept):
@@ -79,7 +91,8 @@ def long_functions(path, kept):
             started = started or "{" in code
             if started and depth <= 0:
                 if n2 - n + 1 > LONG:
-                    found.append((n2 - n + 1, f"{path.relative_to(ROOT)}:{n} {m.group(6)}"))
+                    found.append((n2 - n + 1, f"{path.relative_to(ROOT)}:{n} {m.group(6)}",
+                                  is_kernel(kept, idx)))
                 break
     return found
 
@@ -166,12 +179,14 @@ def main():
     print("arrows: " + ", ".join(f"{a} -> {b}" for a, b in arrows))
     for name, c in circ:
         print(f"import circle in {name}: {' <-> '.join(c)}")
-    for n, where in sorted(longs, reverse=True):
-        print(f"long function: {n:4d} lines  {where}")
+    for n, where, kernel in sorted(longs, reverse=True):
+        print(f"long function: {n:4d} lines  {where}{'  (numeric kernel)' if kernel else ''}")
     if check:
         bad = [f"{n} holds {100 * lines[n] / all_lines:.1f} % of the code (more than 35 %)"
                for n in lines if lines[n] > 0.35 * all_lines]
         bad += [f"import circle in {n}: {' <-> '.join(c)}" for n, c in circ]
+        bad += [f"{where} is {n} lines (more than {LONG}) and not a numeric kernel"
+                for n, where, kernel in longs if not kernel]
         for b in bad:
             print(f"house.py: {b}", file=sys.stderr)
         sys.exit(1 if bad else 0)
