@@ -692,13 +692,13 @@ impl<T: Transport> Controller<T> {
             self.counters.missed_cycles += 1;
         }
         if let Some(reason) = readings.stop {
-            self.record(k, t_s, None)?;
+            self.record(k, t_s, None, false)?;
             self.safe_stop(reason);
             return Ok(());
         }
         self.step_laws();
         if let Err(e) = self.send_commands(k) {
-            self.record(k, t_s, None)?;
+            self.record(k, t_s, None, true)?;
             self.safe_stop(StopReason::Bus {
                 detail: e.to_string(),
             });
@@ -711,7 +711,7 @@ impl<T: Transport> Controller<T> {
             self.recorder.latency(l);
         }
         self.in_cycle = false;
-        self.record(k, t_s, latency.map(|l| l.as_secs_f64()))?;
+        self.record(k, t_s, latency.map(|l| l.as_secs_f64()), true)?;
         self.cycle += 1;
         if self.cycle >= self.total_cycles() {
             self.safe_stop(StopReason::Completed);
@@ -791,7 +791,6 @@ impl<T: Transport> Controller<T> {
             let v = self.prep.laws[i].limits.clamp(v);
             axis.last_command_v = v;
             rec.command_v = v;
-            self.recorder.command(i, v);
         }
     }
 
@@ -829,8 +828,15 @@ impl<T: Transport> Controller<T> {
     }
 
     /// Records cycle `k` (trajectory time `t_s`): its phase, the planned tool pose and the one
-    /// the readings put the tool at, each axis's record, and the latency.
-    fn record(&mut self, k: u64, t_s: f64, latency_s: Option<f64>) -> Result<(), RuntimeError> {
+    /// the readings put the tool at, each axis's record, and the latency; `commanded` when the
+    /// laws were stepped (the records hold the commands computed).
+    fn record(
+        &mut self,
+        k: u64,
+        t_s: f64,
+        latency_s: Option<f64>,
+        commanded: bool,
+    ) -> Result<(), RuntimeError> {
         let phase = self.phase(k);
         let tool_ref = self.prep.tool_reference(self.plan_cycle(k).unwrap_or(0));
         let mut measured = [0.0; MAX_AXES];
@@ -847,6 +853,7 @@ impl<T: Transport> Controller<T> {
             .flatten();
         self.recorder.cycle(
             phase,
+            commanded,
             &CycleRecord {
                 cycle: k,
                 t_s,

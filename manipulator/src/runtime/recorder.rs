@@ -175,21 +175,26 @@ impl Recorder {
         let _ = self.candump.log(at, frame);
     }
 
-    /// Axis `axis` was commanded `voltage_v`, V.
-    pub(crate) fn command(&mut self, axis: usize, voltage_v: f64) {
-        let range = &mut self.stats.command_range_v[axis];
-        *range = (range.0.min(voltage_v), range.1.max(voltage_v));
-    }
-
     /// A complete cycle's latency (last reading received → last command sent).
     pub(crate) fn latency(&mut self, latency: Duration) {
         self.stats.latency.add(latency);
     }
 
-    /// One cycle of `phase`: its statistics, its trace row, and every
-    /// `flush_every_cycles` rows a flush of both streams.
-    pub(crate) fn cycle(&mut self, phase: Phase, r: &CycleRecord<'_>) -> io::Result<()> {
+    /// One cycle of `phase`: its statistics (the commands' range too when `commanded`: the
+    /// laws were stepped and each axis's record holds the voltage sent or to be sent), its trace
+    /// row, and every `flush_every_cycles` rows a flush of both streams.
+    pub(crate) fn cycle(
+        &mut self,
+        phase: Phase,
+        commanded: bool,
+        r: &CycleRecord<'_>,
+    ) -> io::Result<()> {
         self.stats.add(phase, r);
+        if commanded {
+            for (range, a) in self.stats.command_range_v.iter_mut().zip(r.axes) {
+                *range = (range.0.min(a.command_v), range.1.max(a.command_v));
+            }
+        }
         self.trace.write(r)?;
         if self.trace.rows().is_multiple_of(self.flush_every_cycles) {
             self.flush()?;
@@ -328,9 +333,9 @@ mod tests {
             tool_measured: Some([3e-9, 4e-9, 1e-6]),
             latency_s: None,
         };
-        r.cycle(Phase::Moving, &row).unwrap();
+        r.cycle(Phase::Moving, false, &row).unwrap();
         assert_eq!(trace.text(), "", "buffered: flushed every 2 rows");
-        r.cycle(Phase::Rest, &row).unwrap();
+        r.cycle(Phase::Rest, false, &row).unwrap();
         assert_eq!(trace.text().lines().count(), 3);
         let st = r.stats();
         let moving = st.axis[0].phase(Phase::Moving);
@@ -346,18 +351,30 @@ mod tests {
     }
 
     #[test]
-    fn the_command_range_is_per_axis() {
-        let (mut r, _, _) = recorder(&["a", "b", "c", "d", "e", "f"], 1);
-        for (axis, v) in [(0, 5.0), (0, -2.0), (5, 100.0)] {
-            r.command(axis, v);
-        }
+    fn the_command_range_is_per_axis_and_only_of_commanded_cycles() {
+        let names = ["a", "b", "c", "d", "e", "f"];
+        let (mut r, _, _) = recorder(&names, 1);
+        let mut cycle = |commanded: bool, volts: [f64; 6]| {
+            let axes = volts.map(|command_v| AxisRecord {
+                command_v,
+                ..AxisRecord::default()
+            });
+            let row = CycleRecord {
+                axes: &axes,
+                phase: Phase::Moving.name(),
+                ..CycleRecord::default()
+            };
+            r.cycle(Phase::Moving, commanded, &row).unwrap();
+        };
+        cycle(true, [5.0, 1.0, 1.0, 1.0, 1.0, 100.0]);
+        cycle(true, [-2.0, 1.0, 3.0, 1.0, 1.0, 100.0]);
+        // A cycle stopped before its laws were stepped holds no command (zeros): not counted.
+        cycle(false, [0.0; 6]);
         let range = &r.stats().command_range_v;
         assert_eq!(range.len(), 6);
-        assert_eq!((range[0], range[5]), ((-2.0, 5.0), (100.0, 100.0)));
         assert_eq!(
-            range[1],
-            (f64::INFINITY, f64::NEG_INFINITY),
-            "never commanded"
+            (range[0], range[1], range[2], range[5]),
+            ((-2.0, 5.0), (1.0, 1.0), (1.0, 3.0), (100.0, 100.0))
         );
     }
 }
