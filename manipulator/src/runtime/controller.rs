@@ -873,3 +873,30 @@ impl<T: Transport> Controller<T> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_heartbeat_is_due_once_per_period_and_its_counter_wraps() {
+        let ms = Duration::from_millis;
+        let period = ms(100);
+        let mut hb = HeartbeatProducer {
+            counter: 254,
+            next_at: ms(0),
+        };
+        assert_eq!(hb.due(ms(0), period), Some(254));
+        assert_eq!(hb.due(ms(0), period), None, "once per period");
+        assert_eq!(hb.due(ms(99), period), None);
+        assert_eq!(
+            hb.due(ms(100), period),
+            Some(255),
+            "due exactly at the period"
+        );
+        // Late by 150 ms: sent at once, the next one a period after it (at 350 ms).
+        assert_eq!(hb.due(ms(250), period), Some(0), "the counter wraps");
+        assert_eq!(hb.due(ms(349), period), None);
+        assert_eq!(hb.due(ms(350), period), Some(1));
+    }
+}
