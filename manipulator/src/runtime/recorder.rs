@@ -249,7 +249,7 @@ mod tests {
     use can_driver::{CanId, Frame};
 
     use super::*;
-    use crate::runtime::record::AxisRecord;
+    use crate::runtime::record::{AxisRecord, parse_candump_line};
 
     /// A stream whose bytes the test can read.
     #[derive(Clone, Default)]
@@ -376,5 +376,67 @@ mod tests {
             (range[0], range[1], range[2], range[5]),
             ((-2.0, 5.0), (1.0, 1.0), (1.0, 3.0), (100.0, 100.0))
         );
+    }
+
+    #[test]
+    fn a_frame_outside_a_cycle_is_logged_at_once_and_at_most_32_wait_inside_one() {
+        let (mut r, _, candump) = recorder(&["a"], 1);
+        let lines = |c: &Shared| c.text().lines().count();
+        r.received(Duration::ZERO, frame(0x180), false);
+        r.flush().unwrap();
+        assert_eq!(lines(&candump), 1, "outside a cycle: logged at once");
+        for i in 0..32u16 {
+            r.received(Duration::from_micros(u64::from(i)), frame(0x181 + i), true);
+        }
+        r.flush().unwrap();
+        assert_eq!(
+            lines(&candump),
+            1,
+            "32 frames of a cycle wait for its next frame out"
+        );
+        r.received(Duration::from_micros(40), frame(0x1A1), true);
+        r.flush().unwrap();
+        let ids: Vec<u32> = candump
+            .text()
+            .lines()
+            .map(|l| parse_candump_line(l).unwrap().2.id().raw())
+            .collect();
+        let expected: Vec<u32> = (0x180..=0x1A1).collect();
+        assert_eq!(
+            ids, expected,
+            "the 33rd is logged at once, after the 32 in order"
+        );
+    }
+
+    #[test]
+    fn tool_errors_are_measured_from_the_planned_pose() {
+        let (mut r, _, _) = recorder(&["a"], 1);
+        let axes = [AxisRecord::default()];
+        // Planned (1, 2) µm at 0.5 rad; measured (4, 6) µm at 0.25 rad: a 3-4-5 triangle, 5 µm
+        // off, and θ − θ_d = −0.25 rad.
+        let row = CycleRecord {
+            axes: &axes,
+            tool_ref: [1e-6, 2e-6, 0.5],
+            tool_measured: Some([4e-6, 6e-6, 0.25]),
+            ..CycleRecord::default()
+        };
+        r.cycle(Phase::Moving, false, &row).unwrap();
+        let st = r.stats();
+        let e = st.tool.phase(Phase::Moving).max_abs().unwrap();
+        assert!((e - 5e-6).abs() < 1e-18, "{e}");
+        assert_eq!(st.tool_theta.phase(Phase::Moving).max_abs(), Some(0.25));
+        assert_eq!(
+            r.series("p", &["a".into()]).tool_measured_m,
+            vec![(4e-6, 6e-6)]
+        );
+    }
+
+    #[test]
+    fn latencies_go_into_the_histogram() {
+        let (mut r, _, _) = recorder(&["a"], 1);
+        r.latency(Duration::from_micros(10));
+        r.latency(Duration::from_micros(30));
+        let h = &r.stats().latency;
+        assert_eq!((h.count(), h.max_s()), (2, 30e-6));
     }
 }
