@@ -302,3 +302,17 @@ impl<T: Transport> Controller<T> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{at, nm};
+
+    #[test]
+    fn the_tables_cells_by_hand() {
+        assert_eq!(at(Some("moving"), Some(0.296)), "moving 0.2960 s");
+        assert_eq!(at(None, Some(0.296)), "n/a");
+        assert_eq!(at(Some("rest"), None), "n/a");
+        assert_eq!(nm(Some(263.806_916_5e-9)), "263.807");
+        assert_eq!(nm(None), "n/a");
+    }
+}
