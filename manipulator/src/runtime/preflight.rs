@@ -2,7 +2,7 @@
 
 use axis_control::stability::check_sampled;
 use axis_control::{ConfigError, LawConfig, Reference, SampledLaw, StabilityError};
-use can_driver::{BusLoadConfig, BusLoadReport, MAX_AXES, bus_load};
+use can_driver::{BusLoadConfig, BusLoadReport, bus_load};
 
 use crate::kinematics::{AxisState, AxisVector, PlanarKinematics, ToolVector};
 use crate::planner::{CheckedPlan, Plan, PlanError, PlanSampler, ToolSample, check_samples};
@@ -59,14 +59,6 @@ pub enum PreflightError {
         /// The failed condition.
         source: StabilityError,
     },
-    /// The stage has no axis, or more than the protocol addresses.
-    #[error("the stage has {axes} axes: a run drives 1 to {max}")]
-    AxisCount {
-        /// Axes (legs) of the stage.
-        axes: usize,
-        /// Most axes one node carries ([`MAX_AXES`]).
-        max: usize,
-    },
     /// A runtime setting is out of range.
     #[error("runtime setting {field} = {value} is invalid: {reason}")]
     Setting {
@@ -93,7 +85,7 @@ pub struct Prepared {
     pub motion: CheckedPlan,
     /// The stage's kinematics (forward map of the measured axis positions).
     pub kinematics: PlanarKinematics,
-    /// Axis names, in leg order (1 to [`MAX_AXES`] axes; every per-axis field below has one
+    /// Axis names, in leg order (1 to [`can_driver::MAX_AXES`] axes; every per-axis field below has one
     /// entry per axis, in this order).
     pub axis_names: Vec<String>,
     /// Each axis's stroke (min, max), m.
@@ -110,7 +102,7 @@ pub struct Prepared {
 }
 
 impl Prepared {
-    /// Axes of the run (1 to [`MAX_AXES`]).
+    /// Axes of the run (1 to [`can_driver::MAX_AXES`]).
     pub fn axis_count(&self) -> usize {
         self.axis_names.len()
     }
@@ -294,13 +286,8 @@ pub fn prepare(
     config: &RuntimeConfig,
 ) -> Result<Prepared, PreflightError> {
     check_settings(config)?;
+    // A planar stage has three legs by its type, within the protocol's 1 to MAX_AXES.
     let axes = stage.legs.len();
-    if !(1..=MAX_AXES).contains(&axes) {
-        return Err(PreflightError::AxisCount {
-            axes,
-            max: MAX_AXES,
-        });
-    }
     let kinematics = PlanarKinematics::new(stage);
     let samples = |s: f64| (s * config.rate_hz).round() as u64;
     // One pass over the plan: the checks, and the phases as run-length intervals.
