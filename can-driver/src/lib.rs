@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod busload;
+pub mod dictionary;
 pub mod errors;
 pub mod frame;
 pub mod ids;

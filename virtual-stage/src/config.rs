@@ -421,6 +421,34 @@ stuck_sensor = { axis = 1, after_cycle = 500 }
         assert_eq!(none.physics.hysteresis, NodeHysteresis::None);
     }
 
+    /// The node's defaults are the ones its object dictionary (and so its EDS) publishes.
+    #[test]
+    fn the_defaults_are_the_object_dictionarys() {
+        use can_driver::dictionary::{Dictionary, Value};
+        let c = NodeConfig::default();
+        let d = Dictionary::node(3).expect("three axes");
+        let default = |index: u16, sub: u8| d.entry(index, sub).map(|e| e.default.clone());
+        assert_eq!(
+            default(0x5000, 0),
+            Some(Value::Integer(c.loop_rate_hz as i64))
+        );
+        let watchdog_us = (c.command_watchdog_s() * 1e6).round() as i64;
+        assert_eq!(default(0x5001, 0), Some(Value::Integer(watchdog_us)));
+        let heartbeat_ms = (c.heartbeat_period_s * 1e3).round() as i64;
+        assert_eq!(default(0x1017, 0), Some(Value::Integer(heartbeat_ms)));
+        assert_eq!(
+            default(0x1006, 0),
+            Some(Value::Integer((1e6 / c.loop_rate_hz) as i64))
+        );
+        assert_eq!(c.heartbeat_timeout_s, None);
+        assert_eq!(default(0x1016, 1), Some(Value::Integer(0)));
+        let ramp = (c.safe_stop_ramp_v_per_s * 100.0).round() as i64;
+        for axis in 0..3 {
+            let index = can_driver::dictionary::axis_index(0x2002, axis);
+            assert_eq!(default(index, 4), Some(Value::Integer(ramp)));
+        }
+    }
+
     #[test]
     fn errors_name_field_value_and_limit() {
         let e = NodeConfig::from_toml_str("[sensor]\nnoise_rms_m = -1.0\n").expect_err("neg");
