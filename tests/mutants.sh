@@ -94,6 +94,8 @@ MODULES=(
     # error.rs: the validation helpers (finite, positive, ...). ConfigError::kind only
     # classifies an error for its message.
     "ac-error|axis-control|axis-control/src/error.rs|ConfigError::kind|"
+    # The CiA 402 drive state machine: its own test binary checks every controlword in every state.
+    "ac-drive-state|axis-control|$(echo axis-control/src/drive_state/*.rs)||--test=drive_state"
     # can-driver: the codec and the sequence tracker. The vcan tests need a vcan interface
     # (skipped without one) and time the bus: only the unit tests, the DBC, fuzz and rule tests.
     # FaultCode::name is log text: it names an EMCY code in messages and `monitor` output

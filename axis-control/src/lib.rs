@@ -5,6 +5,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod config;
+pub mod drive_state;
 pub mod error;
 pub mod linalg;
 pub mod output;
@@ -16,6 +17,10 @@ pub mod zoh;
 pub use config::{
     BoundViolation, BoundViolations, Bounds, Coefficient, LawConfig, PlantEstimate,
     TargetPerformance, bound_violations,
+};
+pub use drive_state::{
+    Controlword, DriveCommand, DriveState, DriveStateMachine, QuickStopOption,
+    QuickStopOptionError, StatusFlags, Statusword, Step, StopRamp, Transition,
 };
 pub use error::{ConfigError, ErrorKind, Num};
 pub use output::{OutputLimits, OutputStage};
