@@ -7,6 +7,7 @@ pub mod frame;
 pub mod ids;
 pub mod monitor;
 pub mod protocol;
+pub mod sdo;
 pub mod sequence;
 pub mod transport;
 
