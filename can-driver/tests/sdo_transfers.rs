@@ -596,3 +596,26 @@ fn the_request_types_round_trip_what_the_client_sends() {
         Ok(SdoRequest::InitiateDownload { addr: WORD, .. })
     ));
 }
+
+#[test]
+fn an_upload_without_size_is_cut_off_past_the_clients_limit() {
+    let start = || {
+        let mut client = SdoClient::new(TIMEOUT_S).unwrap().with_max_upload(14);
+        client.start_read(DEVICE_NAME, 0.0).unwrap();
+        // 0x40: scs 2, e = 0, s = 0: segmented, size not indicated.
+        let step = client.on_response(&[0x40, 0x08, 0x10, 0x00, 0, 0, 0, 0], 0.0);
+        assert_eq!(step, ClientStep::Send([0x60, 0, 0, 0, 0, 0, 0, 0]));
+        client.on_response(b"\x00flexsta", 0.0);
+        client
+    };
+    // 7 + 7 = 14 bytes, the limit, ending with the second segment (0x11: t = 1, c = 1).
+    let mut client = start();
+    let step = client.on_response(b"\x11flexsta", 0.0);
+    assert_eq!(step, ClientStep::Read(b"flexstaflexsta".to_vec()));
+    // 7 + 7, then one more byte (0x0D: t = 0, n = 6, c = 1): 15 > 14.
+    let mut client = start();
+    let step = client.on_response(b"\x10flexsta", 0.0);
+    assert_eq!(step, ClientStep::Send([0x60, 0, 0, 0, 0, 0, 0, 0]));
+    let (_, sent) = client_abort(client.on_response(b"\x0D!\0\0\0\0\0\0", 0.0));
+    assert_eq!(sent, (DEVICE_NAME, AbortCode(0x0504_0005)));
+}
