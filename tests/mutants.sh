@@ -103,6 +103,10 @@ MODULES=(
     # The protocol, one file per message family (protocol/mod.rs: the dispatch).
     "cd-protocol|can-driver|$(echo can-driver/src/protocol/*.rs)|FaultCode::name|--lib --test=dbc_agreement --test=decode_fuzz --test=codec_checks"
     "cd-sequence|can-driver|can-driver/src/sequence.rs||--lib --test=sequence_rules --test=dbc_agreement"
+    # CANopen: the SDO codec, server and client (abort codes, toggles, lengths), and the
+    # object store's write rules (access, lengths, limits, the PDO mapping procedure).
+    "cd-sdo|can-driver|$(echo can-driver/src/sdo/*.rs)||--lib --test=sdo_frames --test=sdo_transfers --test=sdo_fuzz --test=object_store"
+    "cd-object-store|can-driver|can-driver/src/dictionary/store.rs||--lib --test=object_store --test=eds_agreement"
     # manipulator: watchdog, limits and faults of the stage node; the controller's safety
     # checks; statistics; the planner's limit checks; kinematics; the output directory.
     # The node and its collaborators (amplifiers, faults, timers, readings, services).

@@ -27,8 +27,7 @@
 pub mod communication;
 pub mod drive;
 pub mod eds;
-
-use std::fmt;
+pub mod store;
 
 use crate::ids::MAX_AXES;
 
@@ -403,21 +402,6 @@ pub const fn axis_index(base: u16, axis: usize) -> u16 {
     base + AXIS_OFFSET * axis as u16
 }
 
-/// An object's address, `index:sub`, written as CANopen tools do (`0x6064:00`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct Address {
-    /// The index.
-    pub index: u16,
-    /// The sub-index.
-    pub sub: u8,
-}
-
-impl fmt::Display for Address {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "0x{:04X}:{:02X}", self.index, self.sub)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -457,13 +441,5 @@ mod tests {
         }
         assert!(d.object(0x1002).is_none());
         assert!(d.entry(0x1018, 5).is_none());
-        assert_eq!(
-            Address {
-                index: 0x6064,
-                sub: 0
-            }
-            .to_string(),
-            "0x6064:00"
-        );
     }
 }
