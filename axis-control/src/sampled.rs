@@ -532,3 +532,26 @@ impl SampledController for SampledLaw {
         self.out.reset();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::target_poly;
+
+    /// β₁ and β₀ of z² − β₁z + β₀ by hand, at w = 1000 rad/s and T = 1 ms, on each side of
+    /// ζ = 1 and at it. Overdamped ζ = 1.25: √(ζ²−1) = 0.75, poles −500 and −2000 /s, so
+    /// β₁ = e^−0.5 + e^−2 and β₀ = e^−2.5. Underdamped ζ = 0.6: √(1−ζ²) = 0.8, so
+    /// β₁ = 2e^−0.6 cos 0.8 and β₀ = e^−1.2. Critical: β₁ = 2e^−1, β₀ = e^−2.
+    #[test]
+    fn target_poles_by_hand_on_both_sides_of_critical_damping() {
+        let cases = [
+            (1.25, 0.741_865_942_949_246_1, 0.082_084_998_623_898_8),
+            (0.6, 0.764_721_498_069_006_2, 0.301_194_211_912_202_1),
+            (1.0, 0.735_758_882_342_884_7, 0.135_335_283_236_612_7),
+        ];
+        for (zeta, beta1, beta0) in cases {
+            let (b1, b0) = target_poly(zeta, 1000.0, 1e-3);
+            assert!((b1 - beta1).abs() < 1e-15, "ζ = {zeta}: β₁ {b1} vs {beta1}");
+            assert!((b0 - beta0).abs() < 1e-15, "ζ = {zeta}: β₀ {b0} vs {beta0}");
+        }
+    }
+}
