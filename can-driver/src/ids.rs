@@ -237,10 +237,10 @@ pub enum MessageKind {
     PackedCommands,
     /// Enable / disable / safe-stop / fault-reset request, id `0x400 + node`.
     Control,
-    /// Configuration acknowledgement, id `0x580 + node`.
-    ConfigAck,
-    /// Configuration write, id `0x600 + node`.
-    ConfigWrite,
+    /// SDO response (server → client, CiA 301), id `0x580 + node`.
+    SdoResponse,
+    /// SDO request (client → server, CiA 301), id `0x600 + node`.
+    SdoRequest,
     /// Heartbeat / node state, id `0x700 + node`.
     Heartbeat,
 }
@@ -256,8 +256,8 @@ impl MessageKind {
         MessageKind::PackedReadings,
         MessageKind::PackedCommands,
         MessageKind::Control,
-        MessageKind::ConfigAck,
-        MessageKind::ConfigWrite,
+        MessageKind::SdoResponse,
+        MessageKind::SdoRequest,
         MessageKind::Heartbeat,
     ];
 
@@ -272,8 +272,8 @@ impl MessageKind {
             MessageKind::PackedReadings => 0x280,
             MessageKind::PackedCommands => 0x300,
             MessageKind::Control => 0x400,
-            MessageKind::ConfigAck => 0x580,
-            MessageKind::ConfigWrite => 0x600,
+            MessageKind::SdoResponse => 0x580,
+            MessageKind::SdoRequest => 0x600,
             MessageKind::Heartbeat => 0x700,
         }
     }
@@ -302,8 +302,8 @@ impl MessageKind {
             MessageKind::PackedReadings => 48,
             MessageKind::PackedCommands => 32,
             MessageKind::Control => 3,
-            MessageKind::ConfigAck => 8,
-            MessageKind::ConfigWrite => 8,
+            MessageKind::SdoResponse => 8,
+            MessageKind::SdoRequest => 8,
             MessageKind::Heartbeat => 4,
         }
     }
@@ -319,8 +319,8 @@ impl MessageKind {
             MessageKind::PackedReadings => "PACKED_READINGS",
             MessageKind::PackedCommands => "PACKED_COMMANDS",
             MessageKind::Control => "CONTROL",
-            MessageKind::ConfigAck => "CONFIG_ACK",
-            MessageKind::ConfigWrite => "CONFIG_WRITE",
+            MessageKind::SdoResponse => "SDO_RESPONSE",
+            MessageKind::SdoRequest => "SDO_REQUEST",
             MessageKind::Heartbeat => "HEARTBEAT",
         }
     }
@@ -365,8 +365,8 @@ impl MessageKind {
             0x280 => MessageKind::PackedReadings,
             0x300 => MessageKind::PackedCommands,
             0x400 => MessageKind::Control,
-            0x580 => MessageKind::ConfigAck,
-            0x600 => MessageKind::ConfigWrite,
+            0x580 => MessageKind::SdoResponse,
+            0x600 => MessageKind::SdoRequest,
             0x700 => MessageKind::Heartbeat,
             _ => return None,
         };

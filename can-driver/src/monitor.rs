@@ -18,7 +18,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use crate::errors::Error;
-use crate::protocol::{Message, NodeState, PackedCommands, PackedReadings, StreamId};
+use crate::protocol::{Message, NodeState, PackedCommands, PackedReadings, Parameter, StreamId};
+use crate::sdo::{InitiateData, ObjectAddress, SdoRequest, SdoResponse};
 use crate::sequence::SequenceTracker;
 use crate::transport::socket::SocketCanTransport;
 use crate::transport::{Received, RxEvent, Transport};
@@ -123,19 +124,18 @@ pub fn format_message(m: &Message) -> String {
             c.axes,
             c.token
         ),
-        Message::ConfigWrite(c) => format!(
-            "CONFIG_WRITE node {} {} token {}",
-            c.node,
-            format_parameter(&c.parameter),
-            c.token
+        Message::SdoRequest(f) => format!(
+            "SDO_REQUEST node {} {}",
+            f.node,
+            format_sdo_request(&f.data)
         ),
-        Message::ConfigAck(c) => format!(
-            "CONFIG_ACK node {} {} token {} {}",
-            c.node,
-            format_parameter(&c.parameter),
-            c.token,
-            c.status.name()
-        ),
+        Message::SdoResponse(f) => {
+            format!(
+                "SDO_RESPONSE node {} {}",
+                f.node,
+                format_sdo_response(&f.data)
+            )
+        }
         Message::Heartbeat(h) => format!(
             "HEARTBEAT node {} {} counter {} enabled {} register {:#04x}",
             h.node,
@@ -174,7 +174,60 @@ fn format_packed_commands(p: &PackedCommands) -> String {
     s
 }
 
-fn format_parameter(p: &crate::protocol::Parameter) -> String {
+/// An expedited value: the parameter it sets when `addr` holds one, else its bytes.
+fn format_expedited(addr: ObjectAddress, data: &InitiateData) -> String {
+    match data {
+        InitiateData::Expedited(e) => match Parameter::from_object(addr, e.as_bytes()) {
+            Some(Ok(p)) => format_parameter(&p),
+            _ => format!("{:02X?}", e.as_bytes()),
+        },
+        InitiateData::ExpeditedUnsized(b) => format!("{b:02X?} (size not indicated)"),
+        InitiateData::Segmented { size: Some(n) } => format!("segmented, {n} bytes"),
+        InitiateData::Segmented { size: None } => "segmented, size not indicated".to_owned(),
+    }
+}
+
+fn format_sdo_request(d: &[u8]) -> String {
+    match SdoRequest::decode(d) {
+        Ok(SdoRequest::InitiateDownload { addr, data }) => {
+            format!("write {addr} {}", format_expedited(addr, &data))
+        }
+        Ok(SdoRequest::InitiateUpload { addr }) => format!("read {addr}"),
+        Ok(SdoRequest::DownloadSegment { toggle, data, last }) => format!(
+            "download segment t={} {:02X?}{}",
+            u8::from(toggle),
+            data.as_bytes(),
+            if last { " last" } else { "" }
+        ),
+        Ok(SdoRequest::UploadSegment { toggle }) => {
+            format!("upload segment t={}", u8::from(toggle))
+        }
+        Ok(SdoRequest::Abort { addr, code }) => format!("abort {addr} {code}: {}", code.meaning()),
+        Err(e) => format!("undecodable: {e}"),
+    }
+}
+
+fn format_sdo_response(d: &[u8]) -> String {
+    match SdoResponse::decode(d) {
+        Ok(SdoResponse::InitiateDownload { addr }) => format!("written {addr}"),
+        Ok(SdoResponse::InitiateUpload { addr, data }) => {
+            format!("value {addr} {}", format_expedited(addr, &data))
+        }
+        Ok(SdoResponse::DownloadSegment { toggle }) => {
+            format!("segment taken t={}", u8::from(toggle))
+        }
+        Ok(SdoResponse::UploadSegment { toggle, data, last }) => format!(
+            "upload segment t={} {:02X?}{}",
+            u8::from(toggle),
+            data.as_bytes(),
+            if last { " last" } else { "" }
+        ),
+        Ok(SdoResponse::Abort { addr, code }) => format!("abort {addr} {code}: {}", code.meaning()),
+        Err(e) => format!("undecodable: {e}"),
+    }
+}
+
+fn format_parameter(p: &Parameter) -> String {
     let scope = p
         .axis()
         .map_or_else(|| "node".to_owned(), |a| format!("axis {a}"));

@@ -1,28 +1,24 @@
-//! Configuration: CONFIG_WRITE (`0x600 + node`) sets one node or axis parameter,
-//! CONFIG_ACK (`0x580 + node`) answers it with the value now in effect. Byte layout and
-//! the parameter table in the [module docs](super).
+//! Configuration parameters: what the controller sets on a node before a run, each held by
+//! one object of the node's dictionary and written by SDO (CiA 301 expedited download, see
+//! [`crate::sdo`]). The object, its type and its step:
+//!
+//! | Parameter        | Object                 | Type | Step       | Range                |
+//! |------------------|------------------------|------|------------|----------------------|
+//! | LoopRate         | `0x5000:00`            | u32  | 1 Hz       | 1 ..= 100 000 Hz     |
+//! | CommandWatchdog  | `0x5001:00`            | u32  | 1 µs       | 100 µs ..= 10 s      |
+//! | HeartbeatPeriod  | `0x1017:00`            | u16  | 1 ms       | 1 ms ..= 60 s        |
+//! | HeartbeatTimeout | `0x1016:01`            | u32  | 1 ms in bits 0–15; the controller's node id (127) in bits 16–23 | 1 ms ..= 60 s |
+//! | VoltageMin       | `0x2002 + 0x800·a:01`  | i32  | 1 µV       | ±500 V               |
+//! | VoltageMax       | `0x2002 + 0x800·a:02`  | i32  | 1 µV       | ±500 V               |
+//! | SlewLimit        | `0x2002 + 0x800·a:03`  | u32  | 0.01 V/s   | 0.01 ..= 1e7 V/s     |
+//! | SafeStopRamp     | `0x2002 + 0x800·a:04`  | u32  | 0.01 V/s   | 0.01 ..= 1e7 V/s     |
+//! | RestVoltage      | `0x2002 + 0x800·a:05`  | i32  | 1 µV       | ±500 V               |
 
-use super::wire::{
-    Fixed, NODE_AXIS, RATE_LSB_V_PER_S, VOLTAGE_LSB_V, VOLTAGE_RAW_MAX, byte_enum, check_reserved,
-    decode_axis, le_i32, le_u32,
-};
+use super::wire::{Fixed, RATE_LSB_V_PER_S, VOLTAGE_LSB_V, VOLTAGE_RAW_MAX};
+use crate::dictionary::axis_index;
 use crate::errors::Error;
-use crate::frame::Frame;
-use crate::ids::{AxisIndex, CanId, NodeId};
-
-byte_enum! {
-    /// Status of a CONFIG_ACK.
-    pub enum AckStatus (field "Status") {
-        /// 0: accepted; the value is in effect.
-        Accepted = 0 => "accepted",
-        /// 1: the value is outside what this node supports; the old value stays.
-        OutOfRange = 1 => "out-of-range",
-        /// 2: not allowed in the node's current state (e.g. operational); the old value stays.
-        WrongState = 2 => "wrong-state",
-        /// 3: rejected for another reason; the old value stays.
-        Rejected = 3 => "rejected",
-    }
-}
+use crate::ids::{AxisIndex, NodeId};
+use crate::sdo::ObjectAddress;
 
 /// A configuration parameter with its value, in SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,7 +82,7 @@ pub enum Parameter {
 }
 
 impl Parameter {
-    /// The parameter id (CONFIG byte 0).
+    /// The parameter's row in the table of the module docs, 1 ..= 9.
     pub const fn id(&self) -> u8 {
         match self {
             Self::LoopRate { .. } => 1,
@@ -159,52 +155,98 @@ impl Parameter {
         matches!(id, 5 | 6 | 9)
     }
 
-    /// Writes bytes 0, 1 and 4–7 of a CONFIG frame.
-    fn encode_into(&self, d: &mut [u8; 8]) -> Result<(), Error> {
-        let id = self.id();
-        let raw = Self::field(id).encode(self.value())?;
-        d[0] = id;
-        d[1] = self.axis().map_or(NODE_AXIS, AxisIndex::get);
-        let word = if Self::is_signed(id) {
-            (raw as i32).to_le_bytes()
-        } else {
-            (raw as u32).to_le_bytes()
+    /// The object that holds the parameter.
+    pub const fn address(&self) -> ObjectAddress {
+        let (index, sub) = match self {
+            Self::LoopRate { .. } => (0x5000, 0),
+            Self::CommandWatchdog { .. } => (0x5001, 0),
+            Self::HeartbeatPeriod { .. } => (0x1017, 0),
+            Self::HeartbeatTimeout { .. } => (0x1016, 1),
+            Self::VoltageMin { axis, .. } => (axis_index(0x2002, axis.get() as usize), 1),
+            Self::VoltageMax { axis, .. } => (axis_index(0x2002, axis.get() as usize), 2),
+            Self::SlewLimit { axis, .. } => (axis_index(0x2002, axis.get() as usize), 3),
+            Self::SafeStopRamp { axis, .. } => (axis_index(0x2002, axis.get() as usize), 4),
+            Self::RestVoltage { axis, .. } => (axis_index(0x2002, axis.get() as usize), 5),
         };
-        d[4..8].copy_from_slice(&word);
-        Ok(())
+        ObjectAddress::new(index, sub)
     }
 
-    /// Reads bytes 0, 1 and 4–7 of a CONFIG frame.
-    fn decode_from(d: &[u8; 8]) -> Result<Self, Error> {
-        let id = d[0];
-        if !(1..=9).contains(&id) {
-            return Err(Error::Reserved {
-                field: "Param",
-                raw: u64::from(id),
+    /// The value as the bytes of its object (little-endian, in the object's step), for an
+    /// SDO download. Refuses a value outside the range with [`Error::OutOfRange`].
+    pub fn object_bytes(&self) -> Result<Vec<u8>, Error> {
+        let id = self.id();
+        let raw = Self::field(id).encode(self.value())?;
+        Ok(match self {
+            Self::HeartbeatPeriod { .. } => (raw as u16).to_le_bytes().to_vec(),
+            Self::HeartbeatTimeout { .. } => {
+                let producer = u32::from(NodeId::CONTROLLER.get()) << 16;
+                (producer | raw as u32).to_le_bytes().to_vec()
+            }
+            _ if Self::is_signed(id) => (raw as i32).to_le_bytes().to_vec(),
+            _ => (raw as u32).to_le_bytes().to_vec(),
+        })
+    }
+
+    /// The parameter object `addr` holds, read from its bytes; `None` when `addr` holds no
+    /// parameter. A value outside the range, a wrong length, or a heartbeat consumer entry
+    /// for another producer than the controller is an error.
+    pub fn from_object(addr: ObjectAddress, data: &[u8]) -> Option<Result<Self, Error>> {
+        let (id, axis) = Self::at(addr)?;
+        Some(Self::read(id, axis, data))
+    }
+
+    /// The parameter id and axis of an object address.
+    fn at(addr: ObjectAddress) -> Option<(u8, Option<AxisIndex>)> {
+        let node_wide = match (addr.index, addr.sub) {
+            (0x5000, 0) => Some(1),
+            (0x5001, 0) => Some(2),
+            (0x1017, 0) => Some(3),
+            (0x1016, 1) => Some(4),
+            _ => None,
+        };
+        if let Some(id) = node_wide {
+            return Some((id, None));
+        }
+        let offset = addr.index.checked_sub(0x2002)?;
+        let axis = AxisIndex::new(u8::try_from(offset / 0x800).ok()?)?;
+        (offset % 0x800 == 0 && (1..=5).contains(&addr.sub)).then_some((4 + addr.sub, Some(axis)))
+    }
+
+    fn read(id: u8, axis: Option<AxisIndex>, data: &[u8]) -> Result<Self, Error> {
+        let expected = if id == 3 { 2 } else { 4 };
+        if data.len() != expected {
+            return Err(Error::WrongLength {
+                message: Self::field(id).field,
+                expected,
+                got: data.len(),
             });
         }
-        let raw = if Self::is_signed(id) {
-            i64::from(le_i32(d, 4))
-        } else {
-            i64::from(le_u32(d, 4))
+        let mut word = [0u8; 4];
+        word[..expected].copy_from_slice(data);
+        let unsigned = u32::from_le_bytes(word);
+        let raw = match id {
+            4 => {
+                let producer = unsigned >> 16;
+                if producer != u32::from(NodeId::CONTROLLER.get()) {
+                    return Err(Error::Reserved {
+                        field: "HeartbeatProducer",
+                        raw: u64::from(producer),
+                    });
+                }
+                i64::from(unsigned & 0xFFFF)
+            }
+            _ if Self::is_signed(id) => i64::from(unsigned as i32),
+            _ => i64::from(unsigned),
         };
         let value = Self::field(id).decode(raw)?;
-        let axis_raw = d[1];
-        if id <= 4 {
-            if axis_raw != NODE_AXIS {
-                return Err(Error::Reserved {
-                    field: "Axis",
-                    raw: u64::from(axis_raw),
-                });
-            }
+        let Some(axis) = axis else {
             return Ok(match id {
                 1 => Self::LoopRate { rate_hz: value },
                 2 => Self::CommandWatchdog { timeout_s: value },
                 3 => Self::HeartbeatPeriod { period_s: value },
                 _ => Self::HeartbeatTimeout { timeout_s: value },
             });
-        }
-        let axis = decode_axis(axis_raw)?;
+        };
         Ok(match id {
             5 => Self::VoltageMin {
                 axis,
@@ -230,67 +272,6 @@ impl Parameter {
     }
 }
 
-/// Configuration write (`0x600 + node`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ConfigWrite {
-    /// The node.
-    pub node: NodeId,
-    /// Caller's token, echoed in the [`ConfigAck`].
-    pub token: u8,
-    /// The parameter and its new value.
-    pub parameter: Parameter,
-}
-
-impl ConfigWrite {
-    pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
-        let mut d = [0u8; 8];
-        self.parameter.encode_into(&mut d)?;
-        d[2] = self.token;
-        Frame::new(id, &d)
-    }
-
-    pub(super) fn decode(node: NodeId, d: &[u8; 8]) -> Result<Self, Error> {
-        check_reserved("reserved", &d[3..4])?;
-        Ok(Self {
-            node,
-            token: d[2],
-            parameter: Parameter::decode_from(d)?,
-        })
-    }
-}
-
-/// Configuration acknowledgement (`0x580 + node`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ConfigAck {
-    /// The node.
-    pub node: NodeId,
-    /// The token of the [`ConfigWrite`] answered.
-    pub token: u8,
-    /// Whether the write was accepted.
-    pub status: AckStatus,
-    /// The parameter and the value now in effect.
-    pub parameter: Parameter,
-}
-
-impl ConfigAck {
-    pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
-        let mut d = [0u8; 8];
-        self.parameter.encode_into(&mut d)?;
-        d[2] = self.token;
-        d[3] = self.status as u8;
-        Frame::new(id, &d)
-    }
-
-    pub(super) fn decode(node: NodeId, d: &[u8; 8]) -> Result<Self, Error> {
-        Ok(Self {
-            node,
-            token: d[2],
-            status: AckStatus::decode(d[3])?,
-            parameter: Parameter::decode_from(d)?,
-        })
-    }
-}
-
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
@@ -298,51 +279,122 @@ mod tests {
     //! the module docs, not computed by the codec.
     use super::*;
     use crate::errors::ErrorKind;
-    use crate::protocol::Message;
-
-    fn node(n: u8) -> NodeId {
-        NodeId::new(n).unwrap()
-    }
     fn axis(a: u8) -> AxisIndex {
         AxisIndex::new(a).unwrap()
     }
 
+    /// Objects and bytes by hand from the table in the module docs.
     #[test]
-    fn config_bytes() {
-        // Loop rate 10 kHz = 0x2710, node parameter: axis byte 0xFF.
-        let w = Message::ConfigWrite(ConfigWrite {
-            node: node(1),
-            token: 0xAA,
-            parameter: Parameter::LoopRate { rate_hz: 10_000.0 },
-        });
-        assert_eq!(w.encode().unwrap().to_string(), "601#01FFAA0010270000");
+    fn parameters_as_objects_by_hand() {
+        // Loop rate 10 kHz = 0x2710 in 0x5000:00.
+        let p = Parameter::LoopRate { rate_hz: 10_000.0 };
+        assert_eq!(p.address(), ObjectAddress::new(0x5000, 0));
+        assert_eq!(p.object_bytes().unwrap(), [0x10, 0x27, 0, 0]);
         // Watchdog 2 ms = 2000 µs = 0x07D0.
-        let a = Message::ConfigAck(ConfigAck {
-            node: node(1),
-            token: 0xAB,
-            status: AckStatus::WrongState,
-            parameter: Parameter::CommandWatchdog { timeout_s: 2e-3 },
-        });
-        assert_eq!(a.encode().unwrap().to_string(), "581#02FFAB02D0070000");
-        // Voltage min of axis 1: -20 V = -20_000_000 µV = 0xFECED300.
-        let w = Message::ConfigWrite(ConfigWrite {
-            node: node(1),
-            token: 1,
-            parameter: Parameter::VoltageMin {
-                axis: axis(1),
-                voltage_v: -20.0,
-            },
-        });
-        assert_eq!(w.encode().unwrap().to_string(), "601#0501010000D3CEFE");
+        let p = Parameter::CommandWatchdog { timeout_s: 2e-3 };
+        assert_eq!(p.object_bytes().unwrap(), [0xD0, 0x07, 0, 0]);
+        // Heartbeat 100 ms in the UNSIGNED16 0x1017.
+        let p = Parameter::HeartbeatPeriod { period_s: 0.1 };
+        assert_eq!(p.object_bytes().unwrap(), [100, 0]);
+        // Controller heartbeat watched for 500 ms = 0x01F4, producer 0x7F: 0x007F_01F4.
+        let p = Parameter::HeartbeatTimeout { timeout_s: 0.5 };
+        assert_eq!(p.address(), ObjectAddress::new(0x1016, 1));
+        assert_eq!(p.object_bytes().unwrap(), [0xF4, 0x01, 0x7F, 0x00]);
+        // Voltage min of axis 1: 0x2802:01, -20 V = -20_000_000 µV = 0xFECED300.
+        let p = Parameter::VoltageMin {
+            axis: axis(1),
+            voltage_v: -20.0,
+        };
+        assert_eq!(p.address(), ObjectAddress::new(0x2802, 1));
+        assert_eq!(p.object_bytes().unwrap(), [0x00, 0xD3, 0xCE, 0xFE]);
+        // Rest voltage of axis 5: 0x4802:05.
+        let p = Parameter::RestVoltage {
+            axis: axis(5),
+            voltage_v: 1.0,
+        };
+        assert_eq!(p.address(), ObjectAddress::new(0x4802, 5));
     }
 
     #[test]
-    fn encode_refuses_a_watchdog_below_its_range() {
-        let m = Message::ConfigWrite(ConfigWrite {
-            node: node(1),
-            token: 0,
-            parameter: Parameter::CommandWatchdog { timeout_s: 50e-6 },
-        });
-        assert_eq!(m.encode().unwrap_err().kind(), ErrorKind::OutOfRange);
+    fn every_parameter_reads_back_from_its_object() {
+        let all = [
+            Parameter::LoopRate { rate_hz: 2000.0 },
+            Parameter::CommandWatchdog { timeout_s: 5e-3 },
+            Parameter::HeartbeatPeriod { period_s: 60.0 },
+            Parameter::HeartbeatTimeout { timeout_s: 1e-3 },
+            Parameter::VoltageMin {
+                axis: axis(0),
+                voltage_v: -500.0,
+            },
+            Parameter::VoltageMax {
+                axis: axis(2),
+                voltage_v: 500.0,
+            },
+            Parameter::SlewLimit {
+                axis: axis(3),
+                rate_v_per_s: 0.01,
+            },
+            Parameter::SafeStopRamp {
+                axis: axis(4),
+                rate_v_per_s: 1e7,
+            },
+            Parameter::RestVoltage {
+                axis: axis(5),
+                voltage_v: -0.000_001,
+            },
+        ];
+        for p in all {
+            let bytes = p.object_bytes().unwrap();
+            assert_eq!(Parameter::from_object(p.address(), &bytes), Some(Ok(p)));
+        }
+        // Objects that hold no parameter, and neighbours of those that do.
+        for (index, sub) in [
+            (0x2002, 0),
+            (0x2002, 6),
+            (0x2003, 1),
+            (0x1016, 0),
+            (0x1017, 1),
+            (0x5002, 0),
+            (0x5002, 1),
+            (0x2001, 1),
+            (0x5003, 0),
+        ] {
+            assert_eq!(
+                Parameter::from_object(ObjectAddress::new(index, sub), &[0; 4]),
+                None,
+                "0x{index:04X}:{sub}"
+            );
+        }
+        // Axis 6 does not exist.
+        assert_eq!(
+            Parameter::from_object(ObjectAddress::new(0x5002 - 0x800 + 0x800, 1), &[0; 4]),
+            None
+        );
+    }
+
+    #[test]
+    fn object_values_out_of_range_or_length_are_errors() {
+        let rate = ObjectAddress::new(0x5000, 0);
+        let kind = |a, d: &[u8]| Parameter::from_object(a, d).unwrap().unwrap_err().kind();
+        assert_eq!(kind(rate, &0u32.to_le_bytes()), ErrorKind::RawOutOfRange);
+        assert_eq!(
+            kind(rate, &100_001u32.to_le_bytes()),
+            ErrorKind::RawOutOfRange
+        );
+        assert_eq!(kind(rate, &[1, 0]), ErrorKind::WrongLength);
+        assert_eq!(
+            kind(ObjectAddress::new(0x1017, 0), &[1, 0, 0, 0]),
+            ErrorKind::WrongLength
+        );
+        // A heartbeat consumer entry for node 0x10 instead of the controller.
+        assert_eq!(
+            kind(ObjectAddress::new(0x1016, 1), &[0xF4, 0x01, 0x10, 0]),
+            ErrorKind::Reserved
+        );
+        let low = Parameter::CommandWatchdog { timeout_s: 50e-6 };
+        assert_eq!(
+            low.object_bytes().unwrap_err().kind(),
+            ErrorKind::OutOfRange
+        );
     }
 }

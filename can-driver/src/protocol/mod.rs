@@ -105,30 +105,13 @@
 //! The outcome shows in the node's heartbeat (`Enabled` mask, state); a refused request
 //! raises EMCY [`FaultCode::REQUEST_REFUSED`].
 //!
-//! # CONFIG_WRITE (`0x600 + node`) and CONFIG_ACK (`0x580 + node`), 8 bytes
+//! # SDO_REQUEST (`0x600 + node`) and SDO_RESPONSE (`0x580 + node`), 8 bytes
 //!
-//! | Byte | Field  | Type        | Meaning                                                   |
-//! |------|--------|-------------|-----------------------------------------------------------|
-//! | 0    | Param  | u8          | parameter id (multiplexor), table below                   |
-//! | 1    | Axis   | u8          | axis 0–5 for per-axis parameters, 0xFF for node parameters |
-//! | 2    | Token  | u8          | caller's token, echoed in the acknowledgement             |
-//! | 3    | Status | u8          | ACK only: 0 accepted, 1 out of range, 2 not allowed in this state, 3 rejected; reserved (0) in WRITE |
-//! | 4–7  | Value  | u32/i32 LE  | value, scale by parameter; ACK: the value now in effect   |
-//!
-//! | Param | Name             | Scope | Wire type | Step     | Range               |
-//! |-------|------------------|-------|-----------|----------|---------------------|
-//! | 1     | LoopRate         | node  | u32       | 1 Hz     | 1 ..= 100 000 Hz    |
-//! | 2     | CommandWatchdog  | node  | u32       | 1 µs     | 100 µs ..= 10 s     |
-//! | 3     | HeartbeatPeriod  | node  | u32       | 1 ms     | 1 ms ..= 60 s       |
-//! | 4     | HeartbeatTimeout | node  | u32       | 1 ms     | 1 ms ..= 60 s       |
-//! | 5     | VoltageMin       | axis  | i32       | 1 µV     | ±500 V              |
-//! | 6     | VoltageMax       | axis  | i32       | 1 µV     | ±500 V              |
-//! | 7     | SlewLimit        | axis  | u32       | 0.01 V/s | 0.01 ..= 1e7 V/s    |
-//! | 8     | SafeStopRamp     | axis  | u32       | 0.01 V/s | 0.01 ..= 1e7 V/s    |
-//! | 9     | RestVoltage      | axis  | i32       | 1 µV     | ±500 V              |
-//!
-//! A node that receives an unknown parameter id raises EMCY
-//! [`FaultCode::REQUEST_REFUSED`] instead of acknowledging.
+//! CiA 301 SDO: the controller (or any CANopen tool) reads and writes the node's object
+//! dictionary ([`crate::dictionary`]; its EDS is `flexstage.eds`). The frame layout, the
+//! expedited and segmented transfers and the abort codes are in [`crate::sdo`]; the
+//! configuration parameters and the objects that hold them in [`Parameter`]'s module
+//! (`config.rs`).
 //!
 //! # HEARTBEAT (`0x700 + node`, 4 bytes, every node and the controller)
 //!
@@ -146,8 +129,8 @@
 //! One file per message family holds its types, their encoding and decoding, and their
 //! tests: `nmt.rs` (NMT, HEARTBEAT), `sync.rs` (SYNC), `emergency.rs` (EMCY, fault codes,
 //! error register), `readings.rs` (AXIS_READING, PACKED_READINGS), `commands.rs`
-//! (AXIS_COMMAND, PACKED_COMMANDS), `control.rs` (CONTROL) and `config.rs` (CONFIG_WRITE,
-//! CONFIG_ACK, parameters). `wire.rs` holds the field rules they share. This file holds
+//! (AXIS_COMMAND, PACKED_COMMANDS), `control.rs` (CONTROL), `sdo.rs` (SDO_REQUEST,
+//! SDO_RESPONSE) and `config.rs` (the configuration parameters and their objects). `wire.rs` holds the field rules they share. This file holds
 //! [`Message`] and dispatches on the CAN id.
 
 mod commands;
@@ -156,15 +139,17 @@ mod control;
 mod emergency;
 mod nmt;
 mod readings;
+mod sdo;
 mod sync;
 mod wire;
 
 pub use commands::{AxisCommand, PackedCommands};
-pub use config::{AckStatus, ConfigAck, ConfigWrite, Parameter};
+pub use config::Parameter;
 pub use control::{Control, ControlRequest};
 pub use emergency::{Emergency, ErrorRegister, FaultCode};
 pub use nmt::{Heartbeat, Nmt, NmtCommand, NodeState};
 pub use readings::{AxisReading, AxisSample, AxisStatus, PackedReadings};
+pub use sdo::SdoFrame;
 pub use sync::Sync;
 pub use wire::{POSITION_LSB_M, RATE_LSB_V_PER_S, VOLTAGE_LIMIT_V, VOLTAGE_LSB_V};
 
@@ -204,10 +189,10 @@ pub enum Message {
     PackedCommands(PackedCommands),
     /// Enable / disable / safe-stop / fault-reset.
     Control(Control),
-    /// Configuration write.
-    ConfigWrite(ConfigWrite),
-    /// Configuration acknowledgement.
-    ConfigAck(ConfigAck),
+    /// SDO request (client → server).
+    SdoRequest(SdoFrame),
+    /// SDO response (server → client).
+    SdoResponse(SdoFrame),
     /// Heartbeat.
     Heartbeat(Heartbeat),
 }
@@ -230,8 +215,6 @@ impl_from!(
     PackedReadings,
     PackedCommands,
     Control,
-    ConfigWrite,
-    ConfigAck,
     Heartbeat
 );
 
@@ -247,8 +230,8 @@ impl Message {
             Message::PackedReadings(_) => MessageKind::PackedReadings,
             Message::PackedCommands(_) => MessageKind::PackedCommands,
             Message::Control(_) => MessageKind::Control,
-            Message::ConfigWrite(_) => MessageKind::ConfigWrite,
-            Message::ConfigAck(_) => MessageKind::ConfigAck,
+            Message::SdoRequest(_) => MessageKind::SdoRequest,
+            Message::SdoResponse(_) => MessageKind::SdoResponse,
             Message::Heartbeat(_) => MessageKind::Heartbeat,
         }
     }
@@ -263,8 +246,8 @@ impl Message {
             Message::PackedReadings(m) => m.node,
             Message::PackedCommands(m) => m.node,
             Message::Control(m) => m.node,
-            Message::ConfigWrite(m) => m.node,
-            Message::ConfigAck(m) => m.node,
+            Message::SdoRequest(m) => m.node,
+            Message::SdoResponse(m) => m.node,
             Message::Heartbeat(m) => m.node,
         })
     }
@@ -311,8 +294,8 @@ impl Message {
             Message::PackedReadings(m) => m.encode(id),
             Message::PackedCommands(m) => m.encode(id),
             Message::Control(m) => m.encode(id),
-            Message::ConfigWrite(m) => m.encode(id),
-            Message::ConfigAck(m) => m.encode(id),
+            Message::SdoRequest(m) => m.encode(id),
+            Message::SdoResponse(m) => m.encode(id),
             Message::Heartbeat(m) => m.encode(id),
         }
     }
@@ -342,8 +325,12 @@ impl Message {
                 PackedCommands::decode(node()?, payload(frame, kind)?)?.into()
             }
             MessageKind::Control => Control::decode(node()?, payload(frame, kind)?)?.into(),
-            MessageKind::ConfigWrite => ConfigWrite::decode(node()?, payload(frame, kind)?)?.into(),
-            MessageKind::ConfigAck => ConfigAck::decode(node()?, payload(frame, kind)?)?.into(),
+            MessageKind::SdoRequest => {
+                Message::SdoRequest(SdoFrame::decode(node()?, payload(frame, kind)?))
+            }
+            MessageKind::SdoResponse => {
+                Message::SdoResponse(SdoFrame::decode(node()?, payload(frame, kind)?))
+            }
             MessageKind::Heartbeat => Heartbeat::decode(node()?, payload(frame, kind)?)?.into(),
         })
     }
@@ -381,25 +368,14 @@ mod tests {
         assert_eq!(k(frame(0x701, &[0x05, 0, 0x40, 0])), ErrorKind::Reserved);
         assert_eq!(k(frame(0x701, &[0x05, 0, 0, 0x40])), ErrorKind::Reserved);
         assert_eq!(k(frame(0x401, &[5, 1, 0])), ErrorKind::Reserved);
+        // SDO frames are 8 bytes; their contents are the SDO layer's (crate::sdo).
         assert_eq!(
-            k(frame(0x601, &[10, 0xFF, 0, 0, 1, 0, 0, 0])),
-            ErrorKind::Reserved
+            k(frame(0x601, &[0x40, 0, 0x10, 0, 0, 0, 0])),
+            ErrorKind::WrongLength
         );
         assert_eq!(
-            k(frame(0x601, &[1, 0, 0, 0, 1, 0, 0, 0])),
-            ErrorKind::Reserved
-        );
-        assert_eq!(
-            k(frame(0x601, &[1, 0xFF, 0, 1, 1, 0, 0, 0])),
-            ErrorKind::Reserved
-        );
-        assert_eq!(
-            k(frame(0x601, &[1, 0xFF, 0, 0, 0, 0, 0, 0])),
-            ErrorKind::OutOfRange
-        );
-        assert_eq!(
-            k(frame(0x581, &[1, 0xFF, 0, 4, 1, 0, 0, 0])),
-            ErrorKind::Reserved
+            k(frame(0x581, &[0x60; 9][..8].split_at(5).0)),
+            ErrorKind::WrongLength
         );
         assert_eq!(
             k(frame(0x081, &[0, 0, 0, 6, 0, 0, 0, 0])),
