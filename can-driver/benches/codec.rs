@@ -66,10 +66,10 @@ fn examples() -> Vec<Message> {
             axis: Some(axis),
             data: 1000,
         }),
-        Message::ConfigWrite(ConfigWrite {
+        // An expedited SDO download of a 2 ms watchdog to 0x5001:00 (2000 µs = 0x07D0).
+        Message::SdoRequest(SdoFrame {
             node,
-            token: 1,
-            parameter: Parameter::CommandWatchdog { timeout_s: 2e-3 },
+            data: [0x23, 0x01, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00],
         }),
     ]
 }

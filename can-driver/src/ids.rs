@@ -18,8 +18,8 @@
 //! | `0x280 + node`    | TPDO2 packed readings (all axes) | node → controller | CAN FD     | 48     |
 //! | `0x300 + node`    | RPDO2 packed commands (all axes) | controller → node | CAN FD     | 32     |
 //! | `0x400 + node`    | RPDO3 enable / disable / safe-stop request | controller → node | classical | 3 |
-//! | `0x580 + node`    | configuration acknowledgement  | node → controller  | classical   | 8      |
-//! | `0x600 + node`    | configuration write            | controller → node  | classical   | 8      |
+//! | `0x580 + node`    | SDO response (CiA 301)         | node → controller  | classical   | 8      |
+//! | `0x600 + node`    | SDO request (CiA 301)          | controller → node  | classical   | 8      |
 //! | `0x700 + node`    | heartbeat / node state         | both               | classical   | 4      |
 //!
 //! Node ids are `1..=127` ([`NodeId`]); the published DBC file describes node 1

@@ -452,11 +452,21 @@ mod tests {
             l.ends_with("AXIS_COMMAND node 2 axis 2 seq 7 voltage +12.345678 V"),
             "{l}"
         );
-        let l = m.line(&rx(0x601, &[1, 0xFF, 0xAA, 0, 0x10, 0x27, 0, 0], 0));
+        // An expedited SDO download of 10 kHz (0x2710) to 0x5000:00, its answer, an abort.
+        let l = m.line(&rx(0x601, &[0x23, 0x00, 0x50, 0, 0x10, 0x27, 0, 0], 0));
         assert!(
-            l.ends_with("CONFIG_WRITE node 1 LoopRate (node) = 10000 Hz token 170"),
+            l.ends_with("SDO_REQUEST node 1 write 0x5000:00 LoopRate (node) = 10000 Hz"),
             "{l}"
         );
+        let l = m.line(&rx(0x581, &[0x60, 0x00, 0x50, 0, 0, 0, 0, 0], 0));
+        assert!(l.ends_with("SDO_RESPONSE node 1 written 0x5000:00"), "{l}");
+        let l = m.line(&rx(0x581, &[0x80, 0x00, 0x50, 0, 0x31, 0, 0x09, 0x06], 0));
+        assert!(
+            l.ends_with("SDO_RESPONSE node 1 abort 0x5000:00 0x06090031: value of parameter written too high (download only)"),
+            "{l}"
+        );
+        let l = m.line(&rx(0x601, &[0x40, 0x08, 0x10, 0, 0, 0, 0, 0], 0));
+        assert!(l.ends_with("SDO_REQUEST node 1 read 0x1008:00"), "{l}");
         let l = m.line(&rx(0x722, &[5, 9, 0x3F, 0], 0));
         assert!(
             l.ends_with(

@@ -2,7 +2,7 @@
 //! decision above the codec relies on, and what a refused axis byte reports.
 #![allow(clippy::unwrap_used)]
 
-use can_driver::protocol::{AxisCommand, AxisStatus};
+use can_driver::protocol::{AxisCommand, AxisStatus, Parameter};
 use can_driver::{AxisIndex, Error, Frame, Message, NodeId};
 
 #[test]
@@ -112,22 +112,20 @@ fn the_sequence_streams_are_per_node_and_axis_for_axis_frames_and_per_node_for_p
 }
 
 #[test]
-fn config_values_are_unsigned_or_signed_as_the_dbc_says() {
-    use can_driver::CanId;
-    // flexstage.dbc, CONFIG_WRITE (0x600 + node): LoopRate m1 is 32|32@1+ (unsigned),
-    // VoltageMin m5 is 32|32@1- (signed). The same bytes FF FF FF FF are 4294967295 Hz (out
-    // of its range [1, 100000]) for one and −1 µV for the other.
-    let id = CanId::standard(0x601).unwrap();
-    let f = Frame::new(id, &[1, 0xFF, 7, 0, 0xFF, 0xFF, 0xFF, 0xFF]).unwrap();
-    match Message::decode(&f) {
-        Err(Error::RawOutOfRange { field, raw, .. }) => {
+fn parameter_objects_are_unsigned_or_signed_as_the_dictionary_says() {
+    use can_driver::sdo::ObjectAddress;
+    // The dictionary (flexstage.eds): 0x5000 loop rate is UNSIGNED32, 0x2002:01 voltage min
+    // INTEGER32. The same bytes FF FF FF FF are 4294967295 Hz (out of its range [1, 100000])
+    // for one and −1 µV for the other.
+    let ones = [0xFF; 4];
+    match Parameter::from_object(ObjectAddress::new(0x5000, 0), &ones) {
+        Some(Err(Error::RawOutOfRange { field, raw, .. })) => {
             assert_eq!((field, raw), ("LoopRate", 4_294_967_295))
         }
         other => panic!("{other:?}"),
     }
-    let f = Frame::new(id, &[5, 0, 7, 0, 0xFF, 0xFF, 0xFF, 0xFF]).unwrap();
-    match Message::decode(&f) {
-        Ok(Message::ConfigWrite(w)) => assert!((w.parameter.value() + 1e-6).abs() < 1e-15),
+    match Parameter::from_object(ObjectAddress::new(0x2002, 1), &ones) {
+        Some(Ok(p)) => assert!((p.value() + 1e-6).abs() < 1e-15),
         other => panic!("{other:?}"),
     }
 }

@@ -12,13 +12,16 @@
 //! * The set of ids (and names) is the same on both sides.
 //!
 //! The only protocol knowledge here is the mapping from DBC signal names to Rust
-//! fields, and two cross-signal validity rules that the DBC states in its comments.
+//! fields, and two cross-signal validity rules that the DBC states in its comments. SDO
+//! frames are carried whole by `Message` and decoded by `can_driver::sdo`: their fields are
+//! read through that decoder, and a frame the DBC calls invalid must be refused by it.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::collections::{BTreeMap, BTreeSet};
 
 use can_dbc::{ByteOrder, Dbc, MessageId, MultiplexIndicator, NumericValue, Signal, ValueType};
 use can_driver::protocol::*;
+use can_driver::sdo;
 use can_driver::{AxisIndex, AxisMask, CanId, Frame, MAX_AXES, Message, MessageKind, NodeId};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -263,19 +266,8 @@ fn rust_signals(m: &Message) -> BTreeMap<String, f64> {
             put("AxisMask", f64::from(c.axes.bits()));
             put("Token", f64::from(c.token));
         }
-        Message::ConfigWrite(w) => {
-            put("Param", f64::from(w.parameter.id()));
-            put("Axis", axis_or_node(w.parameter.axis()));
-            put("Token", f64::from(w.token));
-            put(w.parameter.name(), w.parameter.value());
-        }
-        Message::ConfigAck(a) => {
-            put("Param", f64::from(a.parameter.id()));
-            put("Axis", axis_or_node(a.parameter.axis()));
-            put("Token", f64::from(a.token));
-            put("Status", f64::from(a.status as u8));
-            put(a.parameter.name(), a.parameter.value());
-        }
+        Message::SdoRequest(f) => sdo_request_signals(&f.data, &mut put),
+        Message::SdoResponse(f) => sdo_response_signals(&f.data, &mut put),
         Message::Heartbeat(h) => {
             put("State", f64::from(h.state as u8));
             put("Counter", f64::from(h.counter));
@@ -295,46 +287,6 @@ fn random_axis(rng: &mut StdRng) -> AxisIndex {
 
 fn random_err(rng: &mut StdRng) -> ErrorRegister {
     ErrorRegister::new(rng.random::<u8>() & !0x40).unwrap()
-}
-
-fn random_parameter(rng: &mut StdRng) -> Parameter {
-    let axis = random_axis(rng);
-    let v = |rng: &mut StdRng| rng.random_range(-500.0..=500.0);
-    let rate = |rng: &mut StdRng| rng.random_range(0.01..=1e7);
-    match rng.random_range(1..=9) {
-        1 => Parameter::LoopRate {
-            rate_hz: f64::from(rng.random_range(1..=100_000u32)),
-        },
-        2 => Parameter::CommandWatchdog {
-            timeout_s: rng.random_range(100e-6..=10.0),
-        },
-        3 => Parameter::HeartbeatPeriod {
-            period_s: rng.random_range(1e-3..=60.0),
-        },
-        4 => Parameter::HeartbeatTimeout {
-            timeout_s: rng.random_range(1e-3..=60.0),
-        },
-        5 => Parameter::VoltageMin {
-            axis,
-            voltage_v: v(rng),
-        },
-        6 => Parameter::VoltageMax {
-            axis,
-            voltage_v: v(rng),
-        },
-        7 => Parameter::SlewLimit {
-            axis,
-            rate_v_per_s: rate(rng),
-        },
-        8 => Parameter::SafeStopRamp {
-            axis,
-            rate_v_per_s: rate(rng),
-        },
-        _ => Parameter::RestVoltage {
-            axis,
-            voltage_v: v(rng),
-        },
-    }
 }
 
 fn random_message(kind: MessageKind, rng: &mut StdRng) -> Message {
@@ -417,21 +369,13 @@ fn random_message(kind: MessageKind, rng: &mut StdRng) -> Message {
             axes: AxisMask::new(rng.random_range(0..64)).unwrap(),
             token: rng.random(),
         }),
-        MessageKind::ConfigWrite => Message::ConfigWrite(ConfigWrite {
+        MessageKind::SdoRequest => Message::SdoRequest(SdoFrame {
             node,
-            token: rng.random(),
-            parameter: random_parameter(rng),
+            data: random_sdo_request(rng).encode(),
         }),
-        MessageKind::ConfigAck => Message::ConfigAck(ConfigAck {
+        MessageKind::SdoResponse => Message::SdoResponse(SdoFrame {
             node,
-            token: rng.random(),
-            status: [
-                AckStatus::Accepted,
-                AckStatus::OutOfRange,
-                AckStatus::WrongState,
-                AckStatus::Rejected,
-            ][rng.random_range(0..4)],
-            parameter: random_parameter(rng),
+            data: random_sdo_response(rng).encode(),
         }),
         MessageKind::Heartbeat => Message::Heartbeat(Heartbeat {
             node,
@@ -586,11 +530,11 @@ fn random_dbc_frame(
             }
         }
     }
-    // Rule 2 (CONFIG_*): Axis is 255 for node parameters 1-4 and 0-5 otherwise.
-    if let (Some(p), Some(axis)) = (mux, raws.get_mut("Axis"))
-        && m.name.starts_with("CONFIG_")
-    {
-        *axis = if p <= 4 { 255 } else { rng.random_range(0..6) };
+    // Rule 2 (SDO_*): the fields the SDO layer ignores are 0 (CiA 301 sends them as 0):
+    // Toggle outside the segments, the unused count unless expedited with size indicated,
+    // and the bytes past the data.
+    if m.name.starts_with("SDO_") {
+        sdo_rule(m.name == "SDO_REQUEST", mux.unwrap_or(0), &mut raws);
     }
     for s in active(m, mux) {
         insert_raw(&mut data, s, raws[&s.name]);
@@ -661,7 +605,7 @@ fn one_step_beyond_the_dbc_range_is_refused() {
                     insert_raw(&mut data, s, beyond);
                     let f = frame_for(&dm, &data);
                     assert!(
-                        Message::decode(&f).is_err(),
+                        refused(&f),
                         "{}.{} = raw {beyond} (DBC range {lo}..={hi}) was accepted",
                         dm.msg.name,
                         s.name
@@ -702,18 +646,39 @@ fn enum_names_agree() {
     ] {
         assert_eq!(lookup("CONTROL", "Request", r as i64), norm(r.name()));
     }
-    for a in [
-        AckStatus::Accepted,
-        AckStatus::OutOfRange,
-        AckStatus::WrongState,
-        AckStatus::Rejected,
-    ] {
-        assert_eq!(lookup("CONFIG_ACK", "Status", a as i64), norm(a.name()));
+    // CiA 301 §7.2.4.3: ccs 1 initiate download, 2 initiate upload, 0 / 3 the segments,
+    // 4 abort; scs 3 initiate download, 2 initiate upload, 1 / 0 the segments, 4 abort.
+    let abort = sdo::ObjectAddress::new(0x1000, 0);
+    let code = sdo::AbortCode::NO_OBJECT;
+    let requests = [
+        (
+            sdo::SdoRequest::InitiateUpload { addr: abort },
+            "initiate_upload",
+        ),
+        (
+            sdo::SdoRequest::UploadSegment { toggle: false },
+            "upload_segment",
+        ),
+        (sdo::SdoRequest::Abort { addr: abort, code }, "abort"),
+    ];
+    for (r, name) in requests {
+        let ccs = i64::from(r.encode()[0] >> 5);
+        assert_eq!(lookup("SDO_REQUEST", "CCS", ccs), name);
     }
-    let mut rng = StdRng::seed_from_u64(1);
-    for _ in 0..200 {
-        let p = random_parameter(&mut rng);
-        assert_eq!(lookup("CONFIG_WRITE", "Param", i64::from(p.id())), p.name());
+    let responses = [
+        (
+            sdo::SdoResponse::InitiateDownload { addr: abort },
+            "initiate_download",
+        ),
+        (
+            sdo::SdoResponse::DownloadSegment { toggle: true },
+            "download_segment",
+        ),
+        (sdo::SdoResponse::Abort { addr: abort, code }, "abort"),
+    ];
+    for (r, name) in responses {
+        let scs = i64::from(r.encode()[0] >> 5);
+        assert_eq!(lookup("SDO_RESPONSE", "SCS", scs), name);
     }
 }
 
@@ -811,7 +776,12 @@ fn every_bit_no_dbc_signal_covers_is_refused_when_set() {
     let db = dbc();
     let mut rng = StdRng::seed_from_u64(0xDBC0_0003);
     let mut refused = 0usize;
-    for dm in messages(&db) {
+    // SDO frames are exempt: CiA 301 has their unused bits sent as 0 and ignored on
+    // receive (tests/sdo_frames.rs checks that they are ignored).
+    for dm in messages(&db)
+        .into_iter()
+        .filter(|m| !m.msg.name.starts_with("SDO_"))
+    {
         for _ in 0..8 {
             let (data, raws) = random_dbc_frame(&db, dm.msg, &mut rng);
             let mux = mux_signal(dm.msg).map(|s| extract_raw(&data, s));
@@ -845,4 +815,229 @@ fn every_bit_no_dbc_signal_covers_is_refused_when_set() {
     // PACKED_READINGS alone has 15 reserved bytes (3, 10-11, 36-47) = 120 bits per frame.
     assert!(refused >= 8 * 120, "{refused}");
     println!("{refused} frames with a reserved bit set, all refused");
+}
+
+/// The DBC signals of an SDO request, from `can_driver::sdo`'s decoding of the bytes.
+fn sdo_request_signals(d: &[u8; 8], put: &mut impl FnMut(&str, f64)) {
+    use sdo::SdoRequest as R;
+    let r = R::decode(d).expect("a valid SDO request");
+    put("Toggle", 0.0);
+    match r {
+        R::InitiateDownload { addr, data } => {
+            put("CCS", 1.0);
+            put_initiate("Download", addr, &data, put);
+        }
+        R::DownloadSegment { toggle, data, last } => {
+            put("CCS", 0.0);
+            put_segment(toggle, data.as_bytes(), last, put);
+        }
+        R::InitiateUpload { addr } => {
+            put("CCS", 2.0);
+            put("UploadIndex", f64::from(addr.index));
+            put("UploadSubIndex", f64::from(addr.sub));
+        }
+        R::UploadSegment { toggle } => {
+            put("CCS", 3.0);
+            put("Toggle", f64::from(u8::from(toggle)));
+        }
+        R::Abort { addr, code } => {
+            put("CCS", 4.0);
+            put_abort(addr, code, put);
+        }
+    }
+}
+
+/// The DBC signals of an SDO response, from `can_driver::sdo`'s decoding of the bytes.
+fn sdo_response_signals(d: &[u8; 8], put: &mut impl FnMut(&str, f64)) {
+    use sdo::SdoResponse as R;
+    let r = R::decode(d).expect("a valid SDO response");
+    put("Toggle", 0.0);
+    match r {
+        R::InitiateDownload { addr } => {
+            put("SCS", 3.0);
+            put("WrittenIndex", f64::from(addr.index));
+            put("WrittenSubIndex", f64::from(addr.sub));
+        }
+        R::DownloadSegment { toggle } => {
+            put("SCS", 1.0);
+            put("Toggle", f64::from(u8::from(toggle)));
+        }
+        R::InitiateUpload { addr, data } => {
+            put("SCS", 2.0);
+            put_initiate("Upload", addr, &data, put);
+        }
+        R::UploadSegment { toggle, data, last } => {
+            put("SCS", 0.0);
+            put_segment(toggle, data.as_bytes(), last, put);
+        }
+        R::Abort { addr, code } => {
+            put("SCS", 4.0);
+            put_abort(addr, code, put);
+        }
+    }
+}
+
+fn put_initiate(
+    dir: &str,
+    addr: sdo::ObjectAddress,
+    data: &sdo::InitiateData,
+    put: &mut impl FnMut(&str, f64),
+) {
+    put(&format!("{dir}Index"), f64::from(addr.index));
+    put(&format!("{dir}SubIndex"), f64::from(addr.sub));
+    let word = |b: &[u8]| {
+        let mut w = [0u8; 4];
+        w[..b.len()].copy_from_slice(b);
+        f64::from(u32::from_le_bytes(w))
+    };
+    let (expedited, sized, unused, value) = match data {
+        sdo::InitiateData::Expedited(e) => (1.0, 1.0, 4 - e.as_bytes().len(), word(e.as_bytes())),
+        sdo::InitiateData::ExpeditedUnsized(b) => (1.0, 0.0, 0, word(b)),
+        sdo::InitiateData::Segmented { size: Some(n) } => (0.0, 1.0, 0, f64::from(*n)),
+        sdo::InitiateData::Segmented { size: None } => (0.0, 0.0, 0, 0.0),
+    };
+    put(&format!("{dir}Expedited"), expedited);
+    put(&format!("{dir}SizeIndicated"), sized);
+    put(&format!("{dir}Unused"), unused as f64);
+    put(&format!("{dir}Data"), value);
+}
+
+fn put_segment(toggle: bool, bytes: &[u8], last: bool, put: &mut impl FnMut(&str, f64)) {
+    put("Toggle", f64::from(u8::from(toggle)));
+    put("SegmentUnused", (7 - bytes.len()) as f64);
+    put("SegmentLast", f64::from(u8::from(last)));
+    for k in 1..=7 {
+        put(
+            &format!("SegmentByte{k}"),
+            f64::from(bytes.get(k - 1).copied().unwrap_or(0)),
+        );
+    }
+}
+
+fn put_abort(addr: sdo::ObjectAddress, code: sdo::AbortCode, put: &mut impl FnMut(&str, f64)) {
+    put("AbortIndex", f64::from(addr.index));
+    put("AbortSubIndex", f64::from(addr.sub));
+    put("AbortCode", f64::from(code.get()));
+}
+
+/// DBC rule 2 on random raw values of an SDO frame with command specifier `cs`.
+fn sdo_rule(request: bool, cs: i64, raws: &mut BTreeMap<String, i64>) {
+    let segment = if request {
+        matches!(cs, 0 | 3)
+    } else {
+        matches!(cs, 0 | 1)
+    };
+    if !segment {
+        raws.insert("Toggle".into(), 0);
+    }
+    for dir in ["Download", "Upload"] {
+        let (e, s) = (format!("{dir}Expedited"), format!("{dir}SizeIndicated"));
+        let (Some(&exp), Some(&sized)) = (raws.get(&e), raws.get(&s)) else {
+            continue;
+        };
+        let unused = format!("{dir}Unused");
+        if exp == 1 && sized == 1 {
+            // Only the first 4 − n bytes of the data are data.
+            let n = raws[&unused];
+            let keep = 8 * (4 - n) as u32;
+            let data = raws.get_mut(&format!("{dir}Data")).expect("data");
+            *data &= if keep == 32 { -1 } else { (1i64 << keep) - 1 };
+        } else {
+            raws.insert(unused, 0);
+            if exp == 0 && sized == 0 {
+                raws.insert(format!("{dir}Data"), 0);
+            }
+        }
+    }
+    if let Some(&n) = raws.get("SegmentUnused") {
+        for k in (8 - n)..=7 {
+            raws.insert(format!("SegmentByte{k}"), 0);
+        }
+    }
+}
+
+fn random_address(rng: &mut StdRng) -> sdo::ObjectAddress {
+    sdo::ObjectAddress::new(rng.random(), rng.random())
+}
+
+fn random_initiate(rng: &mut StdRng) -> sdo::InitiateData {
+    match rng.random_range(0..4) {
+        0 => {
+            let len = rng.random_range(1..=4);
+            let bytes: Vec<u8> = (0..len).map(|_| rng.random()).collect();
+            sdo::InitiateData::Expedited(sdo::Expedited::new(&bytes).unwrap())
+        }
+        1 => sdo::InitiateData::ExpeditedUnsized(rng.random()),
+        2 => sdo::InitiateData::Segmented {
+            size: Some(rng.random()),
+        },
+        _ => sdo::InitiateData::Segmented { size: None },
+    }
+}
+
+fn random_segment(rng: &mut StdRng) -> sdo::Segment {
+    let len = rng.random_range(0..=7);
+    let bytes: Vec<u8> = (0..len).map(|_| rng.random()).collect();
+    sdo::Segment::new(&bytes).unwrap()
+}
+
+fn random_sdo_request(rng: &mut StdRng) -> sdo::SdoRequest {
+    use sdo::SdoRequest as R;
+    match rng.random_range(0..5) {
+        0 => R::InitiateDownload {
+            addr: random_address(rng),
+            data: random_initiate(rng),
+        },
+        1 => R::DownloadSegment {
+            toggle: rng.random(),
+            data: random_segment(rng),
+            last: rng.random(),
+        },
+        2 => R::InitiateUpload {
+            addr: random_address(rng),
+        },
+        3 => R::UploadSegment {
+            toggle: rng.random(),
+        },
+        _ => R::Abort {
+            addr: random_address(rng),
+            code: sdo::AbortCode(rng.random()),
+        },
+    }
+}
+
+fn random_sdo_response(rng: &mut StdRng) -> sdo::SdoResponse {
+    use sdo::SdoResponse as R;
+    match rng.random_range(0..5) {
+        0 => R::InitiateDownload {
+            addr: random_address(rng),
+        },
+        1 => R::DownloadSegment {
+            toggle: rng.random(),
+        },
+        2 => R::InitiateUpload {
+            addr: random_address(rng),
+            data: random_initiate(rng),
+        },
+        3 => R::UploadSegment {
+            toggle: rng.random(),
+            data: random_segment(rng),
+            last: rng.random(),
+        },
+        _ => R::Abort {
+            addr: random_address(rng),
+            code: sdo::AbortCode(rng.random()),
+        },
+    }
+}
+
+/// Whether a frame the DBC calls invalid is refused: by `Message::decode`, or for SDO
+/// frames (which `Message` carries whole) by the SDO layer's decoder.
+fn refused(f: &Frame) -> bool {
+    match Message::decode(f) {
+        Err(_) => true,
+        Ok(Message::SdoRequest(s)) => sdo::SdoRequest::decode(&s.data).is_err(),
+        Ok(Message::SdoResponse(s)) => sdo::SdoResponse::decode(&s.data).is_err(),
+        Ok(_) => false,
+    }
 }

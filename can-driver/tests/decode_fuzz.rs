@@ -88,14 +88,18 @@ fn valid_message(rng: &mut StdRng) -> Message {
             enabled: can_driver::AxisMask::ALL,
             error_register: ErrorRegister::new(0).unwrap(),
         }),
-        4 => Message::ConfigWrite(ConfigWrite {
-            node,
-            token: rng.random(),
-            parameter: Parameter::SlewLimit {
+        4 => {
+            // An expedited SDO download of the slew limit: 0x23, its object, 4 bytes.
+            let p = Parameter::SlewLimit {
                 axis,
                 rate_v_per_s: 1e5,
-            },
-        }),
+            };
+            let a = p.address();
+            let mut data = [0x23, 0, 0, a.sub, 0, 0, 0, 0];
+            data[1..3].copy_from_slice(&a.index.to_le_bytes());
+            data[4..8].copy_from_slice(&p.object_bytes().unwrap());
+            Message::SdoRequest(SdoFrame { node, data })
+        }
         _ => Message::Sync(Sync {
             cycle: rng.random(),
         }),
@@ -239,7 +243,7 @@ proptest! {
     }
 
     #[test]
-    fn config_roundtrip(node in node(), token: u8, axis in axis(), id in 1u8..=9, x in 0.0f64..=1.0) {
+    fn parameter_object_roundtrip(axis in axis(), id in 1u8..=9, x in 0.0f64..=1.0) {
         // Map x into each parameter's documented range.
         let lerp = |lo: f64, hi: f64| lo + (hi - lo) * x;
         let p = match id {
@@ -254,10 +258,9 @@ proptest! {
             _ => Parameter::RestVoltage { axis, voltage_v: lerp(-500.0, 500.0) },
         };
         let lsb = [1.0, 1e-6, 1e-3, 1e-3, 1e-6, 1e-6, 0.01, 0.01, 1e-6][usize::from(id - 1)];
-        let m = Message::ConfigWrite(ConfigWrite { node, token, parameter: p });
-        let Message::ConfigWrite(b) = roundtrip(&m) else { panic!() };
-        prop_assert_eq!((b.token, b.parameter.id(), b.parameter.axis()), (token, p.id(), p.axis()));
-        prop_assert!((b.parameter.value() - p.value()).abs() <= lsb * (1.0 + 1e-9));
+        let b = Parameter::from_object(p.address(), &p.object_bytes().unwrap()).unwrap().unwrap();
+        prop_assert_eq!((b.id(), b.axis()), (p.id(), p.axis()));
+        prop_assert!((b.value() - p.value()).abs() <= lsb * (1.0 + 1e-9));
     }
 
     #[test]

@@ -145,19 +145,14 @@ fn classical_examples(n: NodeId) -> Vec<Message> {
             axes: AxisMask::ALL,
             token: 42,
         }),
-        Message::ConfigWrite(ConfigWrite {
+        // SDO: an expedited download of 5000 Hz to 0x5000:00, and its answer.
+        Message::SdoRequest(SdoFrame {
             node: n,
-            token: 1,
-            parameter: Parameter::LoopRate { rate_hz: 5000.0 },
+            data: [0x23, 0x00, 0x50, 0x00, 0x88, 0x13, 0x00, 0x00],
         }),
-        Message::ConfigAck(ConfigAck {
+        Message::SdoResponse(SdoFrame {
             node: n,
-            token: 2,
-            status: AckStatus::Accepted,
-            parameter: Parameter::SlewLimit {
-                axis: axis(2),
-                rate_v_per_s: 12_345.67,
-            },
+            data: [0x60, 0x00, 0x50, 0x00, 0x00, 0x00, 0x00, 0x00],
         }),
         Message::Heartbeat(Heartbeat {
             node: n,

@@ -345,7 +345,10 @@ mod tests {
         ];
         for p in all {
             let bytes = p.object_bytes().unwrap();
-            assert_eq!(Parameter::from_object(p.address(), &bytes), Some(Ok(p)));
+            assert_eq!(
+                Parameter::from_object(p.address(), &bytes).map(Result::ok),
+                Some(Some(p))
+            );
         }
         // Objects that hold no parameter, and neighbours of those that do.
         for (index, sub) in [
@@ -359,16 +362,14 @@ mod tests {
             (0x2001, 1),
             (0x5003, 0),
         ] {
-            assert_eq!(
-                Parameter::from_object(ObjectAddress::new(index, sub), &[0; 4]),
-                None,
+            assert!(
+                Parameter::from_object(ObjectAddress::new(index, sub), &[0; 4]).is_none(),
                 "0x{index:04X}:{sub}"
             );
         }
-        // Axis 6 does not exist.
-        assert_eq!(
-            Parameter::from_object(ObjectAddress::new(0x5002 - 0x800 + 0x800, 1), &[0; 4]),
-            None
+        // Axis 6 would be at 0x2002 + 6·0x800 = 0x5002: there is none.
+        assert!(
+            Parameter::from_object(ObjectAddress::new(0x2002 + 6 * 0x800, 1), &[0; 4]).is_none()
         );
     }
 
@@ -376,11 +377,8 @@ mod tests {
     fn object_values_out_of_range_or_length_are_errors() {
         let rate = ObjectAddress::new(0x5000, 0);
         let kind = |a, d: &[u8]| Parameter::from_object(a, d).unwrap().unwrap_err().kind();
-        assert_eq!(kind(rate, &0u32.to_le_bytes()), ErrorKind::RawOutOfRange);
-        assert_eq!(
-            kind(rate, &100_001u32.to_le_bytes()),
-            ErrorKind::RawOutOfRange
-        );
+        assert_eq!(kind(rate, &0u32.to_le_bytes()), ErrorKind::OutOfRange);
+        assert_eq!(kind(rate, &100_001u32.to_le_bytes()), ErrorKind::OutOfRange);
         assert_eq!(kind(rate, &[1, 0]), ErrorKind::WrongLength);
         assert_eq!(
             kind(ObjectAddress::new(0x1017, 0), &[1, 0, 0, 0]),

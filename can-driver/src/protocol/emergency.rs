@@ -129,8 +129,7 @@ impl FaultCode {
     pub const COMMAND_WATCHDOG: FaultCode = FaultCode(0xFF01);
     /// The measured position left the allowed stroke. Data: position in pm (i32).
     pub const STROKE_LIMIT: FaultCode = FaultCode(0xFF02);
-    /// A CONTROL or CONFIG_WRITE request was refused. Data: byte 0 = request or
-    /// parameter id, byte 1 = token.
+    /// A CONTROL request was refused. Data: byte 0 = request, byte 1 = token.
     pub const REQUEST_REFUSED: FaultCode = FaultCode(0xFF03);
 
     /// The name of a code this version defines.

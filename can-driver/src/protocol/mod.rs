@@ -374,7 +374,7 @@ mod tests {
             ErrorKind::WrongLength
         );
         assert_eq!(
-            k(frame(0x581, &[0x60; 9][..8].split_at(5).0)),
+            k(frame(0x581, &[0x60, 0, 0x10, 0, 0])),
             ErrorKind::WrongLength
         );
         assert_eq!(
