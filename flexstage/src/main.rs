@@ -29,6 +29,8 @@ enum Command {
     Monitor(cli::can::MonitorArgs),
     /// Worst-case bus load of a cycle layout (with bit stuffing), and whether it fits.
     BusLoad(cli::can::BusLoadArgs),
+    /// Read or write an object of a node by CiA 301 SDO (`sdo --iface vcan0 --node 1 read 0x1018:02`).
+    Sdo(cli::sdo::SdoArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +43,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => cli::sim::run(a),
         Command::Monitor(a) => cli::can::monitor(a),
         Command::BusLoad(a) => cli::can::bus_load_cmd(a),
+        Command::Sdo(a) => cli::sdo::sdo(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -62,6 +62,7 @@
 //!   when a new initiate request arrives.
 
 pub mod abort;
+pub mod blocking;
 pub mod client;
 pub mod server;
 

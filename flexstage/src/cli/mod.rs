@@ -7,6 +7,7 @@ pub mod plan;
 pub mod reproduce;
 pub mod reproduce_output;
 pub mod run;
+pub mod sdo;
 pub mod sim;
 
 use std::path::Path;
