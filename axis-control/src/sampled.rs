@@ -340,22 +340,6 @@ impl SampledLaw {
         (self.d.beta1, self.d.beta0)
     }
 
-    /// The steady-state Kalman gain, in physical units per metre of innovation:
-    /// [1, 1/s, V/m, V/(m·s)].
-    pub fn observer_gain(&self) -> [f64; 4] {
-        let s = [
-            1.0 / self.d.k_c,
-            self.d.omega_c / self.d.k_c,
-            1.0,
-            1.0 / self.d.dt,
-        ];
-        let mut l = [0.0; 4];
-        for i in 0..4 {
-            l[i] = self.d.kalman[i] * s[i] * self.d.k_c;
-        }
-        l
-    }
-
     fn delays(&self) -> (usize, usize) {
         (
             self.cfg.transport_delay_samples,

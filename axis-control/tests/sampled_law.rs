@@ -219,3 +219,76 @@ fn a_loop_started_from_a_held_axis_takes_over_without_a_bump() {
     hold(&mut law, &mut x, 0.0, 1500);
     assert!(x[0].abs() < 1e-12, "settled at {:e} m", x[0]);
 }
+
+/// The σ a step reports is the discrete target polynomial of the errors at its measurement
+/// instant, σ_n = e_n − β₁ e_{n−1} + β₀ e_{n−2} (the errors of the true positions: on the
+/// design model the observer's posterior is the truth once the disturbance is learnt, and it
+/// knows the limited command that was applied). Across a 1 µm step that a 100 V/s slew limit
+/// (0.05 V a sample; the step needs k_c · 1 µm = 0.3 V) keeps the law from following at
+/// once, so σ is of the order of the step for several samples.
+#[test]
+fn the_reported_sigma_is_the_target_polynomial_of_the_errors() {
+    let mut cfg = LawConfig::default();
+    cfg.limits.slew_v_per_s = 100.0;
+    let s = SampledConfig::default();
+    let mut law = SampledLaw::new(cfg, s).unwrap();
+    let (b1, b0) = law.target_coefficients();
+    let k_c = law.centred_stiffness();
+    let dt = 1.0 / s.rate_hz;
+    let lead = law.reference_lead_samples();
+    let target = |j: usize| if j >= 400 { 1e-6 } else { 0.0 };
+    let mut x = [0.0; 2];
+    let mut in_flight =
+        std::collections::VecDeque::from(vec![cfg.bias_v; s.transport_delay_samples]);
+    let (mut xs, mut sigmas) = (Vec::new(), Vec::new());
+    for i in 0..480 {
+        xs.push(x[0]);
+        let c = law.step(
+            x[0],
+            &Reference {
+                x: target(i + lead),
+                v: 0.0,
+                a: 0.0,
+            },
+        );
+        sigmas.push(c.sigma);
+        in_flight.push_back(c.voltage_v);
+        let applied = in_flight.pop_front().unwrap();
+        plant_step(
+            (cfg.estimate.m, cfg.estimate.b, k_c),
+            -5.0,
+            applied - cfg.bias_v,
+            &mut x,
+            dt,
+        );
+    }
+    let e = |j: usize| xs[j] - target(j);
+    let mut largest = 0.0f64;
+    for (n, &reported) in sigmas.iter().enumerate().skip(300) {
+        let want = e(n) - b1 * e(n - 1) + b0 * e(n - 2);
+        largest = largest.max(want.abs());
+        assert!(
+            (reported - want).abs() < 1e-12,
+            "σ_{n}: reported {reported:e}, from the errors {want:e}"
+        );
+    }
+    // The slewing step makes |σ| reach 0.83 µm (measured 8.33e-7 m): the comparison is not
+    // of two zeros.
+    assert!(largest > 8e-7, "{largest:e}");
+}
+
+/// The law keeps the configurations it was built with (both differ from the defaults here).
+#[test]
+fn the_law_keeps_the_configurations_it_was_built_with() {
+    let cfg = LawConfig {
+        ks: 750.0,
+        ..LawConfig::default()
+    };
+    let s = SampledConfig {
+        rate_hz: 4000.0,
+        ..SampledConfig::default()
+    };
+    let law = SampledLaw::new(cfg, s).unwrap();
+    assert_eq!(law.law_config(), &cfg);
+    assert_eq!(law.config(), &s);
+}
