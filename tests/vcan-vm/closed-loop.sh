@@ -7,6 +7,8 @@
 #   closed-loop.sh silent-controller  the run is killed: the sim's watchdog ramps to rest, EMCY
 #   closed-loop.sh latency            controller latency against a raw socket doing the same cycle
 #   closed-loop.sh sweep              highest loop rate sustained without missed cycles (a table)
+#   closed-loop.sh sdo                `flexstage sdo` against the sim: identity, a segmented read,
+#                                     a write read back, a refusal with its abort code
 #
 # Needs flexstage, raw-cycle-bench and candump on PATH and a vcan (default vcan1, switched to
 # MTU 72 for the packed CAN FD layout when it is not). Exit 0 pass, 1 fail.
@@ -422,14 +424,47 @@ cmd_sweep() {
     say "PASS (the sweep reports; it fails only when a step is refused or writes no record)"
 }
 
+# expect_sdo WANT ARGS...: `flexstage sdo --iface IFACE --node 1 ARGS`, whose output (stdout
+# and stderr) must contain WANT.
+SDO_CHECKS=0
+expect_sdo() {
+    want=$1
+    shift
+    got=$(flexstage sdo --iface "$IFACE" --node 1 "$@" 2>&1)
+    say "  sdo $*: $got"
+    case $got in
+    *"$want"*) SDO_CHECKS=$((SDO_CHECKS + 1)) ;;
+    *) fail "flexstage sdo $*: expected \"$want\"" ;;
+    esac
+}
+
+cmd_sdo() {
+    fd_iface
+    start_sim sdo
+    # Identity and names (CiA 301 0x1018, 0x1008: 20 bytes, a segmented upload).
+    expect_sdo "= 1179845010 (0x46530192)" read 0x1018:02
+    expect_sdo '= "flexstage stage node"' read 0x1008:00
+    # The configuration objects the controller writes, with the sim's defaults.
+    expect_sdo "Loop rate = 2000 (0x000007D0) [Hz]" read 0x5000:00
+    expect_sdo ":= 250 (0x00FA)" write 0x1017:00 250
+    expect_sdo "= 250 (0x00FA) [ms]" read 0x1017:00
+    # Refusals name the object, the abort code and its meaning.
+    expect_sdo "SDO abort 0x06010002 on 0x6041:00: attempt to write a read only object" write 0x6041:00 0
+    expect_sdo "SDO abort 0x06020000 on 0x1002:00: object does not exist" read 0x1002:00 --type u32
+    expect_sdo "SDO abort 0x06090032 on 0x5000:00" write 0x5000:00 0
+    stop_sim sdo
+    say "PASS: $SDO_CHECKS SDO transfers checked against flexstage sim"
+}
+
 case ${1:-} in
 loop) cmd_loop ;;
+sdo) cmd_sdo ;;
 silent-sensor) cmd_silent_sensor ;;
 silent-controller) cmd_silent_controller ;;
 latency) cmd_latency ;;
 sweep) cmd_sweep ;;
 *)
-    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep" >&2
+    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo" >&2
     exit 2
     ;;
 esac
