@@ -431,7 +431,7 @@ fn ids_and_names_agree_both_ways() {
             (u32::from(id), (m.msg.name.clone(), m.msg.size, m.fd))
         })
         .collect();
-    let rust_ids: BTreeMap<u32, (String, u64, bool)> = MessageKind::ALL
+    let mut rust_ids: BTreeMap<u32, (String, u64, bool)> = MessageKind::ALL
         .iter()
         .map(|k| {
             (
@@ -440,6 +440,12 @@ fn ids_and_names_agree_both_ways() {
             )
         })
         .collect();
+    // The controller's own heartbeat, a HEARTBEAT from node 127 (0x77F).
+    let hb = MessageKind::Heartbeat;
+    rust_ids.insert(
+        hb.can_id(NodeId::CONTROLLER).raw(),
+        ("CONTROLLER_HEARTBEAT".into(), hb.data_len() as u64, false),
+    );
     assert_eq!(dbc_ids, rust_ids);
 }
 
@@ -565,7 +571,7 @@ fn dbc_packing_decodes_in_rust() {
             let f = frame_for(&dm, &data);
             let m = Message::decode(&f)
                 .unwrap_or_else(|e| panic!("{}: {f} refused by Rust: {e}", dm.msg.name));
-            assert_eq!(m.kind().name(), dm.msg.name);
+            assert_eq!(dbc_name(&m), dm.msg.name);
             assert_same(&dm.msg.name, &unpack(dm.msg, &data), &rust_signals(&m));
             // And the Rust encoding of what it decoded is the same bytes.
             assert_eq!(m.encode().unwrap(), f, "{}", dm.msg.name);
@@ -738,10 +744,18 @@ fn cantools_decodes_candump_lines_of_rust_frames() {
         seq: 3,
         voltages_v: [None, Some(-12.5), None, None, None, None],
     });
+    let controller = Message::Heartbeat(Heartbeat {
+        node: NodeId::CONTROLLER,
+        state: NodeState::Operational,
+        counter: 7,
+        enabled: AxisMask::NONE,
+        error_register: ErrorRegister::new(0).unwrap(),
+    });
     let input = format!(
-        "(1700000000.000000) vcan0 {}\n(1700000000.000100) vcan0 {}\n",
+        "(1700000000.000000) vcan0 {}\n(1700000000.000100) vcan0 {}\n(1700000000.000200) vcan0 {}\n",
         reading.encode().unwrap(),
-        packed.encode().unwrap()
+        packed.encode().unwrap(),
+        controller.encode().unwrap()
     );
     let dbc = concat!(env!("CARGO_MANIFEST_DIR"), "/flexstage.dbc");
     let mut child = Command::new("python3")
@@ -766,6 +780,8 @@ fn cantools_decodes_candump_lines_of_rust_frames() {
     assert!(text.contains("PACKED_COMMANDS("), "{text}");
     assert!(text.contains("Voltage_1: -12.5 V"), "{text}");
     assert!(text.contains("AxisMask: 2"), "{text}");
+    assert!(text.contains("CONTROLLER_HEARTBEAT("), "{text}");
+    assert!(text.contains("Counter: 7"), "{text}");
 }
 
 #[test]
@@ -1039,5 +1055,14 @@ fn refused(f: &Frame) -> bool {
         Ok(Message::SdoRequest(s)) => sdo::SdoRequest::decode(&s.data).is_err(),
         Ok(Message::SdoResponse(s)) => sdo::SdoResponse::decode(&s.data).is_err(),
         Ok(_) => false,
+    }
+}
+
+/// The DBC message a decoded message is: its kind's name, and CONTROLLER_HEARTBEAT for the
+/// heartbeat of node 127.
+fn dbc_name(m: &Message) -> &'static str {
+    match m {
+        Message::Heartbeat(h) if h.node == NodeId::CONTROLLER => "CONTROLLER_HEARTBEAT",
+        _ => m.kind().name(),
     }
 }
