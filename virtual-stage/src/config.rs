@@ -152,7 +152,7 @@ pub struct FaultConfig {
     pub drop_seed: u64,
     /// Extra delay of every reading frame, s (≥ 0, ≤ 1). Default 0.
     pub reading_delay_s: f64,
-    /// From this cycle on the node sends nothing (no readings, heartbeats, EMCY or acks).
+    /// From this cycle on the node sends nothing (no readings, heartbeats, EMCY or SDO responses).
     pub silent_after_cycles: Option<u64>,
     /// A sensor that holds its value after a cycle.
     pub stuck_sensor: Option<StuckSensor>,

@@ -29,4 +29,18 @@ pub enum NodeError {
     /// A sensor could not be built.
     #[error("sensor: {0}")]
     Sensor(String),
+    /// The node's object dictionary could not be built for its axis count.
+    #[error("object dictionary: {0}")]
+    Dictionary(#[from] can_driver::dictionary::DictionaryError),
+    /// The node's SDO server refused its configuration.
+    #[error("SDO server: {0}")]
+    Sdo(#[from] can_driver::sdo::SdoConfigError),
+    /// The object dictionary refused a value the node runs with.
+    #[error("object dictionary: {addr} refused the node's value with SDO abort {code}")]
+    ObjectRefused {
+        /// The entry.
+        addr: can_driver::sdo::ObjectAddress,
+        /// The store's abort code.
+        code: can_driver::sdo::AbortCode,
+    },
 }

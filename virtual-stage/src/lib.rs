@@ -4,15 +4,17 @@
 //!   PEA (8) with Bouc-Wen hysteresis, RK4) and [`physics::CoupledStage`] (the PEAs as force
 //!   sources on the legs of the rapier [`manipulator::mechanism::DynamicMechanism`]).
 //! - [`config`]: [`NodeConfig`], the TOML node configuration with its defaults and limits.
-//! - [`StageNode`]: NMT states, heartbeat, CONTROL, CONFIG_WRITE/ACK, SYNC-sampled readings with
-//!   one sample of command delay, the command watchdog and fault injection, over any
+//! - [`StageNode`]: NMT states, heartbeat, CONTROL, an SDO server over the node's object
+//!   dictionary (the configuration channel), SYNC-sampled readings with one sample of command
+//!   delay, the command watchdog and fault injection, over any
 //!   [`can_driver::Transport`], in simulated time ([`StageNode::poll`]) or in real time
 //!   ([`StageNode::run_realtime`]).
 //!
 //! # Bring-up, as the controller sees it
 //!
 //! 1. The node sends one boot-up heartbeat (state boot) and enters pre-operational
-//!    (unless `start_operational`): CONFIG_WRITEs are acknowledged, SYNCs get no readings.
+//!    (unless `start_operational`): SDO writes of the configuration parameters are applied
+//!    and answered, SYNCs get no readings.
 //! 2. NMT start (to the node or to all) → operational: every SYNC gets one `AXIS_READING` per
 //!    axis (or one `PACKED_READINGS` with `packed_readings`), axes still disabled.
 //! 3. CONTROL enable (axis mask) → commands for those axes are taken; each one is applied at
@@ -52,4 +54,6 @@ pub use physics::{
     CoupledConfig, CoupledStage, NodeHysteresis, PeaAxis, PeaForceModel, StagePhysics,
     UncoupledStage,
 };
-pub use stage_node::{AxisDrive, NodeStats, StageNode, drives_for_stage, physics_for_stage};
+pub use stage_node::{
+    AxisDrive, NodeStats, SDO_TIMEOUT_S, StageNode, drives_for_stage, physics_for_stage,
+};

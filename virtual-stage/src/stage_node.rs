@@ -2,6 +2,7 @@
 
 mod amplifiers;
 mod faults;
+mod objects;
 mod readings;
 mod services;
 mod timers;
@@ -10,8 +11,11 @@ use std::fmt;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use can_driver::dictionary::Dictionary;
+use can_driver::dictionary::store::ObjectStore;
 use can_driver::frame::node_filters;
-use can_driver::protocol::{Heartbeat, Nmt, NodeState};
+use can_driver::protocol::{Heartbeat, Nmt, NodeState, SdoFrame};
+use can_driver::sdo::{FRAME_LEN, SdoServer};
 use can_driver::{
     AxisIndex, AxisMask, ErrorKind, Frame, MAX_AXES, Message, MessageKind, NodeId, ReceiveFilter,
     Received, RxEvent, Transport,
@@ -27,6 +31,7 @@ use manipulator::stage::PlanarStage;
 pub use amplifiers::AxisDrive;
 use amplifiers::{Amplifier, Amplifiers, CommandOutcome};
 use faults::{FaultAction, Faults};
+use objects::NodeObjects;
 use readings::Readings;
 use services::{NmtOutcome, Services};
 use timers::{Timed, Timers};
@@ -35,6 +40,12 @@ use timers::{Timed, Timers};
 const RAMP_CHUNK: Duration = Duration::from_micros(10);
 /// Longest wait of the real-time loop between two looks at the clock.
 const MAX_WAIT: Duration = Duration::from_millis(1);
+/// SDO server timeout, s: a segmented transfer with no request for longer is aborted with
+/// `0x05040000` (CiA 301 §7.2.4.3, Table 22 names the code and leaves the time to the
+/// device). 1 s: well above a
+/// controller's round trip on a loaded bus, short enough that a tool that died frees the
+/// server quickly.
+pub const SDO_TIMEOUT_S: f64 = 1.0;
 
 /// The amplifiers of a planar stage: range from `<flexstage:actuator>`, rest voltage from the
 /// config or `k·x₀` (the voltage that holds home).
@@ -113,8 +124,8 @@ pub struct NodeStats {
     pub heartbeats_sent: u64,
     /// EMCY frames sent.
     pub emergencies_sent: u64,
-    /// CONFIG_ACKs sent.
-    pub config_acks_sent: u64,
+    /// SDO frames sent on `0x580 + node`: responses and aborts (the SDO timeout's too).
+    pub sdo_responses_sent: u64,
     /// Command watchdog expiries.
     pub watchdog_trips: u64,
     /// Frames not sent because the node is silent (fault injection).
@@ -155,8 +166,11 @@ impl fmt::Display for NodeStats {
         )?;
         writeln!(
             f,
-            "heartbeats / EMCY / acks {} / {} / {}; watchdog trips {}",
-            self.heartbeats_sent, self.emergencies_sent, self.config_acks_sent, self.watchdog_trips
+            "heartbeats / EMCY / SDO {} / {} / {}; watchdog trips {}",
+            self.heartbeats_sent,
+            self.emergencies_sent,
+            self.sdo_responses_sent,
+            self.watchdog_trips
         )?;
         let per = if self.physics_time_s > 0.0 {
             self.physics_wall_s / self.physics_time_s
@@ -187,11 +201,21 @@ impl fmt::Display for NodeStats {
 ///
 /// Boot (one boot-up heartbeat) → pre-operational (config allowed, no motion, no readings) →
 /// NMT start → operational (readings at SYNC; CONTROL enable/disable/safe stop; commands for
-/// enabled axes) → NMT stop → stopped (outputs ramp to rest; only NMT is served). A fault
+/// enabled axes) → NMT stop → stopped (outputs ramp to rest; NMT is served, and SDO, which
+/// refuses parameter writes with `0x08000022`). A fault
 /// (command watchdog, controller heartbeat timeout) → state fault: every output ramps to its rest
 /// voltage, commands are ignored, readings go on; CONTROL fault-reset of the faulted axes returns
 /// to operational with the axes disabled. NMT reset (node or communication) reboots: faults
 /// cleared, axes disabled and ramping to rest, configuration kept.
+///
+/// # SDO
+///
+/// The node is the SDO server of `0x600 + node` / `0x580 + node` (CiA 301 §7.2.4) over its
+/// object dictionary (`can_driver::dictionary`, `Dictionary::node` for its axis count): the
+/// configuration parameters are written to and read from the timers and amplifiers that hold
+/// them in effect, every other object from the dictionary's store (the table and the abort
+/// codes in `stage_node/objects.rs`). A segmented transfer silent for longer than
+/// [`SDO_TIMEOUT_S`] is aborted (`0x05040000`) when the node next does what is due.
 ///
 /// # Watchdog
 ///
@@ -215,6 +239,11 @@ pub struct StageNode<T: Transport, P: StagePhysics> {
     faults: Faults,
     timers: Timers,
     readings: Readings,
+    /// The SDO server of `0x600 + node`.
+    sdo: SdoServer,
+    /// The object dictionary's values behind it (the parameters in effect are in `timers`
+    /// and `amplifiers`; `objects.rs`).
+    store: ObjectStore,
     /// Time the physics has reached.
     phys_t: Duration,
     sync_count: u64,
@@ -277,13 +306,19 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         ));
         transport.set_filters(&filters)?;
         let now = transport.now();
+        let timers = Timers::new(&config, now);
+        let mut store = ObjectStore::new(Dictionary::node(amplifiers.len())?, node.get());
+        objects::sync_store(&mut store, &timers, &amplifiers)
+            .map_err(|(addr, code)| NodeError::ObjectRefused { addr, code })?;
         Ok(Self {
             physics,
             node,
             services: Services::new(node, config.start_operational),
             faults: Faults::new(node, amplifiers.all()),
-            timers: Timers::new(&config, now),
+            timers,
             readings: Readings::new(node, sensors, config.packed_readings, &config.faults),
+            sdo: SdoServer::new(SDO_TIMEOUT_S)?,
+            store,
             amplifiers,
             phys_t: now,
             sync_count: 0,
@@ -447,6 +482,16 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         }
     }
 
+    fn send_sdo(&mut self, data: [u8; FRAME_LEN]) {
+        let response = Message::SdoResponse(SdoFrame {
+            node: self.node,
+            data,
+        });
+        if self.send_message(&response) {
+            self.stats.sdo_responses_sent += 1;
+        }
+    }
+
     fn send_emergency(&mut self, emergency: &Message) {
         if self.send_message(emergency) {
             self.stats.emergencies_sent += 1;
@@ -492,6 +537,9 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             let at = at.max(self.phys_t);
             self.advance_physics(at);
             self.on_timed(event, at);
+        }
+        if let Some(abort) = self.sdo.poll(t.as_secs_f64()) {
+            self.send_sdo(abort);
         }
         self.advance_physics(t);
     }
@@ -618,14 +666,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
                     self.send_emergency(&emergency);
                 }
             }
-            Message::ConfigWrite(w) if w.node == self.node => {
-                let ack = self
-                    .services
-                    .configure(w, t, &mut self.timers, &mut self.amplifiers);
-                if self.send_message(&ack) {
-                    self.stats.config_acks_sent += 1;
-                }
-            }
+            Message::SdoRequest(f) if f.node == self.node => self.on_sdo(&f.data, t),
             Message::Heartbeat(h) if h.node == NodeId::CONTROLLER => {
                 self.timers.controller_heartbeat(t);
             }
@@ -666,6 +707,23 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         );
         for m in messages {
             self.emit_reading(m, t);
+        }
+    }
+
+    /// An SDO request received at `t`: the server answers it from the node's objects. The
+    /// store learns the NMT state first (operational or fault: PDO parameters are not
+    /// written), so it is always that of the request.
+    fn on_sdo(&mut self, data: &[u8; FRAME_LEN], t: Duration) {
+        self.store.set_operational(self.services.sends_readings());
+        let mut objects = NodeObjects {
+            store: &mut self.store,
+            timers: &mut self.timers,
+            amps: &mut self.amplifiers,
+            state: self.services.state(),
+            now: t,
+        };
+        if let Some(answer) = self.sdo.on_request(data, t.as_secs_f64(), &mut objects) {
+            self.send_sdo(answer);
         }
     }
 

@@ -1,17 +1,54 @@
 //! The virtual node on the in-process bus in simulated time: NMT, heartbeat, readings at SYNC
 //! with the one-sample command delay (checked against an independently driven copy of the
-//! physics), CONTROL, CONFIG acks, voltage clamping and malformed frames.
+//! physics), CONTROL, SDO (the configuration parameters, the dictionary, the SDO timeout),
+//! voltage clamping and malformed frames. SDO frames are written out by hand from CiA 301
+//! §7.2.4.3 (command bytes as listed in `can_driver::sdo`'s module docs: 0x23 / 0x2B
+//! expedited download of 4 / 2 bytes, 0x60 its response, 0x40 upload, 0x43 / 0x4B its
+//! expedited response of 4 / 2 bytes, 0x80 abort with the code little-endian in bytes 4–7).
 
 mod node_common;
 
 use std::time::Duration;
 
 use can_driver::protocol::{
-    AckStatus, AxisStatus, ConfigWrite, Control, ControlRequest, NodeState, Parameter,
+    AxisStatus, Control, ControlRequest, Nmt, NmtCommand, NodeState, SdoFrame,
 };
-use can_driver::{AxisIndex, AxisMask, CanId, Frame, Message, Transport};
+use can_driver::sdo::{ClientStep, ObjectAddress, SdoClient};
+use can_driver::{AxisIndex, AxisMask, CanId, Clock, Frame, Message, Transport};
 use node_common::*;
-use virtual_stage::{NodeHysteresis, StagePhysics, UncoupledStage};
+use virtual_stage::{NodeHysteresis, SDO_TIMEOUT_S, StagePhysics, UncoupledStage};
+
+/// The SDO frames among `seen` (on `0x580 + node`).
+fn sdo_answers(seen: &[Seen]) -> Vec<[u8; 8]> {
+    seen.iter()
+        .filter_map(|s| match s.message {
+            Message::SdoResponse(f) => Some(f.data),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Sends one SDO request to the node and polls it: its SDO answers.
+fn sdo(h: &mut Harness<UncoupledStage>, request: [u8; 8]) -> Vec<[u8; 8]> {
+    h.send(Message::SdoRequest(SdoFrame {
+        node: h.node_id,
+        data: request,
+    }));
+    sdo_answers(&h.poll())
+}
+
+/// Runs a whole transfer of `client`, from its first request, one answer per request.
+fn transfer(h: &mut Harness<UncoupledStage>, client: &mut SdoClient, first: [u8; 8]) -> ClientStep {
+    let mut request = first;
+    loop {
+        let answers = sdo(h, request);
+        assert_eq!(answers.len(), 1, "one answer per request");
+        match client.on_response(&answers[0], h.clock.now().as_secs_f64()) {
+            ClientStep::Send(next) => request = next,
+            done => return done,
+        }
+    }
+}
 
 #[test]
 fn boots_to_pre_operational_and_reads_only_when_operational() {
@@ -160,70 +197,263 @@ fn heartbeat_comes_every_configured_period_with_a_counter() {
 }
 
 #[test]
-fn config_writes_are_acknowledged_with_the_value_in_effect() {
+fn sdo_writes_of_the_parameters_are_answered_and_reads_give_the_value_in_effect() {
     let mut h = Harness::uncoupled(quiet_config());
     h.poll();
-    let write = |h: &mut Harness<UncoupledStage>, token: u8, parameter: Parameter| {
-        h.send(Message::ConfigWrite(ConfigWrite {
-            node: h.node_id,
-            token,
-            parameter,
-        }));
-        let acks: Vec<_> = h
-            .poll()
-            .into_iter()
-            .filter_map(|s| match s.message {
-                Message::ConfigAck(a) => Some(a),
-                _ => None,
-            })
-            .collect();
-        assert_eq!(acks.len(), 1);
-        assert_eq!(acks[0].token, token);
-        acks[0]
-    };
-    let a = write(&mut h, 1, Parameter::LoopRate { rate_hz: 5000.0 });
-    assert_eq!(a.status, AckStatus::Accepted);
-    assert_eq!(a.parameter, Parameter::LoopRate { rate_hz: 5000.0 });
-    let a = write(&mut h, 2, Parameter::CommandWatchdog { timeout_s: 2e-3 });
-    assert_eq!(a.status, AckStatus::Accepted);
-    let a = write(&mut h, 3, Parameter::HeartbeatPeriod { period_s: 0.05 });
-    assert_eq!(a.status, AckStatus::Accepted);
-    assert_eq!(a.parameter, Parameter::HeartbeatPeriod { period_s: 0.05 });
-    let axis = AxisIndex::new(1).expect("axis");
-    let a = write(
-        &mut h,
-        4,
-        Parameter::VoltageMax {
-            axis,
-            voltage_v: 150.0,
-        },
-    );
-    assert_eq!(a.status, AckStatus::OutOfRange, "beyond the amplifier");
+    // Loop rate 5000 Hz = 0x1388 to 0x5000:00, then read back.
     assert_eq!(
-        a.parameter,
-        Parameter::VoltageMax {
-            axis,
-            voltage_v: V_MAX
-        }
+        sdo(&mut h, [0x23, 0x00, 0x50, 0x00, 0x88, 0x13, 0x00, 0x00]),
+        vec![[0x60, 0x00, 0x50, 0x00, 0x00, 0x00, 0x00, 0x00]]
     );
-    let a = write(
-        &mut h,
-        5,
-        Parameter::VoltageMax {
-            axis,
-            voltage_v: 30.0,
-        },
+    assert_eq!(
+        sdo(&mut h, [0x40, 0x00, 0x50, 0x00, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x43, 0x00, 0x50, 0x00, 0x88, 0x13, 0x00, 0x00]]
     );
-    assert_eq!(a.status, AckStatus::Accepted);
-    let a = write(
-        &mut h,
-        6,
-        Parameter::RestVoltage {
-            axis: AxisIndex::new(4).expect("axis"),
-            voltage_v: 0.0,
-        },
+    // Command watchdog 2 ms = 2000 µs = 0x07D0 to 0x5001:00.
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x01, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00]),
+        vec![[0x60, 0x01, 0x50, 0x00, 0x00, 0x00, 0x00, 0x00]]
     );
-    assert_eq!(a.status, AckStatus::Rejected, "the node has 3 axes");
+    // Heartbeat 50 ms = 0x0032 to the UNSIGNED16 0x1017:00 (2 bytes: 0x2B), read back (0x4B).
+    assert_eq!(
+        sdo(&mut h, [0x2B, 0x17, 0x10, 0x00, 0x32, 0x00, 0x00, 0x00]),
+        vec![[0x60, 0x17, 0x10, 0x00, 0x00, 0x00, 0x00, 0x00]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x40, 0x17, 0x10, 0x00, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x4B, 0x17, 0x10, 0x00, 0x32, 0x00, 0x00, 0x00]]
+    );
+    // Axis 1's voltage max (0x2802:02) 150 V = 150 000 000 µV = 0x08F0D180: beyond the
+    // 120 V amplifier, abort 0x06040043; 120 V = 0x07270E00 stays in effect.
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x28, 0x02, 0x80, 0xD1, 0xF0, 0x08]),
+        vec![[0x80, 0x02, 0x28, 0x02, 0x43, 0x00, 0x04, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x40, 0x02, 0x28, 0x02, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x43, 0x02, 0x28, 0x02, 0x00, 0x0E, 0x27, 0x07]]
+    );
+    // 30 V = 0x01C9C380 is taken and read back.
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x28, 0x02, 0x80, 0xC3, 0xC9, 0x01]),
+        vec![[0x60, 0x02, 0x28, 0x02, 0x00, 0x00, 0x00, 0x00]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x40, 0x02, 0x28, 0x02, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x43, 0x02, 0x28, 0x02, 0x80, 0xC3, 0xC9, 0x01]]
+    );
+    // Axis 4's rest voltage (0x4002:05): the node has 3 axes, no such object (0x06020000).
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x40, 0x05, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x80, 0x02, 0x40, 0x05, 0x00, 0x00, 0x02, 0x06]]
+    );
+    assert_eq!(h.node.stats().sdo_responses_sent, 10);
+}
+
+#[test]
+fn sdo_refusals_carry_the_abort_code_of_each_limit_from_both_sides() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.poll();
+    let ok = |index: u16, sub: u8| {
+        let [lo, hi] = index.to_le_bytes();
+        vec![[0x60, lo, hi, sub, 0, 0, 0, 0]]
+    };
+    // The loop rate's range 1 ..= 100 000 Hz (0x000186A0): 0 and 100 001 are refused with
+    // 0x06090032 / 0x06090031, 1 and 100 000 taken; 2000 Hz (0x07D0) again at the end.
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x00, 0x50, 0x00, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x80, 0x00, 0x50, 0x00, 0x32, 0x00, 0x09, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x00, 0x50, 0x00, 0x01, 0x00, 0x00, 0x00]),
+        ok(0x5000, 0)
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x00, 0x50, 0x00, 0xA0, 0x86, 0x01, 0x00]),
+        ok(0x5000, 0)
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x00, 0x50, 0x00, 0xA1, 0x86, 0x01, 0x00]),
+        vec![[0x80, 0x00, 0x50, 0x00, 0x31, 0x00, 0x09, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x00, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00]),
+        ok(0x5000, 0)
+    );
+    // Lengths: 2 bytes to the 4-byte 0x5000 (0x06070013), 4 to the 2-byte 0x1017 (0x06070012).
+    assert_eq!(
+        sdo(&mut h, [0x2B, 0x00, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00]),
+        vec![[0x80, 0x00, 0x50, 0x00, 0x13, 0x00, 0x07, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x17, 0x10, 0x00, 0x64, 0x00, 0x00, 0x00]),
+        vec![[0x80, 0x17, 0x10, 0x00, 0x12, 0x00, 0x07, 0x06]]
+    );
+    // The controller heartbeat watched for 500 ms (0x01F4) from node 0x10: not the
+    // controller (0x7F), 0x06090030; from 0x7F taken.
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x16, 0x10, 0x01, 0xF4, 0x01, 0x10, 0x00]),
+        vec![[0x80, 0x16, 0x10, 0x01, 0x30, 0x00, 0x09, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x16, 0x10, 0x01, 0xF4, 0x01, 0x7F, 0x00]),
+        ok(0x1016, 1)
+    );
+    // Axis 0's voltage min (0x2002:01) against the amplifier (−20 … 120 V, rest 25 V):
+    // −20 V (0xFECED300) taken, −20.000001 V (0xFECED2FF) below the hardware; 25 V
+    // (0x017D7840, the rest) taken, 25.000001 V (0x017D7841) above the rest.
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x20, 0x01, 0xFF, 0xD2, 0xCE, 0xFE]),
+        vec![[0x80, 0x02, 0x20, 0x01, 0x43, 0x00, 0x04, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x20, 0x01, 0x00, 0xD3, 0xCE, 0xFE]),
+        ok(0x2002, 1)
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x20, 0x01, 0x41, 0x78, 0x7D, 0x01]),
+        vec![[0x80, 0x02, 0x20, 0x01, 0x43, 0x00, 0x04, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x20, 0x01, 0x40, 0x78, 0x7D, 0x01]),
+        ok(0x2002, 1)
+    );
+    // Axis 0's rest voltage (0x2002:05) now within [25, 120] V: 24.999999 V (0x017D783F)
+    // refused, 120 V (0x07270E00) taken, 120.000001 V (0x07270E01) refused.
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x20, 0x05, 0x3F, 0x78, 0x7D, 0x01]),
+        vec![[0x80, 0x02, 0x20, 0x05, 0x43, 0x00, 0x04, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x20, 0x05, 0x01, 0x0E, 0x27, 0x07]),
+        vec![[0x80, 0x02, 0x20, 0x05, 0x43, 0x00, 0x04, 0x06]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x20, 0x05, 0x00, 0x0E, 0x27, 0x07]),
+        ok(0x2002, 5)
+    );
+    assert_eq!(h.node.rest_voltages_v(), vec![120.0, V_REST, V_REST]);
+}
+
+#[test]
+fn a_parameter_write_while_stopped_is_refused_with_0x08000022() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.start_and_enable();
+    let nmt = |h: &Harness<UncoupledStage>, command| {
+        h.send(Message::Nmt(Nmt {
+            command,
+            target: Some(h.node_id),
+        }));
+    };
+    nmt(&h, NmtCommand::Stop);
+    h.poll();
+    assert_eq!(h.node.state(), NodeState::Stopped);
+    // 2000 → 1000 Hz (0x03E8) refused: "cannot be stored because of the present device state".
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x00, 0x50, 0x00, 0xE8, 0x03, 0x00, 0x00]),
+        vec![[0x80, 0x00, 0x50, 0x00, 0x22, 0x00, 0x00, 0x08]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x40, 0x00, 0x50, 0x00, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x43, 0x00, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00]],
+        "still 2000 Hz, and reads are served"
+    );
+    // Operational again: the same write is taken.
+    nmt(&h, NmtCommand::Start);
+    h.poll();
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x00, 0x50, 0x00, 0xE8, 0x03, 0x00, 0x00]),
+        vec![[0x60, 0x00, 0x50, 0x00, 0x00, 0x00, 0x00, 0x00]]
+    );
+}
+
+#[test]
+fn the_device_name_and_the_identity_are_read_from_the_dictionary() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.poll();
+    // 0x1018:02 product code 0x4653_0192, expedited.
+    assert_eq!(
+        sdo(&mut h, [0x40, 0x18, 0x10, 0x02, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x43, 0x18, 0x10, 0x02, 0x92, 0x01, 0x53, 0x46]]
+    );
+    // 0x1008 "flexstage stage node", 20 bytes: a segmented upload with the size (0x41,
+    // 0x14), then 7 + 7 + 6 bytes, toggling 0, 1, 0; the last with n = 1, c = 1 (0x03).
+    assert_eq!(
+        sdo(&mut h, [0x40, 0x08, 0x10, 0x00, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x41, 0x08, 0x10, 0x00, 0x14, 0x00, 0x00, 0x00]]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x60, 0, 0, 0, 0, 0, 0, 0]),
+        vec![[0x00, b'f', b'l', b'e', b'x', b's', b't', b'a']]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x70, 0, 0, 0, 0, 0, 0, 0]),
+        vec![[0x10, b'g', b'e', b' ', b's', b't', b'a', b'g']]
+    );
+    assert_eq!(
+        sdo(&mut h, [0x60, 0, 0, 0, 0, 0, 0, 0]),
+        vec![[0x03, b'e', b' ', b'n', b'o', b'd', b'e', 0x00]]
+    );
+    // The same with the SDO client.
+    let mut client = SdoClient::new(1.0).expect("client");
+    let first = client
+        .start_read(ObjectAddress::new(0x1008, 0), 0.0)
+        .expect("idle");
+    assert_eq!(
+        transfer(&mut h, &mut client, first),
+        ClientStep::Read(b"flexstage stage node".to_vec())
+    );
+}
+
+#[test]
+fn a_segmented_write_to_the_dictionary_goes_to_the_store() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.poll();
+    // Axis 2's m̂ (0x3010:01, REAL64): 8 bytes, so the client downloads in segments.
+    let m_hat = ObjectAddress::new(0x3010, 1);
+    let bytes = 6.25e-4f64.to_le_bytes();
+    let mut client = SdoClient::new(1.0).expect("client");
+    let first = client.start_write(m_hat, &bytes, 0.0).expect("idle");
+    assert_eq!(first[0], 0x21, "segmented, size indicated");
+    assert_eq!(transfer(&mut h, &mut client, first), ClientStep::Written);
+    let first = client.start_read(m_hat, 0.0).expect("idle");
+    assert_eq!(
+        transfer(&mut h, &mut client, first),
+        ClientStep::Read(bytes.to_vec())
+    );
+    // Initiate, 2 segments (7 + 1 bytes); initiate, 2 segments.
+    assert_eq!(h.node.stats().sdo_responses_sent, 6);
+}
+
+#[test]
+fn a_silent_segmented_transfer_is_aborted_after_the_sdo_timeout() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.poll();
+    // The segmented upload of 0x1008 begins at t = 0 and no segment request follows.
+    assert_eq!(
+        sdo(&mut h, [0x40, 0x08, 0x10, 0x00, 0x00, 0x00, 0x00, 0x00]),
+        vec![[0x41, 0x08, 0x10, 0x00, 0x14, 0x00, 0x00, 0x00]]
+    );
+    let timeout = Duration::from_secs_f64(SDO_TIMEOUT_S);
+    assert_eq!(timeout, Duration::from_secs(1));
+    h.clock.set(timeout);
+    assert_eq!(
+        sdo_answers(&h.poll()),
+        Vec::<[u8; 8]>::new(),
+        "exactly 1 s: not late"
+    );
+    h.clock.set(timeout + Duration::from_micros(1));
+    assert_eq!(
+        sdo_answers(&h.poll()),
+        vec![[0x80, 0x08, 0x10, 0x00, 0x00, 0x00, 0x04, 0x05]],
+        "abort 0x05040000, SDO protocol timed out"
+    );
+    // The transfer is over: a segment request now has none (0x05040001, object 0x0000:00).
+    assert_eq!(
+        sdo(&mut h, [0x60, 0, 0, 0, 0, 0, 0, 0]),
+        vec![[0x80, 0x00, 0x00, 0x00, 0x01, 0x00, 0x04, 0x05]]
+    );
+    assert_eq!(h.node.stats().sdo_responses_sent, 3);
 }
 
 #[test]
@@ -232,15 +462,11 @@ fn a_disabled_axis_ramps_to_a_newly_written_rest_voltage() {
     c.safe_stop_ramp_v_per_s = 2000.0;
     let mut h = Harness::uncoupled(c);
     h.poll();
-    h.send(Message::ConfigWrite(ConfigWrite {
-        node: h.node_id,
-        token: 1,
-        parameter: Parameter::RestVoltage {
-            axis: AxisIndex::new(0).expect("axis"),
-            voltage_v: 30.0,
-        },
-    }));
-    h.poll();
+    // Axis 0's rest voltage (0x2002:05) 30 V = 30 000 000 µV = 0x01C9C380.
+    assert_eq!(
+        sdo(&mut h, [0x23, 0x02, 0x20, 0x05, 0x80, 0xC3, 0xC9, 0x01]),
+        vec![[0x60, 0x02, 0x20, 0x05, 0x00, 0x00, 0x00, 0x00]]
+    );
     // 5 V at 2000 V/s: 2.5 ms = 5 cycles of 0.5 ms. After 2 cycles (1 ms): 25 + 2 = 27 V.
     for _ in 0..2 {
         h.cycle(None);
@@ -323,7 +549,7 @@ fn malformed_frames_are_ignored_and_counted() {
         Frame::new(id(0x201), &[0, 0, 1]).expect("frame"), // command of wrong length
         Frame::new(id(0x201), &[9, 0, 0, 0, 0, 0]).expect("frame"), // axis 9
         Frame::new(id(0x401), &[9, 1, 0]).expect("frame"), // unknown request
-        Frame::new(id(0x601), &[77, 0xFF, 0, 0, 0, 0, 0, 0]).expect("frame"), // unknown param
+        Frame::new(id(0x601), &[0x40, 0x00, 0x10, 0, 0, 0, 0]).expect("frame"), // SDO of 7 bytes
         Frame::new(id(0x080), &[1, 2]).expect("frame"),    // SYNC of wrong length
         Frame::new(id(0x000), &[0x03, 0]).expect("frame"), // unknown NMT command
     ];
@@ -398,4 +624,27 @@ fn packed_commands_and_packed_readings_over_can_fd() {
         }
     }
     assert_eq!(h.node.output_voltages_v(), vec![35.0; 3]);
+}
+
+#[test]
+fn pdo_parameters_are_written_only_when_not_operational_nor_in_fault() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.poll();
+    // RPDO 1's transmission type (0x1400:02, UNSIGNED8: one byte, command 0x2F) = 1.
+    let write = [0x2F, 0x00, 0x14, 0x02, 0x01, 0x00, 0x00, 0x00];
+    let refused = vec![[0x80, 0x00, 0x14, 0x02, 0x22, 0x00, 0x00, 0x08]];
+    assert_eq!(
+        sdo(&mut h, write),
+        vec![[0x60, 0x00, 0x14, 0x02, 0x00, 0x00, 0x00, 0x00]],
+        "pre-operational"
+    );
+    h.start_and_enable();
+    assert_eq!(sdo(&mut h, write), refused, "operational");
+    // One command, then silence: the watchdog (10 periods) puts the node in fault.
+    h.cycle(Some([V_REST; 3]));
+    for _ in 0..20 {
+        h.cycle(None);
+    }
+    assert_eq!(h.node.state(), NodeState::Fault);
+    assert_eq!(sdo(&mut h, write), refused, "fault");
 }

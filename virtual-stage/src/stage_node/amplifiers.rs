@@ -6,7 +6,7 @@
 
 use std::time::Duration;
 
-use can_driver::protocol::{AckStatus, AxisStatus, Parameter};
+use can_driver::protocol::{AxisStatus, Parameter};
 use can_driver::{AxisIndex, AxisMask, SequenceTracker};
 
 use crate::NodeError;
@@ -40,6 +40,18 @@ pub(crate) enum CommandOutcome {
     Ignored,
     /// Stored for the next SYNC; `clamped` when it was clamped to the voltage range.
     Accepted { clamped: bool },
+}
+
+/// Why the amplifiers refused a parameter (the SDO server answers it with an abort code,
+/// `objects.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Refusal {
+    /// The value does not fit the axis's other settings: a limit beyond the hardware range, a
+    /// minimum at or above the maximum, a range that leaves out the rest voltage, a rest
+    /// voltage outside the range.
+    Incompatible,
+    /// Not an axis parameter, or an axis the node does not have.
+    Rejected,
 }
 
 /// One axis's amplifier state.
@@ -212,14 +224,14 @@ impl Amplifier {
     }
 
     /// Writes a per-axis parameter (the axis is this one).
-    fn apply(&mut self, p: Parameter) -> AckStatus {
+    fn apply(&mut self, p: Parameter) -> Result<(), Refusal> {
         match p {
             Parameter::VoltageMin { voltage_v, .. } => {
                 if voltage_v < self.hardware_min_v
                     || voltage_v >= self.v_max
                     || voltage_v > self.rest_v
                 {
-                    return AckStatus::OutOfRange;
+                    return Err(Refusal::Incompatible);
                 }
                 self.v_min = voltage_v;
             }
@@ -228,7 +240,7 @@ impl Amplifier {
                     || voltage_v <= self.v_min
                     || voltage_v < self.rest_v
                 {
-                    return AckStatus::OutOfRange;
+                    return Err(Refusal::Incompatible);
                 }
                 self.v_max = voltage_v;
             }
@@ -238,7 +250,7 @@ impl Amplifier {
             }
             Parameter::RestVoltage { voltage_v, .. } => {
                 if voltage_v < self.v_min || voltage_v > self.v_max {
-                    return AckStatus::OutOfRange;
+                    return Err(Refusal::Incompatible);
                 }
                 self.rest_v = voltage_v;
                 // A disabled axis holds its rest voltage: it ramps to the new one.
@@ -246,36 +258,37 @@ impl Amplifier {
                     self.ramp_to_rest();
                 }
             }
-            _ => return AckStatus::Rejected,
+            _ => return Err(Refusal::Rejected),
         }
-        AckStatus::Accepted
+        Ok(())
     }
 
-    /// `p` with this axis's current value (a node-wide parameter unchanged).
-    fn current(&self, p: Parameter) -> Parameter {
-        match p {
-            Parameter::VoltageMin { axis, .. } => Parameter::VoltageMin {
+    /// This axis's parameters with the values in effect; the slew limit only once set (it is
+    /// off until then).
+    fn in_effect(&self) -> Vec<Parameter> {
+        let axis = self.index;
+        let mut list = vec![
+            Parameter::VoltageMin {
                 axis,
                 voltage_v: self.v_min,
             },
-            Parameter::VoltageMax { axis, .. } => Parameter::VoltageMax {
+            Parameter::VoltageMax {
                 axis,
                 voltage_v: self.v_max,
             },
-            Parameter::SlewLimit { axis, rate_v_per_s } => Parameter::SlewLimit {
-                axis,
-                rate_v_per_s: self.slew_v_per_s.unwrap_or(rate_v_per_s),
-            },
-            Parameter::SafeStopRamp { axis, .. } => Parameter::SafeStopRamp {
-                axis,
-                rate_v_per_s: self.safe_ramp_v_per_s,
-            },
-            Parameter::RestVoltage { axis, .. } => Parameter::RestVoltage {
-                axis,
-                voltage_v: self.rest_v,
-            },
-            other => other,
+        ];
+        if let Some(rate_v_per_s) = self.slew_v_per_s {
+            list.push(Parameter::SlewLimit { axis, rate_v_per_s });
         }
+        list.push(Parameter::SafeStopRamp {
+            axis,
+            rate_v_per_s: self.safe_ramp_v_per_s,
+        });
+        list.push(Parameter::RestVoltage {
+            axis,
+            voltage_v: self.rest_v,
+        });
+        list
     }
 }
 
@@ -537,18 +550,17 @@ impl Amplifiers {
         }
     }
 
-    /// Writes a per-axis parameter; `Rejected` for an axis the node does not have.
-    pub(crate) fn apply(&mut self, axis: AxisIndex, p: Parameter) -> AckStatus {
+    /// Writes a per-axis parameter; [`Refusal::Rejected`] for an axis the node does not have.
+    pub(crate) fn apply(&mut self, axis: AxisIndex, p: Parameter) -> Result<(), Refusal> {
         self.axes
             .get_mut(usize::from(axis.get()))
-            .map_or(AckStatus::Rejected, |a| a.apply(p))
+            .map_or(Err(Refusal::Rejected), |a| a.apply(p))
     }
 
-    /// `p` with the current value of its axis (unchanged for an axis the node does not have).
-    pub(crate) fn current(&self, axis: AxisIndex, p: Parameter) -> Parameter {
-        self.axes
-            .get(usize::from(axis.get()))
-            .map_or(p, |a| a.current(p))
+    /// Every axis's parameters with the values in effect, in axis order (a slew limit only
+    /// once set).
+    pub(crate) fn in_effect(&self) -> Vec<Parameter> {
+        self.axes.iter().flat_map(Amplifier::in_effect).collect()
     }
 
     fn of(&mut self, mask: AxisMask) -> impl Iterator<Item = &mut Amplifier> {
@@ -667,20 +679,73 @@ mod tests {
 
     #[test]
     fn per_axis_parameters_are_checked_against_the_range_and_the_rest_voltage() {
+        // DRIVE: hardware 0 … 100 V, rest 25 V. Each limit from both sides, 1 µV apart, in an
+        // order where only the limit under test can refuse.
         let mut amps = amplifiers(&NodeConfig::default());
+        let a = axis(1);
         let min = |v| Parameter::VoltageMin {
-            axis: axis(1),
+            axis: a,
             voltage_v: v,
         };
-        assert_eq!(amps.apply(axis(1), min(26.0)), AckStatus::OutOfRange);
-        assert_eq!(amps.apply(axis(1), min(5.0)), AckStatus::Accepted);
-        assert_eq!(amps.current(axis(1), min(0.0)), min(5.0));
-        assert_eq!(amps.apply(axis(4), min(5.0)), AckStatus::Rejected);
+        let max = |v| Parameter::VoltageMax {
+            axis: a,
+            voltage_v: v,
+        };
+        let rest = |v| Parameter::RestVoltage {
+            axis: a,
+            voltage_v: v,
+        };
+        let bad = Err(Refusal::Incompatible);
+        // Minimum: not below the hardware, not above the rest voltage.
+        assert_eq!(amps.apply(a, min(-0.000_001)), bad);
+        assert_eq!(amps.apply(a, min(0.0)), Ok(()));
+        assert_eq!(amps.apply(a, min(25.000_001)), bad, "above the rest");
+        // Maximum: not above the hardware, not below the rest voltage.
+        assert_eq!(amps.apply(a, max(100.000_001)), bad);
+        assert_eq!(amps.apply(a, max(100.0)), Ok(()));
+        assert_eq!(amps.apply(a, max(24.999_999)), bad, "below the rest");
+        assert_eq!(amps.apply(a, max(25.0)), Ok(()));
+        // Minimum below the maximum (25 V = rest = max: only `min < max` refuses).
+        assert_eq!(amps.apply(a, min(25.0)), bad, "not below the maximum");
+        assert_eq!(amps.apply(a, min(24.999_999)), Ok(()));
+        // Maximum above the minimum (min = rest = 25 V: only `max > min` refuses).
+        assert_eq!(amps.apply(a, max(30.0)), Ok(()));
+        assert_eq!(amps.apply(a, min(25.0)), Ok(()));
+        assert_eq!(amps.apply(a, max(25.0)), bad, "not above the minimum");
+        assert_eq!(amps.apply(a, max(25.000_001)), Ok(()));
+        // Rest voltage within [min, max] = [25, 25.000001] V.
+        assert_eq!(amps.apply(a, rest(24.999_999)), bad);
+        assert_eq!(amps.apply(a, rest(25.000_002)), bad);
+        assert_eq!(amps.apply(a, rest(25.000_001)), Ok(()));
+        assert_eq!(amps.apply(a, rest(25.0)), Ok(()));
+        // Not an axis parameter, or an axis the node (2 axes) does not have.
+        let rejected = Err(Refusal::Rejected);
+        assert_eq!(amps.apply(axis(2), min(5.0)), rejected);
+        assert_eq!(
+            amps.apply(a, Parameter::LoopRate { rate_hz: 1000.0 }),
+            rejected
+        );
+        // In effect: axis 0 untouched (no slew limit set: left out), axis 1 as written.
+        let axis1 = |p: &Parameter| p.axis() == Some(a);
+        let written: Vec<_> = amps.in_effect().into_iter().filter(axis1).collect();
+        assert_eq!(
+            written,
+            vec![
+                min(25.0),
+                max(25.000_001),
+                Parameter::SafeStopRamp {
+                    axis: a,
+                    rate_v_per_s: 1000.0, // the config's default
+                },
+                rest(25.0),
+            ]
+        );
+        assert_eq!(amps.in_effect().len(), 8, "4 per axis without a slew limit");
         let rest = Parameter::RestVoltage {
             axis: axis(0),
             voltage_v: 30.0,
         };
-        assert_eq!(amps.apply(axis(0), rest), AckStatus::Accepted);
+        assert_eq!(amps.apply(axis(0), rest), Ok(()));
         // Disabled: the output ramps to the new rest voltage at the safe-stop rate.
         assert!(amps.ramping());
         assert_eq!(amps.rests_v(), vec![30.0, 25.0]);

@@ -1,20 +1,14 @@
 //! The node's protocol services: the NMT state machine ([`Services::boot`],
-//! [`Services::nmt`]), CONTROL ([`Services::control`]) and CONFIG_WRITE
-//! ([`Services::configure`]). Each maps a received message to state changes of the
-//! amplifiers, the timers and the faults it is handed, and returns what to send; the node
-//! sends it.
+//! [`Services::nmt`]) and CONTROL ([`Services::control`]). Each maps a received message to
+//! state changes of the amplifiers and the faults it is handed, and returns what to send;
+//! the node sends it. (SDO, the configuration channel, is `objects.rs` behind the node's
+//! `SdoServer`.)
 
-use std::time::Duration;
-
-use can_driver::protocol::{
-    AckStatus, ConfigAck, ConfigWrite, Control, ControlRequest, Nmt, NmtCommand, NodeState,
-    Parameter,
-};
+use can_driver::protocol::{Control, ControlRequest, Nmt, NmtCommand, NodeState};
 use can_driver::{Message, NodeId};
 
 use super::amplifiers::Amplifiers;
 use super::faults::Faults;
-use super::timers::Timers;
 
 /// What an NMT command asks of the node beyond the state change.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -157,52 +151,12 @@ impl Services {
         }
         None
     }
-
-    /// A CONFIG_WRITE at `t`: written to the timers (node-wide) or the amplifiers (per axis)
-    /// unless the node is stopped or booting; the CONFIG_ACK with the value now in effect (the
-    /// written one when rejected).
-    pub(crate) fn configure(
-        &self,
-        w: ConfigWrite,
-        t: Duration,
-        timers: &mut Timers,
-        amps: &mut Amplifiers,
-    ) -> Message {
-        let status = if matches!(self.state, NodeState::Stopped | NodeState::Boot) {
-            AckStatus::WrongState
-        } else {
-            match w.parameter.axis() {
-                Some(axis) => amps.apply(axis, w.parameter),
-                None => {
-                    timers.apply(w.parameter, t);
-                    AckStatus::Accepted
-                }
-            }
-        };
-        let parameter = if status == AckStatus::Rejected {
-            w.parameter
-        } else {
-            current_value(w.parameter, timers, amps)
-        };
-        Message::ConfigAck(ConfigAck {
-            node: self.node,
-            token: w.token,
-            status,
-            parameter,
-        })
-    }
-}
-
-/// `p` with the value in effect.
-fn current_value(p: Parameter, timers: &Timers, amps: &Amplifiers) -> Parameter {
-    match p.axis() {
-        Some(axis) => amps.current(axis, p),
-        None => timers.current(p),
-    }
 }
 
 #[cfg(test)]
 mod tests {
+    use std::time::Duration;
+
     use super::*;
     use crate::config::NodeConfig;
     use can_driver::protocol::FaultCode;
@@ -306,42 +260,5 @@ mod tests {
         };
         assert_eq!((e.code, e.error_register.bits()), (FaultCode::NO_FAULT, 0));
         assert!(s.operational());
-    }
-
-    #[test]
-    fn a_config_write_is_acknowledged_with_the_value_in_effect() {
-        let mut s = Services::new(node(), false);
-        let mut amps = amplifiers();
-        let mut timers = Timers::new(&NodeConfig::default(), Duration::ZERO);
-        let write = |parameter| ConfigWrite {
-            node: node(),
-            token: 4,
-            parameter,
-        };
-        let watchdog = Parameter::CommandWatchdog { timeout_s: 0.02 };
-        let ack = s.configure(write(watchdog), Duration::ZERO, &mut timers, &mut amps);
-        let Message::ConfigAck(a) = ack else {
-            panic!("{ack:?}");
-        };
-        assert_eq!(a.status, AckStatus::WrongState, "still booting");
-        assert_eq!(a.parameter, Parameter::CommandWatchdog { timeout_s: 0.005 });
-        s.boot();
-        let ack = s.configure(write(watchdog), Duration::ZERO, &mut timers, &mut amps);
-        let Message::ConfigAck(a) = ack else {
-            panic!("{ack:?}");
-        };
-        assert_eq!(
-            (a.status, a.parameter, a.token),
-            (AckStatus::Accepted, watchdog, 4)
-        );
-        let far = Parameter::SlewLimit {
-            axis: AxisIndex::new(4).expect("axis"),
-            rate_v_per_s: 5.0,
-        };
-        let ack = s.configure(write(far), Duration::ZERO, &mut timers, &mut amps);
-        let Message::ConfigAck(a) = ack else {
-            panic!("{ack:?}");
-        };
-        assert_eq!((a.status, a.parameter), (AckStatus::Rejected, far));
     }
 }

@@ -176,25 +176,27 @@ impl Timers {
         }
     }
 
-    /// `p` with its current value (a per-axis parameter unchanged).
-    pub(crate) fn current(&self, p: Parameter) -> Parameter {
-        match p {
-            Parameter::LoopRate { .. } => Parameter::LoopRate {
+    /// The node-wide parameters with the values in effect: loop rate, command watchdog (the
+    /// written time, else the periods at the loop rate now), heartbeat period, and the
+    /// controller heartbeat timeout only once set (it is not watched until then).
+    pub(crate) fn in_effect(&self) -> Vec<Parameter> {
+        let mut list = vec![
+            Parameter::LoopRate {
                 rate_hz: self.loop_rate_hz,
             },
-            Parameter::CommandWatchdog { .. } => Parameter::CommandWatchdog {
+            Parameter::CommandWatchdog {
                 timeout_s: self.watchdog_time().as_secs_f64(),
             },
-            Parameter::HeartbeatPeriod { .. } => Parameter::HeartbeatPeriod {
+            Parameter::HeartbeatPeriod {
                 period_s: self.heartbeat_period.as_secs_f64(),
             },
-            Parameter::HeartbeatTimeout { timeout_s } => Parameter::HeartbeatTimeout {
-                timeout_s: self
-                    .heartbeat_timeout
-                    .map_or(timeout_s, |d| d.as_secs_f64()),
-            },
-            other => other,
+        ];
+        if let Some(timeout) = self.heartbeat_timeout {
+            list.push(Parameter::HeartbeatTimeout {
+                timeout_s: timeout.as_secs_f64(),
+            });
         }
+        list
     }
 }
 
@@ -219,6 +221,36 @@ mod tests {
         assert_eq!(t.watchdog_time(), ms(10));
         t.apply(Parameter::CommandWatchdog { timeout_s: 0.002 }, ms(0));
         assert_eq!(t.watchdog_time(), ms(2));
+    }
+
+    #[test]
+    fn the_values_in_effect_follow_the_loop_rate_until_a_watchdog_time_is_written() {
+        let mut t = timers();
+        // The config's defaults: 2 kHz, 10 periods = 5 ms, heartbeat 100 ms, no timeout.
+        let defaults = vec![
+            Parameter::LoopRate { rate_hz: 2000.0 },
+            Parameter::CommandWatchdog { timeout_s: 0.005 },
+            Parameter::HeartbeatPeriod { period_s: 0.1 },
+        ];
+        assert_eq!(t.in_effect(), defaults);
+        t.apply(Parameter::LoopRate { rate_hz: 1000.0 }, ms(0));
+        t.apply(Parameter::HeartbeatTimeout { timeout_s: 0.05 }, ms(0));
+        assert_eq!(
+            t.in_effect(),
+            vec![
+                Parameter::LoopRate { rate_hz: 1000.0 },
+                Parameter::CommandWatchdog { timeout_s: 0.01 },
+                Parameter::HeartbeatPeriod { period_s: 0.1 },
+                Parameter::HeartbeatTimeout { timeout_s: 0.05 },
+            ]
+        );
+        t.apply(Parameter::CommandWatchdog { timeout_s: 0.002 }, ms(0));
+        t.apply(Parameter::LoopRate { rate_hz: 4000.0 }, ms(0));
+        assert_eq!(
+            t.in_effect()[1],
+            Parameter::CommandWatchdog { timeout_s: 0.002 },
+            "a written time stays"
+        );
     }
 
     #[test]
