@@ -494,6 +494,11 @@ impl<T: Transport> Controller<T> {
             }
             Message::Emergency(e) => self.on_emergency(e),
             Message::Heartbeat(h) => self.on_heartbeat(h),
+            Message::ConfigAck(a) => {
+                if !self.startup.config_ack(&a) {
+                    self.counters.ignored_frames += 1;
+                }
+            }
             _ => self.counters.ignored_frames += 1,
         }
     }

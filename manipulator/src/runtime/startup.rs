@@ -12,33 +12,9 @@
 use std::time::Duration;
 
 use can_driver::protocol::{
-    Control, ControlRequest, Heartbeat, Nmt, NmtCommand, NodeState, Parameter,
+    AckStatus, ConfigAck, ConfigWrite, Control, ControlRequest, Heartbeat, Nmt, NmtCommand,
+    NodeState, Parameter,
 };
-
-/// TEMP stand-in for the removed acknowledgement (sdo-node's build only; the lead drops it).
-#[allow(dead_code)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum AckStatus {
-    /// TEMP.
-    Accepted,
-}
-
-#[allow(dead_code)]
-impl AckStatus {
-    fn name(self) -> &'static str {
-        "accepted"
-    }
-}
-
-/// TEMP stand-in for the removed acknowledgement.
-#[allow(dead_code)]
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct ConfigAck {
-    /// TEMP.
-    pub(crate) token: u8,
-    /// TEMP.
-    pub(crate) status: AckStatus,
-}
 use can_driver::{AxisIndex, AxisMask, Message, NodeId};
 
 use super::preflight::Prepared;
@@ -122,7 +98,6 @@ impl Startup {
 
     /// A CONFIG_ACK of the stage node; `false` when none is awaited (the frame is ignored). A
     /// refusal is returned by the next [`Startup::step`].
-    #[allow(dead_code)]
     pub(crate) fn config_ack(&mut self, a: &ConfigAck) -> bool {
         let Step::Configure { pending, .. } = &mut self.step else {
             return false;
@@ -226,7 +201,7 @@ impl Startup {
         now: Duration,
         since: Duration,
         tokens: &mut Tokens,
-        _out: &mut Vec<Message>,
+        out: &mut Vec<Message>,
     ) -> Result<(), RuntimeError> {
         let Some(h) = self.last_heartbeat.take() else {
             if now.saturating_sub(since) > self.discover_timeout {
@@ -247,6 +222,11 @@ impl Startup {
         let mut pending = Vec::with_capacity(self.configuration.len());
         for &parameter in &self.configuration {
             let token = tokens.take();
+            out.push(Message::ConfigWrite(ConfigWrite {
+                node: self.node,
+                token,
+                parameter,
+            }));
             pending.push((token, parameter));
         }
         self.step = Step::Configure {
