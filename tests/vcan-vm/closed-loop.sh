@@ -268,7 +268,7 @@ cmd_silent_controller() {
     stop_dump
     o=$OUT/killed.sim
     trips=$(sed -n 's/.*watchdog trips \([0-9]*\).*/\1/p' "$o")
-    emcy=$(sed -n 's#^heartbeats / EMCY / acks [0-9]* / \([0-9]*\) /.*#\1#p' "$o")
+    emcy=$(sed -n 's#^heartbeats / EMCY / SDO [0-9]* / \([0-9]*\) /.*#\1#p' "$o")
     [ "${trips:-0}" -ge 1 ] || fail "the sim's watchdog did not trip (watchdog trips ${trips:-?})"
     [ "${emcy:-0}" -ge 1 ] || fail "the sim sent no EMCY"
     grep -q 'final state fault' "$o" || fail "the sim did not end in state fault"
