@@ -136,13 +136,10 @@ fn lengths_and_limits_abort_with_their_codes() {
         m.write_code(0x2002, 1, &(-500_000_001i32).to_le_bytes()),
         Some(0x0609_0032)
     );
-    // In operational the node parameters wait for pre-operational.
+    // The node's parameters may change in operational too (the node applies them at once).
     m.store.set_operational(true);
-    assert_eq!(
-        m.write_code(0x5000, 0, &2000u32.to_le_bytes()),
-        Some(0x0800_0022)
-    );
-    assert_eq!(m.store.integer(0x5000, 0), Some(100_000));
+    assert_eq!(m.write_code(0x5000, 0, &2000u32.to_le_bytes()), None);
+    assert_eq!(m.store.integer(0x5000, 0), Some(2000));
 }
 
 #[test]

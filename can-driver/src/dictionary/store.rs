@@ -14,7 +14,7 @@
 //! | more / fewer bytes than the type | `0x06070012` / `0x06070013` |
 //! | above / below the entry's limits (or the type's) | `0x06090031` / `0x06090032` |
 //! | a value outside an entry's allowed set (modes, option codes), a NaN or infinite REAL64, a reserved bit set in a COB-ID or the heartbeat consumer, `0x1003:00` written other than 0 | `0x06090030` |
-//! | a PDO parameter or a node parameter (`0x5000`, `0x5001`) written while the node is operational | `0x08000022` |
+//! | a PDO parameter written while the node is operational | `0x08000022` |
 //! | a PDO mapping changed while its PDO is valid, or while sub 0 is not 0 | `0x06010000` |
 //! | a mapping word naming an entry that does not exist or cannot go into that PDO | `0x06040041` |
 //! | sub 0 of a mapping enabling more than 64 bits | `0x06040042` |
@@ -96,8 +96,8 @@ impl ObjectStore {
         &self.dictionary
     }
 
-    /// Tells the store the node's NMT state: PDO and node parameters are written only when
-    /// not operational (pre-operational or stopped).
+    /// Tells the store the node's NMT state: PDO parameters are written only when not
+    /// operational (pre-operational or stopped).
     pub fn set_operational(&mut self, operational: bool) {
         self.operational = operational;
     }
@@ -328,9 +328,6 @@ impl ObjectAccess for ObjectStore {
             return Err(AbortCode::INVALID_VALUE);
         }
         Self::check_value(addr, entry, &value)?;
-        if self.operational && matches!(addr.index, 0x5000 | 0x5001) {
-            return Err(AbortCode::CANNOT_STORE_DEVICE_STATE);
-        }
         if let Stored::Integer(v) = value {
             self.check_pdo(addr, v)?;
         }
