@@ -121,6 +121,7 @@ MODULES=(
     "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics --test=kinematics_truth"
     "mp-controller|manipulator|manipulator/src/runtime/controller.rs||--lib --test=runtime_faults --test=runtime_loop --test=runtime_startup --test=runtime_preflight"
     "mp-startup|manipulator|manipulator/src/runtime/startup.rs||--lib --test=runtime_startup"
+    "mp-configure|manipulator|manipulator/src/runtime/configure.rs||--lib --test=runtime_startup"
     "mp-intake|manipulator|manipulator/src/runtime/intake.rs||--lib --test=runtime_faults --test=runtime_loop"
 )
 

@@ -1,14 +1,38 @@
-//! The startup handshake: discovery, configuration, NMT start, enable — and its errors.
+//! The startup handshake: discovery, configuration by SDO (writes, then read-backs), NMT
+//! start, enable — and its errors.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod runtime_common;
 
-use can_driver::{Clock, Message};
-use manipulator::runtime::{RunState, RuntimeError};
-use runtime_common::{Faults, SHORT_PLAN, classical_1khz, out_dir, rig};
+use std::time::Duration;
+
+use can_driver::protocol::SdoFrame;
+use can_driver::sdo::{AbortCode, ObjectAddress};
+use can_driver::{Clock, Message, NodeId, Transport};
+use manipulator::runtime::{RunState, RuntimeError, StopReason};
+use runtime_common::{Faults, SHORT_PLAN, SdoSeen, classical_1khz, finish_into, out_dir, rig};
+
+/// The double's SDO traffic must alternate request, answer: the controller never sends a
+/// second request before the answer to the first (the double answers at the end of its poll,
+/// so two requests sent together would show in a row). Returns the requests.
+fn one_at_a_time(seen: &[SdoSeen]) -> Vec<[u8; 8]> {
+    let mut requests = Vec::new();
+    for (k, pair) in seen.chunks(2).enumerate() {
+        match pair {
+            [SdoSeen::Request(q), SdoSeen::Response(a)] => {
+                // The answer names the request's object (bytes 1-3).
+                assert_eq!(q[1..4], a[1..4], "transfer {k}: {q:02X?} answered {a:02X?}");
+                requests.push(*q);
+            }
+            [SdoSeen::Request(q)] => requests.push(*q),
+            other => panic!("transfer {k}: not one request and its answer: {other:02X?}"),
+        }
+    }
+    requests
+}
 
 #[test]
-fn handshake_configures_starts_and_enables_in_order() {
+fn handshake_configures_by_sdo_starts_and_enables_in_order() {
     let out = out_dir("startup-ok");
     let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
     r.startup().unwrap();
@@ -23,27 +47,54 @@ fn handshake_configures_starts_and_enables_in_order() {
         .collect();
     let first_nmt = kinds.iter().position(|k| *k == "NMT").unwrap();
     let first_control = kinds.iter().position(|k| *k == "CONTROL").unwrap();
-    let writes = kinds.iter().filter(|k| **k == "CONFIG_WRITE").count();
-    // Loop rate, watchdog, and v_min, v_max, safe-stop ramp and rest voltage of three axes.
-    assert_eq!(writes, 14);
-    // The rest voltage is each law's bias k̂·x₀ = 5e5 V/m · 50 µm, the voltage the node holds
-    // when the loop takes over.
-    let rest: Vec<f64> = r
+    // Loop rate, watchdog, and v_min, v_max, safe-stop ramp and rest voltage of three axes:
+    // 14 writes, then 14 read-backs, all before NMT start.
+    assert_eq!(kinds.iter().filter(|k| **k == "SDO_REQUEST").count(), 28);
+    assert!(kinds[..first_nmt].iter().all(|k| *k == "SDO_REQUEST"));
+    assert!(first_nmt < first_control);
+    // The first frame on 0x601, by hand: initiate download expedited with 4 bytes (0x23),
+    // 0x5000:00, LoopRate 1000 Hz = 0x03E8 little-endian.
+    let first = r
         .stage
         .rx_frames
         .iter()
-        .filter_map(|f| match Message::decode(f) {
-            Ok(Message::ConfigWrite(w)) => match w.parameter {
-                can_driver::protocol::Parameter::RestVoltage { voltage_v, .. } => Some(voltage_v),
-                _ => None,
-            },
-            _ => None,
-        })
-        .collect();
-    assert_eq!(rest.len(), 3);
-    assert!(rest.iter().all(|v| (v - 25.0).abs() < 1e-6), "{rest:?}");
-    assert!(kinds[..first_nmt].iter().all(|k| *k == "CONFIG_WRITE"));
-    assert!(first_nmt < first_control);
+        .find(|f| f.id().raw() == 0x601)
+        .unwrap();
+    assert_eq!(
+        first.data(),
+        [0x23, 0x00, 0x50, 0x00, 0xE8, 0x03, 0x00, 0x00]
+    );
+    // One transfer at a time; the double answered every write with `60` and every read
+    // with `43` (expedited, 4 bytes).
+    let requests = one_at_a_time(&r.stage.sdo_seen);
+    assert_eq!(requests.len(), 28);
+    assert_eq!(r.stage.sdo_seen.len(), 56);
+    for (k, s) in r.stage.sdo_seen.iter().enumerate() {
+        let (byte0, want) = match s {
+            SdoSeen::Request(q) => (q[0], if k < 28 { 0x23 } else { 0x40 }),
+            SdoSeen::Response(a) => (a[0], if k < 28 { 0x60 } else { 0x43 }),
+        };
+        assert_eq!(byte0, want, "frame {k}");
+    }
+    // The reads ask for the written objects, in the same order.
+    for (w, rd) in requests[..14].iter().zip(&requests[14..]) {
+        assert_eq!(w[1..4], rd[1..4]);
+    }
+    // The node's dictionary now holds the configuration: 1000 Hz, 10 periods of 1 ms =
+    // 10 000 µs, and the rest voltage of each axis, its law's bias k̂·x₀ = 5e5 V/m · 50 µm
+    // = 25 V = 25 000 000 µV, the voltage the node holds when the loop takes over.
+    let store = &r.stage.objects.store;
+    assert_eq!(store.integer(0x5000, 0), Some(1000));
+    assert_eq!(store.integer(0x5001, 0), Some(10_000));
+    for index in [0x2002, 0x2802, 0x3002] {
+        assert_eq!(
+            store.integer(index, 5),
+            Some(25_000_000),
+            "0x{index:04X}:05"
+        );
+    }
+    // Every SDO answer was the controller's: none ignored.
+    assert_eq!(r.ctl.counters().ignored_frames, 0);
     assert_eq!(r.stage.enabled.bits(), 0b111);
 }
 
@@ -69,18 +120,131 @@ fn a_missing_node_is_reported_after_the_discovery_timeout() {
     assert!((3.0..3.01).contains(&t), "{t}");
 }
 
+/// The NMT and CONTROL frames the double received.
+fn starts_and_enables(r: &runtime_common::Rig) -> usize {
+    r.stage
+        .rx_frames
+        .iter()
+        .filter_map(|f| Message::decode(f).ok())
+        .filter(|m| matches!(m, Message::Nmt(_) | Message::Control(_)))
+        .count()
+}
+
 #[test]
-fn a_refused_configuration_names_the_parameter() {
+fn an_sdo_abort_names_the_parameter_the_object_and_the_code() {
     let out = out_dir("startup-refused");
     let faults = Faults {
-        refuse_config: true,
+        refuse_write: Some((ObjectAddress::new(0x5000, 0), AbortCode(0x0609_0031))),
         ..Faults::default()
     };
     let mut r = rig(SHORT_PLAN, &classical_1khz(), faults, &out);
     let err = r.startup().unwrap_err();
-    let msg = err.to_string();
-    assert!(msg.contains("LoopRate = 1000 Hz"), "{msg}");
-    assert!(msg.contains("out-of-range"), "{msg}");
+    assert_eq!(
+        err.to_string(),
+        "stage node: writing LoopRate = 1000 Hz failed: SDO abort 0x06090031 on 0x5000:00: \
+         value of parameter written too high (download only)"
+    );
+    // One write, its abort (`80 00 50 00` and 0x06090031 little-endian), nothing after.
+    assert_eq!(
+        r.stage.sdo_seen,
+        vec![
+            SdoSeen::Request([0x23, 0x00, 0x50, 0x00, 0xE8, 0x03, 0x00, 0x00]),
+            SdoSeen::Response([0x80, 0x00, 0x50, 0x00, 0x31, 0x00, 0x09, 0x06]),
+        ]
+    );
+    assert_eq!(starts_and_enables(&r), 0);
+}
+
+#[test]
+fn a_value_read_back_that_differs_from_the_one_sent_ends_the_bring_up() {
+    let out = out_dir("startup-misread");
+    // Axis 1's rest voltage (0x2802:05) reads 20 V = 20 000 000 µV = 0x01312D00.
+    let faults = Faults {
+        misread: Some((ObjectAddress::new(0x2802, 5), vec![0x00, 0x2D, 0x31, 0x01])),
+        ..Faults::default()
+    };
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), faults, &out);
+    let err = r.startup().unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "stage node: RestVoltage read back from 0x2802:05 as 20 V, sent 25 V"
+    );
+    // 14 writes and the first 10 read-backs (loop rate, watchdog, 4 of axis 0, 4 of axis 1).
+    let requests = one_at_a_time(&r.stage.sdo_seen);
+    assert_eq!(requests.len(), 24);
+    assert_eq!(requests[23], [0x40, 0x02, 0x28, 0x05, 0, 0, 0, 0]);
+    assert_eq!(starts_and_enables(&r), 0);
+}
+
+#[test]
+fn a_silent_sdo_server_is_aborted_just_past_the_sdo_timeout() {
+    let out = out_dir("startup-sdo-silent");
+    let faults = Faults {
+        sdo_silent: true,
+        ..Faults::default()
+    };
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), faults, &out);
+    let err = r.startup().unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "stage node: writing LoopRate = 1000 Hz failed: SDO timeout on 0x5000:00: no response \
+         for more than 0.5 s (abort 0x05040000: SDO protocol timed out)"
+    );
+    // The write went out with the first heartbeat at 0 ms; at 500 ms it was still awaited,
+    // at the next step (501 ms) the controller gave up and sent its abort
+    // (`80 00 50 00` and 0x05040000 little-endian) before reporting.
+    assert_eq!(r.clock.now(), Duration::from_millis(501));
+    r.stage.poll();
+    assert_eq!(
+        r.stage.sdo_seen,
+        vec![
+            SdoSeen::Request([0x23, 0x00, 0x50, 0x00, 0xE8, 0x03, 0x00, 0x00]),
+            SdoSeen::Request([0x80, 0x00, 0x50, 0x00, 0x00, 0x00, 0x04, 0x05]),
+        ]
+    );
+}
+
+#[test]
+fn sdo_traffic_of_another_tool_is_ignored_and_counted() {
+    let out = out_dir("startup-foreign-sdo");
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
+    let other = r.bus.endpoint();
+    let node = NodeId::DEFAULT;
+    // Another tool's answer (an upload of 0x1000:00), twice before the bring-up.
+    let answer = Message::SdoResponse(SdoFrame {
+        node,
+        data: [0x43, 0x00, 0x10, 0x00, 0x91, 0x01, 0x0F, 0x00],
+    });
+    other.send_message(&answer).unwrap();
+    other.send_message(&answer).unwrap();
+    // A few steps into the configuration, the tool reads 0x1000:00 from the node: its
+    // request and the node's answer reach the controller too.
+    for _ in 0..5 {
+        r.stage.poll();
+        assert!(!r.ctl.poll_startup().unwrap());
+        r.stage.poll();
+        r.clock.advance(Duration::from_millis(1));
+    }
+    assert_eq!(r.ctl.counters().ignored_frames, 2);
+    other
+        .send_message(&Message::SdoRequest(SdoFrame {
+            node,
+            data: [0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0],
+        }))
+        .unwrap();
+    r.startup().unwrap();
+    assert_eq!(r.ctl.counters().ignored_frames, 4);
+    // While running, nothing is awaited: three more answers are counted, the run goes on.
+    for _ in 0..3 {
+        other.send_message(&answer).unwrap();
+    }
+    r.ctl.poll_rx().unwrap();
+    assert_eq!(r.ctl.counters().ignored_frames, 7);
+    r.cycles(|_, _| {});
+    assert_eq!(
+        finish_into(r.ctl, &out).summary.stop_reason,
+        StopReason::Completed.to_string()
+    );
 }
 
 #[test]

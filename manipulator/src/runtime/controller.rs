@@ -80,7 +80,8 @@ pub struct Counters {
     pub invalid_readings: u64,
     /// Frames that did not decode (ignored).
     pub malformed_frames: u64,
-    /// Frames that decoded but were not for this controller (other nodes, other kinds).
+    /// Frames that decoded but were not for this controller (other nodes, other kinds, SDO
+    /// responses that answer no transfer of its own).
     pub ignored_frames: u64,
     /// Sequence gaps on the reading streams.
     pub sequence_gaps: u64,
@@ -242,7 +243,7 @@ impl<T: Transport> Controller<T> {
         let now = transport.now();
         let approach_cycles = (prep.config.approach_s * prep.config.rate_hz).round() as u64;
         let axes_mask = axes.iter().fold(AxisMask::NONE, |m, a| m.with(a.index));
-        let startup = Startup::new(&prep, axes_mask, now);
+        let startup = Startup::new(&prep, axes_mask, now)?;
         let intake = Intake::new(n, prep.config.max_consecutive_missed);
         Ok(Self {
             node: prep.config.node,
@@ -494,8 +495,8 @@ impl<T: Transport> Controller<T> {
             }
             Message::Emergency(e) => self.on_emergency(e),
             Message::Heartbeat(h) => self.on_heartbeat(h),
-            Message::ConfigAck(a) => {
-                if !self.startup.config_ack(&a) {
+            Message::SdoResponse(f) => {
+                if !self.startup.sdo_response(&f.data, self.transport.now()) {
                     self.counters.ignored_frames += 1;
                 }
             }
@@ -590,12 +591,14 @@ impl<T: Transport> Controller<T> {
         self.poll_rx()?;
         self.send_heartbeat_if_due()?;
         let mut out = Vec::new();
-        let done = self
+        let stepped = self
             .startup
-            .step(self.transport.now(), &mut self.tokens, &mut out)?;
+            .step(self.transport.now(), &mut self.tokens, &mut out);
+        // Sent even when the step failed: the abort of an SDO transfer it gave up.
         for msg in &out {
             self.send(msg)?;
         }
+        let done = stepped?;
         if done {
             self.state = RunState::Running;
         }

@@ -26,6 +26,7 @@
 
 mod approach;
 mod config;
+mod configure;
 mod controller;
 mod intake;
 mod phases;

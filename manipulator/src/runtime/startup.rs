@@ -1,26 +1,28 @@
 //! The bring-up handshake as a sans-IO state machine: what the controller receives from the
-//! stage node goes in ([`Startup::heartbeat`], [`Startup::config_ack`], [`Startup::fault`]),
+//! stage node goes in ([`Startup::heartbeat`], [`Startup::sdo_response`], [`Startup::fault`]),
 //! and each [`Startup::step`] returns the messages to send. It never calls back into the
 //! controller, which sends them and owns the transport.
 //!
-//! Steps: wait for the node's heartbeat (`discover_timeout`); CONFIG_WRITE the loop rate, the
-//! command watchdog and each axis's voltage range, safe-stop ramp and rest voltage, and wait
-//! for every CONFIG_ACK; wait for the outputs to settle at their rest voltages; NMT start and
-//! wait for an operational heartbeat; CONTROL enable and wait for a heartbeat with all axes
-//! enabled (each within `step_timeout`).
+//! Steps: wait for the node's heartbeat (`discover_timeout`); write the loop rate, the
+//! command watchdog and each axis's voltage range, safe-stop ramp and rest voltage to their
+//! objects by SDO, one transfer at a time, and read each one back ([`super::configure`]);
+//! wait for the outputs to settle at their rest voltages; NMT start and wait for an
+//! operational heartbeat; CONTROL enable and wait for a heartbeat with all axes enabled
+//! (each within `step_timeout`, the configuration as a whole too).
 
 use std::time::Duration;
 
 use can_driver::protocol::{
-    AckStatus, ConfigAck, ConfigWrite, Control, ControlRequest, Heartbeat, Nmt, NmtCommand,
-    NodeState, Parameter,
+    Control, ControlRequest, Heartbeat, Nmt, NmtCommand, NodeState, Parameter,
 };
+use can_driver::sdo::FRAME_LEN;
 use can_driver::{AxisIndex, AxisMask, Message, NodeId};
 
+use super::configure::Configurator;
 use super::preflight::Prepared;
 use super::stop::RuntimeError;
 
-/// Request tokens (CONFIG_WRITE, CONTROL): 1, 2, …, 255, 1, … (0 is never used).
+/// Request tokens (CONTROL): 1, 2, …, 255, 1, … (0 is never used).
 #[derive(Debug, Clone)]
 pub(crate) struct Tokens {
     next: u8,
@@ -42,22 +44,11 @@ impl Tokens {
 
 #[derive(Debug, Clone)]
 enum Step {
-    Discover {
-        since: Duration,
-    },
-    Configure {
-        since: Duration,
-        pending: Vec<(u8, Parameter)>,
-    },
-    Settle {
-        until: Duration,
-    },
-    Start {
-        since: Duration,
-    },
-    Enable {
-        since: Duration,
-    },
+    Discover { since: Duration },
+    Configure { since: Duration },
+    Settle { until: Duration },
+    Start { since: Duration },
+    Enable { since: Duration },
     Done,
 }
 
@@ -67,7 +58,7 @@ pub(crate) struct Startup {
     step: Step,
     node: NodeId,
     axes: AxisMask,
-    configuration: Vec<Parameter>,
+    configure: Configurator,
     settle: Duration,
     discover_timeout: Duration,
     step_timeout: Duration,
@@ -76,19 +67,25 @@ pub(crate) struct Startup {
 }
 
 impl Startup {
-    /// The bring-up of the node of `prep`, its axes `axes`, starting at `now`.
-    pub(crate) fn new(prep: &Prepared, axes: AxisMask, now: Duration) -> Self {
-        Self {
+    /// The bring-up of the node of `prep`, its axes `axes`, starting at `now`. A
+    /// configuration value outside its object's range, or a step timeout of 0 s, is refused.
+    pub(crate) fn new(
+        prep: &Prepared,
+        axes: AxisMask,
+        now: Duration,
+    ) -> Result<Self, RuntimeError> {
+        let node = prep.config.node;
+        Ok(Self {
             step: Step::Discover { since: now },
-            node: prep.config.node,
+            node,
             axes,
-            configuration: configuration(prep),
+            configure: Configurator::new(node, &configuration(prep), prep.config.step_timeout)?,
             settle: rest_settle_time(prep),
             discover_timeout: prep.config.discover_timeout,
             step_timeout: prep.config.step_timeout,
             last_heartbeat: None,
             error: None,
-        }
+        })
     }
 
     /// A heartbeat of the stage node.
@@ -96,24 +93,21 @@ impl Startup {
         self.last_heartbeat = Some(h);
     }
 
-    /// A CONFIG_ACK of the stage node; `false` when none is awaited (the frame is ignored). A
-    /// refusal is returned by the next [`Startup::step`].
-    pub(crate) fn config_ack(&mut self, a: &ConfigAck) -> bool {
-        let Step::Configure { pending, .. } = &mut self.step else {
+    /// An SDO response of the stage node (the 8 bytes of a frame on `0x580 + node`) at `now`;
+    /// `false` when it answers no transfer of the configuration (another client's, or none
+    /// in progress: the frame is ignored). A failed transfer is returned by the next
+    /// [`Startup::step`].
+    pub(crate) fn sdo_response(&mut self, data: &[u8; FRAME_LEN], now: Duration) -> bool {
+        if !matches!(self.step, Step::Configure { .. }) {
             return false;
-        };
-        if let Some(pos) = pending.iter().position(|(t, _)| *t == a.token) {
-            let (_, p) = pending.remove(pos);
-            if a.status != AckStatus::Accepted && self.error.is_none() {
-                self.error = Some(RuntimeError::ConfigRefused {
-                    parameter: p.name(),
-                    value: p.value(),
-                    unit: p.unit(),
-                    status: a.status.name(),
-                });
+        }
+        match self.configure.response(data, now) {
+            Ok(taken) => taken,
+            Err(e) => {
+                self.error.get_or_insert(e);
+                true
             }
         }
-        true
     }
 
     /// A fault the node reported during bring-up (EMCY); the first one is returned by the next
@@ -123,7 +117,8 @@ impl Startup {
     }
 
     /// One step at `now`: appends the messages to send to `out` (numbered from `tokens`) and
-    /// returns whether the node is operational with every axis enabled.
+    /// returns whether the node is operational with every axis enabled. On an error `out`
+    /// may hold the abort of an SDO transfer, still to be sent.
     pub(crate) fn step(
         &mut self,
         now: Duration,
@@ -131,25 +126,13 @@ impl Startup {
         out: &mut Vec<Message>,
     ) -> Result<bool, RuntimeError> {
         if let Some(e) = self.error.take() {
+            self.configure.drain(out);
             return Err(e);
         }
         let waited = |since: Duration| now.saturating_sub(since);
         match self.step.clone() {
-            Step::Discover { since } => self.discover(now, since, tokens, out)?,
-            Step::Configure { since, pending } => {
-                if pending.is_empty() {
-                    self.step = Step::Settle {
-                        until: now + self.settle,
-                    };
-                } else if waited(since) > self.step_timeout {
-                    let missing: Vec<&str> = pending.iter().map(|(_, p)| p.name()).collect();
-                    return Err(RuntimeError::StartupTimeout {
-                        step: "the configuration acknowledgements",
-                        waited_s: self.step_timeout.as_secs_f64(),
-                        detail: format!(" (missing: {})", missing.join(", ")),
-                    });
-                }
-            }
+            Step::Discover { since } => self.discover(now, since, out)?,
+            Step::Configure { since } => self.configure_step(now, since, out)?,
             Step::Settle { until } => {
                 if now >= until {
                     out.push(Message::Nmt(Nmt {
@@ -194,13 +177,13 @@ impl Startup {
         Ok(false)
     }
 
-    /// Discovery: the node's first heartbeat (refused in state fault) sends the configuration
-    /// writes, one token each; none within the discover timeout is an error.
+    /// Discovery: the node's first heartbeat (refused in state fault) begins the
+    /// configuration, whose first write goes out at once; none within the discover timeout
+    /// is an error.
     fn discover(
         &mut self,
         now: Duration,
         since: Duration,
-        tokens: &mut Tokens,
         out: &mut Vec<Message>,
     ) -> Result<(), RuntimeError> {
         let Some(h) = self.last_heartbeat.take() else {
@@ -219,19 +202,34 @@ impl Startup {
                 h.error_register.bits()
             )));
         }
-        let mut pending = Vec::with_capacity(self.configuration.len());
-        for &parameter in &self.configuration {
-            let token = tokens.take();
-            out.push(Message::ConfigWrite(ConfigWrite {
-                node: self.node,
-                token,
-                parameter,
-            }));
-            pending.push((token, parameter));
+        self.step = Step::Configure { since: now };
+        self.configure_step(now, now, out)
+    }
+
+    /// The configuration: the next SDO transfer, the SDO timeout, the step's timeout over
+    /// all of it (which aborts the transfer in progress); when every parameter is written
+    /// and read back, the settling begins.
+    fn configure_step(
+        &mut self,
+        now: Duration,
+        since: Duration,
+        out: &mut Vec<Message>,
+    ) -> Result<(), RuntimeError> {
+        if !self.configure.finished() {
+            if now.saturating_sub(since) > self.step_timeout {
+                out.extend(self.configure.abort());
+                return Err(RuntimeError::StartupTimeout {
+                    step: "the configuration by SDO",
+                    waited_s: self.step_timeout.as_secs_f64(),
+                    detail: self.configure.progress(),
+                });
+            }
+            if !self.configure.step(now, out)? {
+                return Ok(());
+            }
         }
-        self.step = Step::Configure {
-            since: now,
-            pending,
+        self.step = Step::Settle {
+            until: now + self.settle,
         };
         Ok(())
     }
@@ -308,7 +306,12 @@ fn rest_settle_time(prep: &Prepared) -> Duration {
 
 #[cfg(test)]
 mod tests {
-    use can_driver::protocol::ErrorRegister;
+    //! The SDO frames here are written out by hand from CiA 301 §7.2.4.3 (the command bytes
+    //! in `can_driver::sdo`'s module docs) and the object table of
+    //! `can_driver::protocol::config`, not built by the SDO codec.
+    use std::collections::BTreeMap;
+
+    use can_driver::protocol::{ErrorRegister, SdoFrame};
 
     use super::*;
     use crate::planner::Plan;
@@ -318,16 +321,23 @@ mod tests {
     const PLAN: &str = "[[segment]]\ntype = \"quintic\"\nto = { x_m = 1e-6 }\nduration_s = 0.02\n";
     const MS: Duration = Duration::from_millis(1);
 
-    fn startup() -> (Startup, Prepared) {
+    fn prepared() -> Prepared {
         let stage = PlanarStage::shipped().unwrap();
-        let prep = prepare(
+        prepare(
             &Plan::from_toml_str(PLAN).unwrap(),
             &stage,
             &RuntimeConfig::default(),
         )
-        .unwrap();
-        let axes = AxisMask::new(0b111).unwrap();
-        (Startup::new(&prep, axes, Duration::ZERO), prep)
+        .unwrap()
+    }
+
+    fn startup_of(prep: &Prepared) -> Startup {
+        Startup::new(prep, AxisMask::new(0b111).unwrap(), Duration::ZERO).unwrap()
+    }
+
+    fn startup() -> (Startup, Prepared) {
+        let prep = prepared();
+        (startup_of(&prep), prep)
     }
 
     fn heartbeat(state: NodeState, enabled: u8) -> Heartbeat {
@@ -346,60 +356,145 @@ mod tests {
         (done, out)
     }
 
+    /// A step that fails: the error's text and what was still to send.
+    fn failed(s: &mut Startup, now: Duration, t: &mut Tokens) -> (String, Vec<Message>) {
+        let mut out = Vec::new();
+        let e = s.step(now, t, &mut out).unwrap_err();
+        (e.to_string(), out)
+    }
+
+    fn sdo(data: [u8; 8]) -> Message {
+        Message::SdoRequest(SdoFrame {
+            node: NodeId::DEFAULT,
+            data,
+        })
+    }
+
+    /// The one SDO request of `out`.
+    fn request(out: &[Message]) -> [u8; 8] {
+        match out {
+            [Message::SdoRequest(f)] => {
+                assert_eq!(f.node, NodeId::DEFAULT);
+                f.data
+            }
+            other => panic!("expected one SDO request, got {other:?}"),
+        }
+    }
+
+    /// A node's answer by hand: an expedited 4-byte download `23 ii ii ss vv vv vv vv` is
+    /// stored and answered `60 ii ii ss 00 00 00 00`; an upload `40 ii ii ss` is answered
+    /// `43 ii ii ss` and the 4 bytes stored.
+    fn answer(req: [u8; 8], objects: &mut BTreeMap<[u8; 3], [u8; 4]>) -> [u8; 8] {
+        let at = [req[1], req[2], req[3]];
+        match req[0] {
+            0x23 => {
+                objects.insert(at, [req[4], req[5], req[6], req[7]]);
+                [0x60, req[1], req[2], req[3], 0, 0, 0, 0]
+            }
+            0x40 => {
+                let v = objects[&at];
+                [0x43, req[1], req[2], req[3], v[0], v[1], v[2], v[3]]
+            }
+            other => panic!("unexpected SDO command byte 0x{other:02X}"),
+        }
+    }
+
+    /// The 14 writes of the default configuration at 2000 Hz, by hand: the object
+    /// (`index` little-endian, subindex; axis a at 0x2002 + 0x800·a) and the value in its
+    /// step. 2000 Hz = 0x07D0; 5 ms = 5000 µs = 0x1388; −20 V = −20 000 000 µV =
+    /// 0xFECED300; 120 V = 120 000 000 µV = 0x07270E00; 1000 V/s = 100 000 × 0.01 V/s =
+    /// 0x000186A0; the rest voltage 5e5 V/m · 50 µm = 25 V = 25 000 000 µV = 0x017D7840.
+    fn writes_by_hand() -> Vec<[u8; 8]> {
+        let mut w = vec![
+            [0x23, 0x00, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00],
+            [0x23, 0x01, 0x50, 0x00, 0x88, 0x13, 0x00, 0x00],
+        ];
+        for hi in [0x20, 0x28, 0x30] {
+            w.extend([
+                [0x23, 0x02, hi, 0x01, 0x00, 0xD3, 0xCE, 0xFE],
+                [0x23, 0x02, hi, 0x02, 0x00, 0x0E, 0x27, 0x07],
+                [0x23, 0x02, hi, 0x04, 0xA0, 0x86, 0x01, 0x00],
+                [0x23, 0x02, hi, 0x05, 0x40, 0x78, 0x7D, 0x01],
+            ]);
+        }
+        w
+    }
+
+    /// Heartbeat at 1 ms; each request answered by [`answer`] 1 ms after it went out.
+    /// Returns when the last read-back is answered and stepped (the settling begins then),
+    /// and every request in order.
+    fn configure_all(s: &mut Startup, t: &mut Tokens) -> (Duration, Vec<[u8; 8]>) {
+        let mut objects = BTreeMap::new();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        let (_, mut out) = step(s, MS, t);
+        let mut now = MS;
+        let mut requests = Vec::new();
+        while let [Message::SdoRequest(f)] = out.as_slice() {
+            requests.push(f.data);
+            now += MS;
+            assert!(s.sdo_response(&answer(f.data, &mut objects), now));
+            out = step(s, now, t).1;
+        }
+        assert_eq!(out, vec![], "settling sends nothing");
+        (now, requests)
+    }
+
     #[test]
-    fn the_handshake_sends_each_frame_once_in_order() {
+    fn the_handshake_writes_and_reads_back_one_transfer_at_a_time_in_order() {
         let (mut s, prep) = startup();
         let mut t = Tokens::new();
         // No heartbeat yet: nothing to send.
         assert_eq!(step(&mut s, MS, &mut t), (false, vec![]));
         s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        let (done, writes) = step(&mut s, 2 * MS, &mut t);
+        // The first write: LoopRate 2000 Hz = 0x07D0 to 0x5000:00, expedited with 4 bytes
+        // (0x23), to 0x601.
+        let (done, out) = step(&mut s, 2 * MS, &mut t);
         assert!(!done);
-        // Loop rate, watchdog, then 4 parameters for each of the 3 axes: 14 writes, tokens 1..=14.
-        assert_eq!(writes.len(), 2 + 4 * 3);
-        let mut acks = Vec::new();
-        for (k, m) in writes.iter().enumerate() {
-            let Message::ConfigWrite(w) = m else {
-                panic!("expected CONFIG_WRITE, got {m:?}");
-            };
-            assert_eq!(usize::from(w.token), k + 1);
-            acks.push(ConfigAck {
-                node: w.node,
-                token: w.token,
-                status: AckStatus::Accepted,
-                parameter: w.parameter,
-            });
-        }
-        let Message::ConfigWrite(rate) = &writes[0] else {
-            unreachable!()
-        };
-        assert_eq!(rate.parameter, Parameter::LoopRate { rate_hz: 2000.0 });
-        // The watchdog: 10 periods of 0.5 ms.
-        let Message::ConfigWrite(dog) = &writes[1] else {
-            unreachable!()
-        };
         assert_eq!(
-            dog.parameter,
-            Parameter::CommandWatchdog { timeout_s: 5e-3 }
+            out,
+            vec![sdo([0x23, 0x00, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00])]
         );
-        for a in &acks[..13] {
-            assert!(s.config_ack(a));
-        }
         assert_eq!(
-            step(&mut s, 3 * MS, &mut t),
-            (false, vec![]),
-            "one ack missing"
+            Message::SdoRequest(SdoFrame {
+                node: NodeId::DEFAULT,
+                data: request(&out)
+            })
+            .encode()
+            .unwrap()
+            .id()
+            .raw(),
+            0x601
         );
-        assert!(s.config_ack(&acks[13]));
+        // No second request before the first response.
+        assert_eq!(step(&mut s, 3 * MS, &mut t), (false, vec![]));
+        assert_eq!(step(&mut s, 4 * MS, &mut t), (false, vec![]));
+        assert!(s.sdo_response(&[0x60, 0x00, 0x50, 0x00, 0, 0, 0, 0], 5 * MS));
+        let (_, out) = step(&mut s, 5 * MS, &mut t);
         assert_eq!(
-            step(&mut s, 4 * MS, &mut t),
-            (false, vec![]),
-            "settling begins"
+            out,
+            vec![sdo([0x23, 0x01, 0x50, 0x00, 0x88, 0x13, 0x00, 0x00])]
         );
+        assert_eq!(step(&mut s, 6 * MS, &mut t), (false, vec![]));
+
+        // The whole configuration against a node by hand: 14 writes, then 14 read-backs of
+        // the same objects in the same order (`40 ii ii ss 00 00 00 00`).
+        let (mut s, _) = startup();
+        let (configured, requests) = configure_all(&mut s, &mut t);
+        let writes = writes_by_hand();
+        let reads: Vec<[u8; 8]> = writes
+            .iter()
+            .map(|w| [0x40, w[1], w[2], w[3], 0, 0, 0, 0])
+            .collect();
+        assert_eq!(requests.len(), 28);
+        assert_eq!(requests[..14], writes[..]);
+        assert_eq!(requests[14..], reads[..]);
+        // 28 transfers, each answered 1 ms after its request at 1 ms, 2 ms, …
+        assert_eq!(configured, 29 * MS);
         // The outputs settle: the widest range (-20..120 V) at the ramp rate, plus 10 ms.
-        let law = prep.laws[0];
-        let settle = (law.limits.v_max - law.limits.v_min) / prep.config.rest_ramp_v_per_s + 0.01;
-        let until = 4 * MS + Duration::from_secs_f64(settle);
+        assert_eq!(prep.laws[0].limits.v_min, -20.0);
+        assert_eq!(prep.laws[0].limits.v_max, 120.0);
+        let settle = 140.0 / prep.config.rest_ramp_v_per_s + 0.01;
+        let until = configured + Duration::from_secs_f64(settle);
         assert_eq!(step(&mut s, until - MS, &mut t), (false, vec![]));
         let (_, start) = step(&mut s, until, &mut t);
         assert_eq!(
@@ -419,7 +514,7 @@ mod tests {
                 node: NodeId::DEFAULT,
                 request: ControlRequest::Enable,
                 axes: AxisMask::new(0b111).unwrap(),
-                token: 15,
+                token: 1,
             })]
         );
         // Two of three axes enabled is not enough.
@@ -431,25 +526,236 @@ mod tests {
     }
 
     #[test]
-    fn a_refusal_a_fault_and_the_timeouts_are_errors() {
+    fn responses_that_answer_no_transfer_of_ours_are_ignored() {
         let mut t = Tokens::new();
-        // A refused write names the parameter.
+        let (mut s, _) = startup();
+        let written = [0x60, 0x00, 0x50, 0x00, 0, 0, 0, 0];
+        // Before the configuration: nothing is awaited.
+        assert!(!s.sdo_response(&written, MS));
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        // During the write of 0x5000:00: another object's download response (0x1017:00), an
+        // upload response of 0x5000:00 (a read, not our write), another object's abort, and
+        // a download response of 0x5001:00.
+        for other in [
+            [0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0],
+            [0x43, 0x00, 0x50, 0x00, 0xD0, 0x07, 0, 0],
+            [0x80, 0x01, 0x50, 0x00, 0x31, 0x00, 0x09, 0x06],
+            [0x60, 0x01, 0x50, 0x00, 0, 0, 0, 0],
+        ] {
+            assert!(!s.sdo_response(&other, 2 * MS), "{other:02X?}");
+        }
+        // Still awaiting its own answer: nothing new is sent, and it is taken.
+        assert_eq!(step(&mut s, 2 * MS, &mut t), (false, vec![]));
+        assert!(s.sdo_response(&written, 3 * MS));
+        assert_eq!(
+            request(&step(&mut s, 3 * MS, &mut t).1),
+            [0x23, 0x01, 0x50, 0x00, 0x88, 0x13, 0x00, 0x00]
+        );
+        // The same answer again is another client's (ours now awaits 0x5001:00).
+        assert!(!s.sdo_response(&written, 4 * MS));
+        // After the configuration, nothing is awaited.
+        let (mut s, _) = startup();
+        let (at, _) = configure_all(&mut s, &mut t);
+        assert!(!s.sdo_response(&[0x43, 0x00, 0x50, 0x00, 0xD0, 0x07, 0, 0], at));
+    }
+
+    #[test]
+    fn an_abort_ends_the_bring_up_naming_parameter_object_and_code() {
+        let mut t = Tokens::new();
         let (mut s, _) = startup();
         s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        let (_, writes) = step(&mut s, MS, &mut t);
-        let Message::ConfigWrite(w) = writes[0] else {
-            unreachable!()
-        };
-        s.config_ack(&ConfigAck {
-            node: w.node,
-            token: w.token,
-            status: AckStatus::OutOfRange,
-            parameter: w.parameter,
-        });
-        let e = s.step(2 * MS, &mut t, &mut Vec::new()).unwrap_err();
-        assert!(
-            matches!(e, RuntimeError::ConfigRefused { parameter, .. } if parameter == w.parameter.name())
+        step(&mut s, MS, &mut t);
+        // Abort 0x06090031 on 0x5000:00: `80 00 50 00` and the code little-endian.
+        assert!(s.sdo_response(&[0x80, 0x00, 0x50, 0x00, 0x31, 0x00, 0x09, 0x06], 2 * MS));
+        let (e, out) = failed(&mut s, 2 * MS, &mut t);
+        assert_eq!(
+            e,
+            "stage node: writing LoopRate = 2000 Hz failed: SDO abort 0x06090031 on 0x5000:00: \
+             value of parameter written too high (download only)"
         );
+        // The server ended the transfer: the client sends no abort of its own.
+        assert_eq!(out, vec![]);
+        // The fields stay structured.
+        let (mut s, _) = startup();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        s.sdo_response(&[0x80, 0x00, 0x50, 0x00, 0x31, 0x00, 0x09, 0x06], 2 * MS);
+        match s.step(2 * MS, &mut t, &mut Vec::new()) {
+            Err(RuntimeError::ConfigTransfer {
+                action: "writing",
+                parameter: "LoopRate",
+                value,
+                unit: "Hz",
+                source,
+            }) => {
+                assert_eq!(value, 2000.0);
+                assert_eq!(
+                    source.addr(),
+                    can_driver::sdo::ObjectAddress::new(0x5000, 0)
+                );
+                assert_eq!(
+                    source.abort_code(),
+                    Some(can_driver::sdo::AbortCode(0x0609_0031))
+                );
+            }
+            other => panic!("expected ConfigTransfer, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_response_the_client_refuses_is_aborted_by_the_client() {
+        let mut t = Tokens::new();
+        let (mut s, _) = startup();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        // A download segment response (`20`, scs 1, t 0) names no object: it goes to the
+        // client, which has no segment in an expedited write and aborts with 0x05040001.
+        assert!(s.sdo_response(&[0x20, 0, 0, 0, 0, 0, 0, 0], 2 * MS));
+        let (e, out) = failed(&mut s, 2 * MS, &mut t);
+        assert_eq!(
+            e,
+            "stage node: writing LoopRate = 2000 Hz failed: SDO transfer of 0x5000:00 aborted \
+             by the client with 0x05040001: client/server command specifier not valid or unknown"
+        );
+        // Its abort: `80 00 50 00` and 0x05040001 little-endian.
+        assert_eq!(
+            out,
+            vec![sdo([0x80, 0x00, 0x50, 0x00, 0x01, 0x00, 0x04, 0x05])]
+        );
+    }
+
+    /// The node of [`answer`], but the read-back of 0x5000:00 gives `value` instead.
+    fn read_back_with(value: [u8; 4]) -> String {
+        let mut t = Tokens::new();
+        let (mut s, _) = startup();
+        let mut objects = BTreeMap::new();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        let (_, mut out) = step(&mut s, MS, &mut t);
+        for k in 0..14 {
+            let req = request(&out);
+            assert!(s.sdo_response(&answer(req, &mut objects), MS), "write {k}");
+            out = step(&mut s, MS, &mut t).1;
+        }
+        assert_eq!(request(&out), [0x40, 0x00, 0x50, 0x00, 0, 0, 0, 0]);
+        let [a, b, c, d] = value;
+        assert!(s.sdo_response(&[0x43, 0x00, 0x50, 0x00, a, b, c, d], 2 * MS));
+        let (e, out) = failed(&mut s, 2 * MS, &mut t);
+        assert_eq!(out, vec![]);
+        e
+    }
+
+    #[test]
+    fn a_value_read_back_that_is_not_the_one_sent_is_an_error() {
+        // 1000 Hz = 0x03E8 read back where 2000 Hz was sent.
+        assert_eq!(
+            read_back_with([0xE8, 0x03, 0, 0]),
+            "stage node: LoopRate read back from 0x5000:00 as 1000 Hz, sent 2000 Hz"
+        );
+        // 2001 Hz, one step off.
+        assert_eq!(
+            read_back_with([0xD1, 0x07, 0, 0]),
+            "stage node: LoopRate read back from 0x5000:00 as 2001 Hz, sent 2000 Hz"
+        );
+        // 0 Hz is below the object's range: it does not decode.
+        assert_eq!(
+            read_back_with([0, 0, 0, 0]),
+            "stage node: LoopRate read back from 0x5000:00 as [00, 00, 00, 00]: LoopRate: raw \
+             value 0 is outside its range [1, 100000]"
+        );
+    }
+
+    #[test]
+    fn the_sdo_timeout_ends_exactly_at_its_limit() {
+        let mut t = Tokens::new();
+        assert_eq!(
+            super::super::configure::SDO_TIMEOUT,
+            Duration::from_millis(500)
+        );
+        let sdo_timeout = Duration::from_millis(500);
+        let timed_out = "stage node: writing LoopRate = 2000 Hz failed: SDO timeout on \
+                         0x5000:00: no response for more than 0.5 s (abort 0x05040000: SDO \
+                         protocol timed out)";
+        // The abort the client sends: `80 00 50 00` and 0x05040000 little-endian.
+        let abort = sdo([0x80, 0x00, 0x50, 0x00, 0x00, 0x00, 0x04, 0x05]);
+        // Written at 1 ms, still awaited at 1 ms + 0.5 s, aborted 1 µs later.
+        let (mut s, _) = startup();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        assert_eq!(step(&mut s, MS + sdo_timeout, &mut t), (false, vec![]));
+        let just_past = MS + sdo_timeout + Duration::from_micros(1);
+        assert_eq!(
+            failed(&mut s, just_past, &mut t),
+            (timed_out.into(), vec![abort])
+        );
+        // An answer exactly at the limit is taken …
+        let written = [0x60, 0x00, 0x50, 0x00, 0, 0, 0, 0];
+        let (mut s, _) = startup();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        assert!(s.sdo_response(&written, MS + sdo_timeout));
+        assert_eq!(step(&mut s, MS + sdo_timeout, &mut t).1.len(), 1);
+        // … one just past it ends the transfer as the timeout does.
+        let (mut s, _) = startup();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        assert!(s.sdo_response(&written, just_past));
+        assert_eq!(
+            failed(&mut s, just_past, &mut t),
+            (timed_out.into(), vec![abort])
+        );
+    }
+
+    #[test]
+    fn the_sdo_client_never_waits_longer_than_the_step() {
+        let mut t = Tokens::new();
+        let mut prep = prepared();
+        prep.config.step_timeout = Duration::from_millis(200);
+        // An answer 200 ms after the request is in time; 201 ms is past the client's
+        // timeout, which is the step's 0.2 s, not 0.5 s.
+        let written = [0x60, 0x00, 0x50, 0x00, 0, 0, 0, 0];
+        let mut s = startup_of(&prep);
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        assert!(s.sdo_response(&written, 201 * MS));
+        assert_eq!(step(&mut s, 201 * MS, &mut t).1.len(), 1);
+        let mut s = startup_of(&prep);
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        step(&mut s, MS, &mut t);
+        assert!(s.sdo_response(&written, 202 * MS));
+        let (e, _) = failed(&mut s, 202 * MS, &mut t);
+        assert!(e.contains("no response for more than 0.2 s"), "{e}");
+        // A step timeout of 0 s leaves no time for any transfer: refused at once.
+        prep.config.step_timeout = Duration::ZERO;
+        let e = Startup::new(&prep, AxisMask::new(0b111).unwrap(), Duration::ZERO).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "SDO client: SDO timeout 0 s: must be finite and above 0 s"
+        );
+        prep.config.step_timeout = Duration::from_nanos(1);
+        assert!(Startup::new(&prep, AxisMask::new(0b111).unwrap(), Duration::ZERO).is_ok());
+    }
+
+    #[test]
+    fn a_value_outside_its_object_is_refused_before_anything_is_sent() {
+        let mut prep = prepared();
+        // ±500 V in 1 µV steps: −500 V is the last value in range, −500.000001 V the first
+        // one out.
+        prep.laws[1].limits.v_min = -500.0;
+        assert!(Startup::new(&prep, AxisMask::new(0b111).unwrap(), Duration::ZERO).is_ok());
+        prep.laws[1].limits.v_min = -500.000_001;
+        match Startup::new(&prep, AxisMask::new(0b111).unwrap(), Duration::ZERO) {
+            Err(RuntimeError::ConfigValue {
+                parameter: "VoltageMin",
+                source: can_driver::Error::OutOfRange { value, .. },
+            }) => assert_eq!(value, -500.000_001),
+            other => panic!("expected ConfigValue, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_fault_and_the_discovery_timeout_are_errors() {
+        let mut t = Tokens::new();
         // A node in fault is refused at once.
         let (mut s, _) = startup();
         s.heartbeat(heartbeat(NodeState::Fault, 0));
@@ -465,46 +771,6 @@ mod tests {
             s.step(timeout + MS, &mut t, &mut Vec::new()),
             Err(RuntimeError::NoHeartbeat { node: 1, .. })
         ));
-        // Acks missing past step_timeout (1 s) name what is missing.
-        let (mut s, _) = startup();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
-        let e = s
-            .step(MS + Duration::from_secs(1) + MS, &mut t, &mut Vec::new())
-            .unwrap_err();
-        assert!(
-            e.to_string()
-                .contains("(missing: LoopRate, CommandWatchdog, VoltageMin"),
-            "{e}"
-        );
-        // An ack that answers nothing awaited is ignored.
-        let (mut s, _) = startup();
-        assert!(!s.config_ack(&ConfigAck {
-            node: NodeId::DEFAULT,
-            token: 1,
-            status: AckStatus::Accepted,
-            parameter: Parameter::LoopRate { rate_hz: 2000.0 },
-        }));
-    }
-
-    /// Heartbeat, writes at 1 ms, every write acknowledged, settling from 2 ms: returns when
-    /// the outputs have settled (NMT start is sent at that instant).
-    fn configured(s: &mut Startup, prep: &Prepared, t: &mut Tokens) -> Duration {
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        let (_, writes) = step(s, MS, t);
-        for m in &writes {
-            let Message::ConfigWrite(w) = m else {
-                unreachable!()
-            };
-            s.config_ack(&ConfigAck {
-                node: w.node,
-                token: w.token,
-                status: AckStatus::Accepted,
-                parameter: w.parameter,
-            });
-        }
-        step(s, 2 * MS, t);
-        2 * MS + rest_settle_time(prep)
     }
 
     #[test]
@@ -517,16 +783,36 @@ mod tests {
                 Err(RuntimeError::StartupTimeout { step, detail, .. }) => (step, detail),
                 other => panic!("expected a startup timeout, got {other:?}"),
             };
-        // The acknowledgements: written at 1 ms, still awaited at 1 ms + 1 s, refused after.
+        // The configuration as a whole: begun at 1 ms, each answer 400 ms after its request
+        // (within the SDO timeout), so the third write is in progress at 1 ms + 1 s, still
+        // awaited then and given up 1 ms later with its abort
+        // (`80 02 20 01 00 00 04 05`: 0x2002:01, 0x05040000).
         let (mut s, _) = startup();
+        let mut objects = BTreeMap::new();
         s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        let (_, mut out) = step(&mut s, MS, &mut t);
+        for at in [401 * MS, 801 * MS] {
+            assert!(s.sdo_response(&answer(request(&out), &mut objects), at));
+            out = step(&mut s, at, &mut t).1;
+        }
+        assert_eq!(
+            request(&out),
+            [0x23, 0x02, 0x20, 0x01, 0x00, 0xD3, 0xCE, 0xFE]
+        );
         assert_eq!(step(&mut s, MS + timeout, &mut t), (false, vec![]));
-        let (what, _) = failed_step(&mut s, 2 * MS + timeout, &mut t);
-        assert_eq!(what, "the configuration acknowledgements");
+        let (e, out) = failed(&mut s, 2 * MS + timeout, &mut t);
+        assert_eq!(
+            e,
+            "startup: the configuration by SDO did not happen within 1 s (writing VoltageMin \
+             at 0x2002:01; 2 of 14 written, 0 of 14 read back)"
+        );
+        assert_eq!(
+            out,
+            vec![sdo([0x80, 0x02, 0x20, 0x01, 0x00, 0x00, 0x04, 0x05])]
+        );
         // NMT start sent at `until`: an operational heartbeat is awaited for 1 s.
         let (mut s, prep) = startup();
-        let until = configured(&mut s, &prep, &mut t);
+        let until = configure_all(&mut s, &mut t).0 + rest_settle_time(&prep);
         assert_eq!(step(&mut s, until, &mut t).1.len(), 1, "NMT start");
         assert_eq!(step(&mut s, until + timeout, &mut t), (false, vec![]));
         let (what, detail) = failed_step(&mut s, until + timeout + MS, &mut t);
@@ -534,7 +820,7 @@ mod tests {
         assert_eq!(detail, " (no heartbeat since the request)");
         // Enable sent at `until + 1 ms`: a heartbeat with every axis enabled, for 1 s.
         let (mut s, prep) = startup();
-        let until = configured(&mut s, &prep, &mut t);
+        let until = configure_all(&mut s, &mut t).0 + rest_settle_time(&prep);
         step(&mut s, until, &mut t);
         s.heartbeat(heartbeat(NodeState::Operational, 0));
         assert_eq!(

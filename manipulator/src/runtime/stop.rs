@@ -130,18 +130,61 @@ pub enum RuntimeError {
         /// More detail (what is missing).
         detail: String,
     },
-    /// The node refused a configuration value.
-    #[error("stage node refused {parameter} = {value} {unit}: {status}")]
-    ConfigRefused {
+    /// A configuration value cannot be written: it is outside its object's range (checked
+    /// before anything is sent).
+    #[error("cannot configure {parameter}: {source}")]
+    ConfigValue {
         /// The parameter.
         parameter: &'static str,
-        /// The value written.
-        value: f64,
-        /// Its unit.
-        unit: &'static str,
-        /// The node's answer.
-        status: &'static str,
+        /// What is wrong with its value.
+        source: can_driver::Error,
     },
+    /// The SDO transfer of a configuration parameter failed: the node aborted it (refused
+    /// the value, or the read), or the controller did (no answer within the SDO timeout, an
+    /// answer it could not take). `source` names the object, the abort code and its meaning
+    /// (CiA 301 Table 22).
+    #[error("stage node: {action} {parameter} = {value} {unit} failed: {source}")]
+    ConfigTransfer {
+        /// "writing" or "reading back".
+        action: &'static str,
+        /// The parameter.
+        parameter: &'static str,
+        /// The value written (or to be read back), in `unit`.
+        value: f64,
+        /// Its SI unit.
+        unit: &'static str,
+        /// The transfer's failure.
+        source: can_driver::sdo::SdoError,
+    },
+    /// A parameter read back after the configuration holds another value than the one sent.
+    #[error("stage node: {parameter} read back from {object} as {read} {unit}, sent {sent} {unit}")]
+    ConfigMismatch {
+        /// The parameter.
+        parameter: &'static str,
+        /// Its object.
+        object: can_driver::sdo::ObjectAddress,
+        /// The value sent, in `unit`.
+        sent: f64,
+        /// The value read back, in `unit`.
+        read: f64,
+        /// Their SI unit.
+        unit: &'static str,
+    },
+    /// A parameter read back after the configuration does not decode.
+    #[error("stage node: {parameter} read back from {object} as {bytes:02X?}: {source}")]
+    ConfigReadBack {
+        /// The parameter.
+        parameter: &'static str,
+        /// Its object.
+        object: can_driver::sdo::ObjectAddress,
+        /// The bytes read.
+        bytes: Vec<u8>,
+        /// Why they do not decode.
+        source: can_driver::Error,
+    },
+    /// The SDO client cannot be set up (a step timeout of 0 s).
+    #[error("SDO client: {0}")]
+    SdoSetting(#[from] can_driver::sdo::SdoConfigError),
     /// The node is faulted or refused a request during startup.
     #[error("stage node fault during startup: {0}")]
     NodeFault(String),

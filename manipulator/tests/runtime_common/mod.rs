@@ -15,10 +15,13 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
+use can_driver::dictionary::Dictionary;
+use can_driver::dictionary::store::ObjectStore;
 use can_driver::protocol::{
-    AckStatus, AxisReading, AxisSample, AxisStatus, ConfigAck, ControlRequest, Emergency,
-    ErrorRegister, FaultCode, Heartbeat, NmtCommand, NodeState, PackedReadings,
+    AxisReading, AxisSample, AxisStatus, ControlRequest, Emergency, ErrorRegister, FaultCode,
+    Heartbeat, NmtCommand, NodeState, PackedReadings, SdoFrame,
 };
+use can_driver::sdo::{AbortCode, ObjectAccess, ObjectAddress, SdoServer};
 use can_driver::{
     AxisIndex, AxisMask, BusConfig, BusEndpoint, CanId, Clock, Frame, InProcessBus, MAX_AXES,
     ManualClock, Message, NodeId, Transport,
@@ -50,8 +53,12 @@ pub struct Faults {
     pub k_factor: f64,
     /// Never answer heartbeats (a missing node).
     pub absent: bool,
-    /// Refuse config writes.
-    pub refuse_config: bool,
+    /// Refuse SDO writes of this object with this abort code.
+    pub refuse_write: Option<(ObjectAddress, AbortCode)>,
+    /// Answer SDO reads of this object with these bytes instead of its value.
+    pub misread: Option<(ObjectAddress, Vec<u8>)>,
+    /// Never answer SDO requests.
+    pub sdo_silent: bool,
     /// Never enable the axes.
     pub never_enable: bool,
     /// Readings of cycle k sent only during the next cycle (late).
@@ -60,6 +67,43 @@ pub struct Faults {
     pub late_once: Option<u32>,
     /// Reading seq = (k + this) mod 256 (a node that answered SYNCs before this run).
     pub seq_offset: u8,
+}
+
+/// The double's object dictionary: the node's [`ObjectStore`] (CiA 301 write rules) with
+/// the SDO faults of [`Faults`] in front of it.
+pub struct NodeObjects {
+    pub store: ObjectStore,
+    refuse_write: Option<(ObjectAddress, AbortCode)>,
+    misread: Option<(ObjectAddress, Vec<u8>)>,
+}
+
+impl ObjectAccess for NodeObjects {
+    fn read(&mut self, addr: ObjectAddress) -> Result<Vec<u8>, AbortCode> {
+        match &self.misread {
+            Some((at, bytes)) if *at == addr => Ok(bytes.clone()),
+            _ => self.store.read(addr),
+        }
+    }
+
+    fn write(&mut self, addr: ObjectAddress, data: &[u8]) -> Result<(), AbortCode> {
+        match self.refuse_write {
+            Some((at, code)) if at == addr => Err(code),
+            _ => self.store.write(addr, data),
+        }
+    }
+
+    fn size_of(&mut self, addr: ObjectAddress) -> Result<Option<usize>, AbortCode> {
+        self.store.size_of(addr)
+    }
+}
+
+/// One SDO frame the double received or sent, in the order it did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SdoSeen {
+    /// A request of the controller (on `0x601`).
+    Request([u8; 8]),
+    /// The double's answer (on `0x581`).
+    Response([u8; 8]),
 }
 
 /// A test-double stage node on the in-process bus.
@@ -86,6 +130,13 @@ pub struct TestStage {
     pub fd: bool,
     delayed: Vec<Message>,
     pub last_sync: Option<u32>,
+    /// The SDO server of the double's dictionary (3 axes).
+    sdo: SdoServer,
+    pub objects: NodeObjects,
+    /// SDO requests received in this poll, answered at its end: a controller that sent a
+    /// second request before the first answer shows as two requests in a row in `sdo_seen`.
+    sdo_pending: Vec<[u8; 8]>,
+    pub sdo_seen: Vec<SdoSeen>,
 }
 
 impl TestStage {
@@ -100,7 +151,6 @@ impl TestStage {
         Self {
             ep,
             node: NodeId::DEFAULT,
-            faults,
             bias_v,
             k_true: [0, 1, 2].map(|i| d(i).k_v_per_m * kf),
             pending_v: bias_v,
@@ -118,6 +168,15 @@ impl TestStage {
             fd,
             delayed: Vec::new(),
             last_sync: None,
+            sdo: SdoServer::new(1.0).unwrap(),
+            objects: NodeObjects {
+                store: ObjectStore::new(Dictionary::node(3).unwrap(), NodeId::DEFAULT.get()),
+                refuse_write: faults.refuse_write,
+                misread: faults.misread.clone(),
+            },
+            sdo_pending: Vec::new(),
+            sdo_seen: Vec::new(),
+            faults,
         }
     }
 
@@ -156,6 +215,7 @@ impl TestStage {
             };
             self.handle(msg);
         }
+        self.answer_sdo();
         if self.faults.absent {
             return;
         }
@@ -171,23 +231,15 @@ impl TestStage {
             return;
         }
         match msg {
-            Message::ConfigWrite(w) if w.node == self.node => {
-                let status = if self.faults.refuse_config {
-                    AckStatus::OutOfRange
-                } else {
-                    AckStatus::Accepted
-                };
-                self.send(&Message::ConfigAck(ConfigAck {
-                    node: self.node,
-                    token: w.token,
-                    status,
-                    parameter: w.parameter,
-                }));
+            Message::SdoRequest(f) if f.node == self.node => {
+                self.sdo_seen.push(SdoSeen::Request(f.data));
+                self.sdo_pending.push(f.data);
             }
             Message::Nmt(n)
                 if n.target.is_none_or(|t| t == self.node) && n.command == NmtCommand::Start =>
             {
                 self.state = NodeState::Operational;
+                self.objects.store.set_operational(true);
                 self.heartbeat();
             }
             Message::Control(c) if c.node == self.node => match c.request {
@@ -217,6 +269,23 @@ impl TestStage {
             }
             Message::Sync(s) => self.on_sync(s.cycle),
             _ => {}
+        }
+    }
+
+    /// Answers the SDO requests of this poll, in order (none when `sdo_silent`).
+    fn answer_sdo(&mut self) {
+        let now_s = self.ep.now().as_secs_f64();
+        for data in std::mem::take(&mut self.sdo_pending) {
+            if self.faults.sdo_silent {
+                continue;
+            }
+            if let Some(answer) = self.sdo.on_request(&data, now_s, &mut self.objects) {
+                self.sdo_seen.push(SdoSeen::Response(answer));
+                self.send(&Message::SdoResponse(SdoFrame {
+                    node: self.node,
+                    data: answer,
+                }));
+            }
         }
     }
 
