@@ -10,8 +10,8 @@ use std::time::Duration;
 use can_driver::dictionary::Dictionary;
 use can_driver::dictionary::store::ObjectStore;
 use can_driver::protocol::{Message, SdoFrame};
-use can_driver::sdo::blocking::{self, TransferError};
 use can_driver::sdo::{AbortCode, ObjectAddress, SdoError, SdoServer};
+use can_driver::transport::sdo::{self as blocking, TransferError};
 use can_driver::{BusConfig, InProcessBus, MonotonicClock, NodeId, Transport};
 
 const NODE: u8 = 3;

@@ -62,7 +62,6 @@
 //!   when a new initiate request arrives.
 
 pub mod abort;
-pub mod blocking;
 pub mod client;
 pub mod server;
 

@@ -20,6 +20,7 @@ pub mod async_socket;
 pub mod bus_error;
 pub mod clock;
 pub mod inproc;
+pub mod sdo;
 pub mod socket;
 
 use std::time::{Duration, SystemTime};

@@ -4,7 +4,8 @@
 
 use anyhow::{Context, Result, bail};
 use can_driver::dictionary::{DataType, Dictionary, Entry};
-use can_driver::sdo::{ObjectAddress, blocking};
+use can_driver::sdo::ObjectAddress;
+use can_driver::transport::sdo as blocking;
 use can_driver::{NodeId, SocketCanTransport};
 
 /// Arguments of `flexstage sdo`.

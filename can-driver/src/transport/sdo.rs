@@ -7,11 +7,11 @@
 
 use std::time::Duration;
 
-use super::{ClientStep, FRAME_LEN, ObjectAddress, SdoClient, SdoConfigError, SdoError};
+use super::Transport;
 use crate::errors::Error;
 use crate::ids::{MessageKind, NodeId};
 use crate::protocol::{Message, SdoFrame};
-use crate::transport::Transport;
+use crate::sdo::{ClientStep, FRAME_LEN, ObjectAddress, SdoClient, SdoConfigError, SdoError};
 
 /// Why a blocking transfer failed.
 #[derive(Debug, thiserror::Error)]
