@@ -292,3 +292,176 @@ fn the_law_keeps_the_configurations_it_was_built_with() {
     assert_eq!(law.law_config(), &cfg);
     assert_eq!(law.config(), &s);
 }
+
+/// The slew-limited 1 µm step of the σ test above, with law `cfg`: each step's σ and whether
+/// its command was limited.
+fn slewing_step(cfg: LawConfig) -> Vec<(f64, bool)> {
+    let s = SampledConfig::default();
+    let mut law = SampledLaw::new(cfg, s).unwrap();
+    let k_c = law.centred_stiffness();
+    let dt = 1.0 / s.rate_hz;
+    let lead = law.reference_lead_samples();
+    let target = |j: usize| if j >= 400 { 1e-6 } else { 0.0 };
+    let mut x = [0.0; 2];
+    let mut in_flight =
+        std::collections::VecDeque::from(vec![cfg.bias_v; s.transport_delay_samples]);
+    let mut out = Vec::new();
+    for i in 0..480 {
+        let c = law.step(
+            x[0],
+            &Reference {
+                x: target(i + lead),
+                v: 0.0,
+                a: 0.0,
+            },
+        );
+        out.push((c.sigma, c.limited));
+        in_flight.push_back(c.voltage_v);
+        let applied = in_flight.pop_front().unwrap();
+        plant_step(
+            (cfg.estimate.m, cfg.estimate.b, k_c),
+            -5.0,
+            applied - cfg.bias_v,
+            &mut x,
+            dt,
+        );
+    }
+    out
+}
+
+/// With k_s = m̂ ln 2 / T the law's reaching factor λ = e^(−k_s T / m̂) is exactly ½ (the
+/// shipped k_s makes it e^(−625)): once the slew limit lets go, σ halves every sample,
+/// σ_{n+1} = ½ σ_n, from the predicted σ at n + D (the transport delay) onward.
+#[test]
+fn with_lambda_one_half_sigma_halves_each_sample_once_the_slew_ends() {
+    let mut cfg = LawConfig::default();
+    cfg.limits.slew_v_per_s = 100.0;
+    cfg.ks = cfg.estimate.m * std::f64::consts::LN_2 * SampledConfig::default().rate_hz;
+    let run = slewing_step(cfg);
+    let last_limited = run.iter().rposition(|&(_, limited)| limited).unwrap();
+    // The delay chain (D = 1) flushes one sample after the last limited command.
+    let start = last_limited + 2;
+    let mut checked = 0;
+    for n in start..start + 12 {
+        let (now, next) = (run[n].0, run[n + 1].0);
+        assert!(now.abs() > 1e-13, "σ_{n} = {now:e} is too small to compare");
+        assert!(
+            (next / now - 0.5).abs() < 1e-6,
+            "σ_{}/σ_{n} = {}",
+            n + 1,
+            next / now
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 12);
+    // With the shipped k_s the same σ is gone one sample later (λ ≈ e^(−625); measured
+    // |σ| ≈ 1e-20 m from last_limited + 3 on, against 1.7e-9 m at + 2).
+    let mut shipped = LawConfig::default();
+    shipped.limits.slew_v_per_s = 100.0;
+    let run = slewing_step(shipped);
+    let last_limited = run.iter().rposition(|&(_, limited)| limited).unwrap();
+    for (n, &(sigma, _)) in run.iter().enumerate().skip(last_limited + 3).take(10) {
+        assert!(sigma.abs() < 1e-18, "σ_{n} = {sigma:e}");
+    }
+}
+
+/// `reset` returns a law that has run to the state of a fresh one: the same inputs give the
+/// same commands, bit for bit.
+#[test]
+fn reset_returns_the_law_to_its_fresh_state() {
+    let cfg = LawConfig::default();
+    let s = SampledConfig::default();
+    let inputs: Vec<(f64, f64)> = (0..200)
+        .map(|i| {
+            let t = f64::from(i) * 5e-4;
+            (1e-6 * (30.0 * t).sin(), 1.2e-6 * (30.0 * t + 0.1).sin())
+        })
+        .collect();
+    // Whole commands: the voltage, and σ, which also reads the compensator's memory.
+    let commands = |law: &mut SampledLaw| -> Vec<axis_control::Command> {
+        inputs
+            .iter()
+            .map(|&(y, xd)| {
+                law.step(
+                    y,
+                    &Reference {
+                        x: xd,
+                        v: 0.0,
+                        a: 0.0,
+                    },
+                )
+            })
+            .collect()
+    };
+    let mut fresh = SampledLaw::new(cfg, s).unwrap();
+    let want = commands(&mut fresh);
+    let mut used = SampledLaw::new(cfg, s).unwrap();
+    let first = commands(&mut used);
+    assert_eq!(first, want);
+    // Run on, so the state differs, then reset.
+    let _ = commands(&mut used);
+    used.reset();
+    assert_eq!(commands(&mut used), want);
+}
+
+/// A disturbance that ramps (100 V/s: the observer's model holds w and its rate ẇ) is
+/// compensated with its mean over the next interval, w + ½ ẇ T: on the design model the rest
+/// error goes to zero. Taking w − ½ ẇ T instead would leave ẇ T / k_c = 100 · 5e-4 / 3e5 ≈
+/// 0.17 nm. The plant integrates the ramp continuously (RK4 with w(t) inside each step); over
+/// 0.2 s w goes from −10 V to +10 V, inside the hysteresis bound δv_h = 20 V that the
+/// estimate is confined to, and the command inside its 0–35 V range.
+#[test]
+fn a_ramping_disturbance_is_compensated_with_its_mean_over_the_interval() {
+    let cfg = LawConfig::default();
+    let s = SampledConfig::default();
+    let mut law = SampledLaw::new(cfg, s).unwrap();
+    let k_c = law.centred_stiffness();
+    let (m, b) = (cfg.estimate.m, cfg.estimate.b);
+    let dt = 1.0 / s.rate_hz;
+    let rate_v_per_s = 100.0;
+    let mut x = [0.0f64; 2];
+    let mut t = 0.0f64;
+    let mut in_flight =
+        std::collections::VecDeque::from(vec![cfg.bias_v; s.transport_delay_samples]);
+    let mut errors = Vec::new();
+    for _ in 0..400 {
+        errors.push(x[0]);
+        let c = law.step(
+            x[0],
+            &Reference {
+                x: 0.0,
+                v: 0.0,
+                a: 0.0,
+            },
+        );
+        in_flight.push_back(c.voltage_v);
+        let u = in_flight.pop_front().unwrap() - cfg.bias_v;
+        let f = |tau: f64, x: [f64; 2]| {
+            let w = -10.0 + rate_v_per_s * tau;
+            [x[1], (u - w - b * x[1] - k_c * x[0]) / m]
+        };
+        let n = 400;
+        let h = dt / f64::from(n);
+        for i in 0..n {
+            let tau = t + f64::from(i) * h;
+            let k1 = f(tau, x);
+            let k2 = f(
+                tau + 0.5 * h,
+                [x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1]],
+            );
+            let k3 = f(
+                tau + 0.5 * h,
+                [x[0] + 0.5 * h * k2[0], x[1] + 0.5 * h * k2[1]],
+            );
+            let k4 = f(tau + h, [x[0] + h * k3[0], x[1] + h * k3[1]]);
+            x[0] += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]);
+            x[1] += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]);
+        }
+        t += dt;
+    }
+    let worst = errors[250..].iter().fold(0.0f64, |a, e| a.max(e.abs()));
+    assert!(
+        worst < 2e-12,
+        "rest error under a 100 V/s disturbance ramp: {worst:e} m"
+    );
+}
