@@ -75,3 +75,37 @@ fn invalid_configurations_are_refused_with_the_field_named() {
         "bias_v = 500 V is outside [-20, 120] V"
     );
 }
+
+/// (13), (14) and (20) at one state, by hand with the printed gains (w_n = 1256.64 rad/s,
+/// ζ = 1, α = −1; from (17) k_p = k_d = 1256.64² = 1 579 144.09 and k_v = b_d + α = 2512.28).
+/// e = x − x_d = 3 µm − 1 µm = 2 µm, ė = ẋ − ẋ_d = 1 mm/s − 4 mm/s = −3 mm/s, ξ = 0.5 m/s:
+/// σ = ė + ξ = 0.497 m/s; ξ̇ = α ξ + k_p e + k_v ė = −0.5 + 3.158_288 − 7.536_84 = −4.878_552
+/// m/s²; ẍ_eq = ẍ_d − ξ̇ = 2 + 4.878_552 m/s².
+#[test]
+fn compensator_and_switching_function_at_one_state_by_hand() {
+    use axis_control::Reference;
+    use axis_control::paper::{PaperLaw, Switching};
+    let cfg = LawConfig::default();
+    let law = PaperLaw::new(cfg).unwrap();
+    assert_eq!(law.config(), &cfg);
+    let r = Reference {
+        x: 1e-6,
+        v: 4e-3,
+        a: 2.0,
+    };
+    let out = law.output(3e-6, 1e-3, 0.5, &r, Switching::BoundaryLayer);
+    let k_p = 1256.64f64 * 1256.64;
+    let xi_dot = -0.5 + k_p * 2e-6 + 2512.28 * -3e-3;
+    assert!(
+        (xi_dot - -4.878_551_821).abs() < 1e-6,
+        "hand value {xi_dot}"
+    );
+    assert!((out.sigma - 0.497).abs() < 1e-12, "σ = {}", out.sigma);
+    assert!((out.xi_dot - xi_dot).abs() < 1e-9, "ξ̇ = {}", out.xi_dot);
+    assert!(
+        (out.x_eq_ddot - (2.0 - xi_dot)).abs() < 1e-9,
+        "ẍ_eq = {}",
+        out.x_eq_ddot
+    );
+    assert!((law.xi_dot(0.5, 2e-6, -3e-3) - xi_dot).abs() < 1e-9);
+}
