@@ -465,3 +465,62 @@ fn a_ramping_disturbance_is_compensated_with_its_mean_over_the_interval() {
         "rest error under a 100 V/s disturbance ramp: {worst:e} m"
     );
 }
+
+/// At the largest delay the configuration takes (8 samples: 5 of transport, 3 of sensor;
+/// 9 is refused), the law still runs its whole prediction chain: on the design model, with
+/// the plant's measurement and command delayed as configured, a 1 µm step settles to the
+/// reference (the predictor makes the delays exact).
+#[test]
+fn the_largest_delay_accepted_runs_its_whole_prediction_chain() {
+    let cfg = LawConfig::default();
+    let s = SampledConfig {
+        transport_delay_samples: 5,
+        sensor_delay_samples: 3,
+        ..SampledConfig::default()
+    };
+    let too_long = SampledConfig {
+        sensor_delay_samples: 4,
+        ..s
+    };
+    assert!(SampledLaw::new(cfg, too_long).is_err());
+    let mut law = SampledLaw::new(cfg, s).unwrap();
+    let k_c = law.centred_stiffness();
+    let dt = 1.0 / s.rate_hz;
+    let lead = law.reference_lead_samples();
+    let target = |j: usize| if j >= 400 { 1e-6 } else { 0.0 };
+    let mut x = [0.0f64; 2];
+    let mut commands =
+        std::collections::VecDeque::from(vec![cfg.bias_v; s.transport_delay_samples]);
+    let mut measured = std::collections::VecDeque::from(vec![0.0; s.sensor_delay_samples]);
+    let mut xs = Vec::new();
+    for i in 0..900 {
+        xs.push(x[0]);
+        measured.push_back(x[0]);
+        let y = measured.pop_front().unwrap();
+        let c = law.step(
+            y,
+            &Reference {
+                x: target(i + lead),
+                v: 0.0,
+                a: 0.0,
+            },
+        );
+        assert!(c.voltage_v.is_finite());
+        commands.push_back(c.voltage_v);
+        let applied = commands.pop_front().unwrap();
+        plant_step(
+            (cfg.estimate.m, cfg.estimate.b, k_c),
+            -5.0,
+            applied - cfg.bias_v,
+            &mut x,
+            dt,
+        );
+    }
+    let rest = xs[800..]
+        .iter()
+        .fold(0.0f64, |a, x| a.max((x - 1e-6).abs()));
+    assert!(
+        rest < 1e-12,
+        "rest error after the step at 8 samples of delay: {rest:e} m"
+    );
+}
