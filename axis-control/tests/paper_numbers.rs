@@ -87,7 +87,12 @@ fn compensator_and_switching_function_at_one_state_by_hand() {
     use axis_control::paper::{PaperLaw, Switching};
     let cfg = LawConfig::default();
     let law = PaperLaw::new(cfg).unwrap();
-    assert_eq!(law.config(), &cfg);
+    // The configuration is kept (a non-default one, so a default cannot pass for it).
+    let other = LawConfig {
+        ks: 750.0,
+        ..cfg
+    };
+    assert_eq!(PaperLaw::new(other).unwrap().config(), &other);
     let r = Reference {
         x: 1e-6,
         v: 4e-3,
