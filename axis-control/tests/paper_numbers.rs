@@ -88,10 +88,7 @@ fn compensator_and_switching_function_at_one_state_by_hand() {
     let cfg = LawConfig::default();
     let law = PaperLaw::new(cfg).unwrap();
     // The configuration is kept (a non-default one, so a default cannot pass for it).
-    let other = LawConfig {
-        ks: 750.0,
-        ..cfg
-    };
+    let other = LawConfig { ks: 750.0, ..cfg };
     assert_eq!(PaperLaw::new(other).unwrap().config(), &other);
     let r = Reference {
         x: 1e-6,

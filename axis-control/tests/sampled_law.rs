@@ -524,3 +524,46 @@ fn the_largest_delay_accepted_runs_its_whole_prediction_chain() {
         "rest error after the step at 8 samples of delay: {rest:e} m"
     );
 }
+
+/// The disturbance estimate is confined to the bound (12), δv_h + δk|x| + δb|ẋ| + δm|ẍ_d|
+/// (here with x ≈ 0 and at rest: δv_h + δm|ẍ_d|). A constant 21 V disturbance is beyond δv_h =
+/// 20 V: with ẍ_d = 0 the estimate is held at the bound and a micrometre rest error remains;
+/// with the reference's ẍ_d = 10⁴ m/s² (the law reads ẍ_d only in this bound) the
+/// bound is 20 + 2·10⁻⁴·10⁴ = 22 V and the disturbance is compensated to < 1 pm.
+#[test]
+fn the_disturbance_bound_widens_with_the_reference_acceleration() {
+    let cfg = LawConfig::default();
+    let s = SampledConfig::default();
+    let rest_error = |a: f64| {
+        let mut law = SampledLaw::new(cfg, s).unwrap();
+        let k_c = law.centred_stiffness();
+        let mut x = [0.0f64; 2];
+        let mut in_flight =
+            std::collections::VecDeque::from(vec![cfg.bias_v; s.transport_delay_samples]);
+        for _ in 0..600 {
+            let c = law.step(x[0], &Reference { x: 0.0, v: 0.0, a });
+            in_flight.push_back(c.voltage_v);
+            let applied = in_flight.pop_front().unwrap();
+            plant_step(
+                (cfg.estimate.m, cfg.estimate.b, k_c),
+                21.0,
+                applied - cfg.bias_v,
+                &mut x,
+                1.0 / s.rate_hz,
+            );
+        }
+        (x[0], k_c)
+    };
+    let (held, k_c) = rest_error(0.0);
+    // 1 V beyond δv_h: the plant settles below the reference, by less than 1 V / k_c = 3.3 µm
+    // because the bound's δk|x| term takes part of the volt back (measured −2.74 µm).
+    assert!(
+        held < -2e-6 && held > -1.0 / k_c,
+        "with ẍ_d = 0: {held:e} m"
+    );
+    let (compensated, _) = rest_error(1e4);
+    assert!(
+        compensated.abs() < 1e-12,
+        "with ẍ_d = 1e4 m/s²: {compensated:e} m"
+    );
+}
