@@ -311,6 +311,24 @@ fn negative_numbers_are_refused_by_name() {
             &["monitor", "--iface", "vcan0", "--seconds", "-2"],
             "--seconds -2 must be a finite number > 0",
         ),
+        (
+            &["sdo", "--iface", "vcan0", "--node", "1", "read", "0x1018"],
+            "expected INDEX:SUB in hexadecimal",
+        ),
+        (
+            &[
+                "sdo",
+                "--iface",
+                "vcan0",
+                "--node",
+                "1",
+                "read",
+                "0x1018:02",
+                "--timeout",
+                "-1",
+            ],
+            "--timeout -1 must be a finite number > 0",
+        ),
     ];
     for (args, want) in cases {
         let out = flexstage(args);
@@ -509,4 +527,33 @@ fn a_plant_outside_its_bounds_is_named() {
     let err = refused(&out, 1, &["refused before motion"], &out_dir);
     assert!(!err.contains("warning"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `flexstage sdo` checks a value against its object's type before it opens the bus, so the
+/// refusal names the object, the value and the range even without an interface.
+#[test]
+fn sdo_values_are_checked_against_their_type_before_the_bus() {
+    // sdo writes no files: nothing may appear where an output would go.
+    let out_dir = scratch("sdo-values").join("out");
+    let base = ["sdo", "--iface", "no-such-can", "--node", "1"];
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &["write", "0x1017:00", "70000"],
+            "0x1017:00: 70000 is outside U16's range 0..=65535",
+        ),
+        (
+            &["write", "0x6060:00", "x"],
+            "0x6060:00: \"x\" is not an integer",
+        ),
+        (
+            &["write", "0x2100:00", "5"],
+            "0x2100:00 is not in the dictionary of a 3-axis node: give its --type",
+        ),
+    ];
+    for (tail, want) in cases {
+        let args: Vec<&str> = base.iter().chain(tail).copied().collect();
+        let out = flexstage(&args);
+        let err = refused(&out, 1, &[want], &out_dir);
+        assert!(!err.contains("no-such-can"), "{args:?}: {err}");
+    }
 }

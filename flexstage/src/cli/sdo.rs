@@ -18,13 +18,14 @@ pub struct SdoArgs {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=127))]
     pub node: u8,
     /// The node's axis count, 1..=6: which dictionary gives the objects' types.
-    #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=6))]
+    #[arg(long, global = true, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=6))]
     pub axes: u8,
     /// Seconds the node may take to answer each SDO frame.
-    #[arg(long, value_name = "S", default_value_t = 1.0, value_parser = super::positive_f64(), allow_hyphen_values = true)]
+    #[arg(long, global = true, value_name = "S", default_value_t = 1.0, value_parser = super::positive_f64(), allow_hyphen_values = true)]
     pub timeout: f64,
     /// The value's type, for an object the dictionary does not hold (or to override it).
-    #[arg(long = "type", value_name = "TYPE", value_enum)]
+    /// `--type`, `--axes` and `--timeout` may also follow `read` / `write`.
+    #[arg(long = "type", global = true, value_name = "TYPE", value_enum)]
     pub data_type: Option<ValueType>,
     /// What to do.
     #[command(subcommand)]
@@ -197,12 +198,26 @@ pub fn sdo(args: &SdoArgs) -> Result<()> {
     let data_type = args
         .data_type
         .or_else(|| known.as_ref().map(|e| ValueType::of(e.data_type)));
-    let transport =
-        SocketCanTransport::open(&args.iface).with_context(|| format!("opening {}", args.iface))?;
     let name = known
         .as_ref()
         .map_or("(not in the dictionary)", |e| e.name.as_str());
-    match value {
+    // A value is checked before the bus is opened: a bad one never reaches a node.
+    let write = match value {
+        None => None,
+        Some(text) => {
+            let Some(t) = data_type else {
+                bail!(
+                    "{address} is not in the dictionary of a {}-axis node: give its --type",
+                    args.axes
+                );
+            };
+            let bytes = encode_value(t, text).map_err(|e| anyhow::anyhow!("{address}: {e}"))?;
+            Some((t, text, bytes))
+        }
+    };
+    let transport =
+        SocketCanTransport::open(&args.iface).with_context(|| format!("opening {}", args.iface))?;
+    match write {
         None => {
             let bytes = blocking::read(&transport, node, address, args.timeout)
                 .with_context(|| format!("node {node}: reading {address}"))?;
@@ -216,14 +231,7 @@ pub fn sdo(args: &SdoArgs) -> Result<()> {
             };
             println!("{address} {name} = {shown}{unit}");
         }
-        Some(text) => {
-            let Some(t) = data_type else {
-                bail!(
-                    "{address} is not in the dictionary of a {}-axis node: give its --type",
-                    args.axes
-                );
-            };
-            let bytes = encode_value(t, text).map_err(|e| anyhow::anyhow!("{address}: {e}"))?;
+        Some((t, text, bytes)) => {
             blocking::write(&transport, node, address, &bytes, args.timeout)
                 .with_context(|| format!("node {node}: writing {text} to {address}"))?;
             println!("{address} {name} := {}", format_value(t, &bytes));
