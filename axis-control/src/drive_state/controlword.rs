@@ -10,7 +10,7 @@ pub struct Controlword(pub u16);
 
 impl Controlword {
     /// Bit 0, switch on.
-    pub const SWITCH_ON: u16 = 1 << 0;
+    pub const SWITCH_ON: u16 = 0x0001;
     /// Bit 1, enable voltage.
     pub const ENABLE_VOLTAGE: u16 = 1 << 1;
     /// Bit 2, quick stop, active low: 0 requests a quick stop.
