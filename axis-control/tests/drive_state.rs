@@ -119,6 +119,12 @@ fn the_canonical_controlwords_decode_as_the_manuals_write_them() {
     for (cw, state, want) in cases {
         assert_eq!(Controlword(cw).command(state), want, "{cw:#06x} in {state}");
     }
+    // The word each command is written as: the first eight rows' values, which decode back to
+    // the command in its state.
+    for (cw, state, command) in &cases[..8] {
+        assert_eq!(command.word(), Controlword(*cw), "{command:?}");
+        assert_eq!(command.word().command(*state), *command);
+    }
 }
 
 #[test]

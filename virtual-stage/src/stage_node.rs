@@ -438,6 +438,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         if !self.services.boot() {
             return;
         }
+        self.amplifiers.boot_done();
         self.timers.restart_heartbeat_counter();
         self.send_heartbeat(NodeState::Boot);
         self.timers.booted(now);
@@ -576,7 +577,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     /// State fault: the axes the fault names are latched, every output ramps to rest, then
     /// the EMCYs go out.
     fn enter_fault(&mut self, action: FaultAction) {
-        self.amplifiers.latch(action.faulted, action.watchdog);
+        self.amplifiers
+            .latch(action.faulted, action.watchdog, action.code);
         self.amplifiers.safe_stop(AxisMask::ALL);
         self.services.fault();
         for emergency in &action.emergencies {
@@ -721,9 +723,19 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             amps: &mut self.amplifiers,
             state: self.services.state(),
             now: t,
+            fault_reset: false,
         };
-        if let Some(answer) = self.sdo.on_request(data, t.as_secs_f64(), &mut objects) {
+        let answer = self.sdo.on_request(data, t.as_secs_f64(), &mut objects);
+        let fault_reset = objects.fault_reset;
+        if let Some(answer) = answer {
             self.send_sdo(answer);
+        }
+        if fault_reset
+            && let Some(cleared) = self
+                .services
+                .fault_cleared(&self.amplifiers, &mut self.faults)
+        {
+            self.send_emergency(&cleared);
         }
     }
 

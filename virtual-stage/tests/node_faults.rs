@@ -63,11 +63,26 @@ fn watchdog_ramps_to_rest_within_the_configured_periods_and_sends_emcy() {
         .iter()
         .filter(|r| r.status.contains(AxisStatus::WATCHDOG_EXPIRED))
         .collect();
-    assert!(!after.is_empty());
-    assert!(after.iter().all(|r| {
-        r.status
-            .contains(AxisStatus::SAFE_STOP | AxisStatus::AXIS_FAULT)
-    }));
+    // From the expiry (SYNC 23) to the end of the 40 cycles (SYNC 59): 37 readings per axis,
+    // all faulted. CiA 402: Fault reaction active (SAFE_STOP) while the 10 ms ramp runs, 20
+    // SYNCs (21 when the SYNC at its end, 21.5 ms, samples before the ramp's last chunk is
+    // taken), then Fault: never SAFE_STOP again.
+    assert_eq!(after.len(), 3 * 37);
+    assert!(
+        after
+            .iter()
+            .all(|r| r.status.contains(AxisStatus::AXIS_FAULT))
+    );
+    for axis in 0..3 {
+        let of_axis: Vec<bool> = after
+            .iter()
+            .filter(|r| r.axis.get() == axis)
+            .map(|r| r.status.contains(AxisStatus::SAFE_STOP))
+            .collect();
+        let ramping = of_axis.iter().take_while(|&&s| s).count();
+        assert!((20..=21).contains(&ramping), "axis {axis}: {ramping}");
+        assert!(of_axis[ramping..].iter().all(|&s| !s), "axis {axis}");
+    }
     // The heartbeat reports the fault.
     h.node.poll(Duration::from_secs(1)).expect("poll");
     let hb = heartbeats(&h.drain());
@@ -144,7 +159,10 @@ fn fault_reset_returns_to_operational_with_axes_disabled() {
     let mut h = Harness::uncoupled(c);
     h.start_and_enable();
     h.cycle(Some([30.0; 3]));
-    for _ in 0..5 {
+    // The watchdog (1 ms) runs out in cycle 3; the fault reaction ramps 30 → 25 V at the
+    // default 1000 V/s, 5 ms, then the drives are in Fault: only there does a fault reset act
+    // (CiA 402 transition 15), so the reset comes after 15 cycles.
+    for _ in 0..15 {
         h.cycle(None);
     }
     assert_eq!(h.node.state(), NodeState::Fault);

@@ -144,3 +144,21 @@ pub enum DriveCommand {
     /// Fault reset, bit 7 rising: transition 15.
     FaultReset,
 }
+
+impl DriveCommand {
+    /// The controlword a master writes for this command: Table 27's bits with every "x" 0
+    /// (Shutdown `0x0006`, Switch on and Disable operation `0x0007`, Switch on + enable
+    /// operation and Enable operation `0x000F`, Disable voltage `0x0000`, Quick stop
+    /// `0x0002`, Fault reset `0x0080`). A fault reset acts on the rising edge of bit 7: the
+    /// word before it must have bit 7 clear.
+    pub const fn word(self) -> Controlword {
+        Controlword(match self {
+            DriveCommand::Shutdown => 0x0006,
+            DriveCommand::SwitchOn | DriveCommand::DisableOperation => 0x0007,
+            DriveCommand::SwitchOnAndEnable | DriveCommand::EnableOperation => 0x000F,
+            DriveCommand::DisableVoltage => 0x0000,
+            DriveCommand::QuickStop => 0x0002,
+            DriveCommand::FaultReset => 0x0080,
+        })
+    }
+}

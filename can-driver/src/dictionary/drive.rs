@@ -81,6 +81,10 @@ pub const VOLTAGE_LIMIT_UV: i64 = 500_000_000;
 pub const CONTROLWORD: u16 = 0x6040;
 /// `0x6041`, the statusword of an axis.
 pub const STATUSWORD: u16 = 0x6041;
+/// `0x6060`, the modes of operation of an axis.
+pub const MODES_OF_OPERATION: u16 = 0x6060;
+/// `0x6061`, the modes of operation display of an axis.
+pub const MODES_DISPLAY: u16 = 0x6061;
 /// `0x6064`, the position actual value of an axis.
 pub const POSITION_ACTUAL: u16 = 0x6064;
 /// `0x2000`, the target voltage of an axis.

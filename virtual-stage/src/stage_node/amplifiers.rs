@@ -1,11 +1,24 @@
 //! The node's amplifiers: per axis, the voltage range, the rest voltage, the output and the
-//! ramp it follows toward its target, the command waiting for the next SYNC and the latches
-//! (enabled, safe stop, fault, watchdog expired). [`Amplifiers::step`] gives the output over
-//! time; the other methods are the state changes the services and the fault decisions ask for.
-//! They never see the bus or the node.
+//! ramp it follows toward its target, the command waiting for the next SYNC, the watchdog
+//! latch and the axis's CiA 402 drive state machine ([`DriveStateMachine`]), which decides
+//! whether the output follows the commands, ramps to rest or is off. [`Amplifiers::step`]
+//! gives the output over time (and ends a stop ramp, transitions 12 and 14); the other methods
+//! are the state changes the services and the fault decisions ask for. They never see the bus
+//! or the node.
+//!
+//! # What each drive state does to the output
+//!
+//! | state | output | commands |
+//! |-------|--------|----------|
+//! | Operation enabled | follows the commands (entered: holds its voltage until the first) | taken |
+//! | Quick stop active, Fault reaction active | ramps to the rest voltage at the safe-stop ramp; then 12 to Switch on disabled, 14 to Fault | ignored |
+//! | every other state | at the rest voltage (left from Operation enabled by 5, 8 or 9: at once) | ignored |
 
 use std::time::Duration;
 
+use axis_control::drive_state::{
+    Controlword, DriveCommand, DriveState, DriveStateMachine, StatusFlags, Transition,
+};
 use can_driver::protocol::{AxisStatus, Parameter};
 use can_driver::{AxisIndex, AxisMask, SequenceTracker};
 
@@ -67,9 +80,10 @@ pub(crate) struct Amplifier {
     rest_v: f64,
     safe_ramp_v_per_s: f64,
     slew_v_per_s: Option<f64>,
-    enabled: bool,
-    safe_stop: bool,
-    fault: bool,
+    /// The axis's CiA 402 power drive state machine.
+    drive: DriveStateMachine,
+    /// The last controlword written (`0x6040`), as read back.
+    controlword: u16,
     watchdog_expired: bool,
     /// Output now, V.
     output_v: f64,
@@ -129,9 +143,8 @@ impl Amplifier {
             rest_v: d.rest_voltage_v,
             safe_ramp_v_per_s: config.safe_stop_ramp_v_per_s,
             slew_v_per_s: config.slew_limit_v_per_s,
-            enabled: false,
-            safe_stop: false,
-            fault: false,
+            drive: DriveStateMachine::new(),
+            controlword: 0,
             watchdog_expired: false,
             output_v: d.rest_voltage_v,
             target_v: d.rest_voltage_v,
@@ -144,9 +157,99 @@ impl Amplifier {
         })
     }
 
-    /// Whether commands are taken: enabled, not safe-stopping, not faulted.
+    /// Whether commands are taken: in Operation enabled.
     fn accepting(&self) -> bool {
-        self.enabled && !self.safe_stop && !self.fault
+        self.drive.state() == DriveState::OperationEnabled
+    }
+
+    /// Whether the output is driven (Operation enabled, or a stop ramp running).
+    fn output_enabled(&self) -> bool {
+        self.drive.output_enabled()
+    }
+
+    /// Whether the axis is in Fault reaction active or Fault.
+    fn faulted(&self) -> bool {
+        matches!(
+            self.drive.state(),
+            DriveState::FaultReactionActive | DriveState::Fault
+        )
+    }
+
+    /// The output after the drive state left `before` (see the module docs' table): entering
+    /// Operation enabled holds the output for the first command; a stop ramp starting ramps
+    /// to rest; leaving Operation enabled for a state without output puts it at rest at once;
+    /// leaving Fault (15) clears the watchdog latch.
+    fn follow_state(&mut self, before: DriveState, was_enabled: bool) {
+        let now = self.drive.state();
+        if before == DriveState::Fault && now != before {
+            self.watchdog_expired = false;
+            self.last_command = None;
+        }
+        if now == DriveState::OperationEnabled && before != now {
+            self.pending = None;
+            self.last_command = None;
+            self.clamped = false;
+            self.target_v = self.output_v;
+        } else if self.drive.must_ramp() && !matches!(before, DriveState::QuickStopActive) {
+            self.ramp_to_rest();
+        } else if was_enabled && !self.output_enabled() {
+            self.pending = None;
+            self.set_target(self.rest_v, f64::INFINITY);
+        }
+    }
+
+    /// A controlword written to `0x6040` (kept, as read back): the transition it takes.
+    fn on_controlword(&mut self, cw: u16) -> Transition {
+        self.controlword = cw;
+        self.request(Controlword(cw))
+    }
+
+    /// A controlword of the node's own (CONTROL, a fault, NMT): the transition it takes, with
+    /// the output following the new state. `0x6040` still reads the master's last word.
+    fn request(&mut self, cw: Controlword) -> Transition {
+        let (before, was_enabled) = (self.drive.state(), self.output_enabled());
+        let t = self.drive.on_controlword(cw);
+        self.follow_state(before, was_enabled);
+        t
+    }
+
+    /// A fault with CiA 301 emergency error code `code` (transition 13): the output ramps to
+    /// rest if it was driven, else the reaction is over at once (14).
+    fn fault(&mut self, code: u16) {
+        let (before, was_enabled) = (self.drive.state(), self.output_enabled());
+        if self.drive.fault(code) == Transition::None {
+            return;
+        }
+        self.follow_state(before, was_enabled);
+        if !self.drive.must_ramp() {
+            self.drive.fault_reaction_done();
+        }
+    }
+
+    /// Ends a stop ramp whose output has reached the rest voltage: 12 (quick stop, options 1
+    /// and 2) or 14 (fault reaction).
+    fn end_ramp(&mut self) {
+        if !self.drive.must_ramp() || self.output_v != self.target_v {
+            return;
+        }
+        match self.drive.state() {
+            DriveState::QuickStopActive => self.drive.quick_stop_done(),
+            _ => self.drive.fault_reaction_done(),
+        };
+    }
+
+    /// The statusword (`0x6041`): the drive state with voltage enabled (the output is
+    /// driven), remote (the controlword is processed, always), target reached (the output
+    /// is at its target) and internal limit active (the last command was clamped).
+    fn statusword(&self) -> u16 {
+        let flags = StatusFlags {
+            voltage_enabled: self.output_enabled(),
+            remote: true,
+            target_reached: self.output_v == self.target_v,
+            internal_limit_active: self.clamped && self.accepting(),
+            ..StatusFlags::default()
+        };
+        self.drive.statusword(flags).0
     }
 
     /// Moves the output toward `target` at `rate` (∞ = at once).
@@ -177,7 +280,7 @@ impl Amplifier {
     /// The amplifier's status bits ([`AxisStatus`]) after this SYNC's switch.
     fn status_bits(&self) -> u8 {
         let mut status = 0u8;
-        if self.enabled {
+        if self.output_enabled() {
             status |= AxisStatus::OUTPUT_ENABLED;
         }
         if self.clamped && self.accepting() {
@@ -186,10 +289,13 @@ impl Amplifier {
         if self.accepting() && self.output_v != self.target_v {
             status |= AxisStatus::SLEW_LIMIT;
         }
-        if self.safe_stop {
+        if matches!(
+            self.drive.state(),
+            DriveState::QuickStopActive | DriveState::FaultReactionActive
+        ) {
             status |= AxisStatus::SAFE_STOP;
         }
-        if self.fault {
+        if self.faulted() {
             status |= AxisStatus::AXIS_FAULT;
         }
         if self.watchdog_expired {
@@ -198,29 +304,20 @@ impl Amplifier {
         status
     }
 
-    fn enable(&mut self) {
-        self.enabled = true;
-        self.safe_stop = false;
-        self.pending = None;
-        self.last_command = None;
-        self.clamped = false;
-        self.target_v = self.output_v;
-    }
-
-    fn disable(&mut self) {
-        self.enabled = false;
-        self.safe_stop = false;
-        self.pending = None;
-        self.set_target(self.rest_v, f64::INFINITY);
-    }
-
-    fn fault_reset(&mut self) {
-        if self.fault {
-            self.fault = false;
-            self.watchdog_expired = false;
-            self.enabled = false;
-            self.last_command = None;
+    /// The walk to Operation enabled of a CONTROL enable: from Quick stop active first out
+    /// of it (12), then Shutdown (2, 6 or 8) and Switch on + enable operation (3 + 4).
+    fn walk_to_enabled(&mut self) {
+        if self.drive.state() == DriveState::QuickStopActive {
+            self.request(DriveCommand::DisableVoltage.word());
         }
+        self.request(DriveCommand::Shutdown.word());
+        self.request(DriveCommand::SwitchOnAndEnable.word());
+    }
+
+    /// A fault reset (a rising edge of bit 7): 15 from Fault, which clears the watchdog latch.
+    fn fault_reset(&mut self) {
+        self.request(DriveCommand::DisableVoltage.word());
+        self.request(DriveCommand::FaultReset.word());
     }
 
     /// Writes a per-axis parameter (the axis is this one).
@@ -253,8 +350,8 @@ impl Amplifier {
                     return Err(Refusal::Incompatible);
                 }
                 self.rest_v = voltage_v;
-                // A disabled axis holds its rest voltage: it ramps to the new one.
-                if !self.enabled {
+                // An axis whose output is off holds its rest voltage: it ramps to the new one.
+                if !self.output_enabled() {
                     self.ramp_to_rest();
                 }
             }
@@ -343,7 +440,7 @@ impl Amplifiers {
     pub(crate) fn enabled(&self) -> AxisMask {
         self.axes
             .iter()
-            .filter(|a| a.enabled)
+            .filter(|a| a.output_enabled())
             .fold(AxisMask::NONE, |m, a| m.with(a.index))
     }
 
@@ -366,6 +463,7 @@ impl Amplifiers {
             let end = a.output_after(dt_s);
             *v = 0.5 * (a.output_v + end);
             a.output_v = end;
+            a.end_ramp();
         }
         &self.mean_v
     }
@@ -483,69 +581,95 @@ impl Amplifiers {
             + self.packed_commands.stats().missed
     }
 
-    /// Whether an axis of `mask` is faulted.
+    /// Whether an axis of `mask` is faulted (Fault reaction active or Fault).
     pub(crate) fn any_faulted(&self, mask: AxisMask) -> bool {
-        self.axes.iter().any(|a| mask.contains(a.index) && a.fault)
+        self.axes
+            .iter()
+            .any(|a| mask.contains(a.index) && a.faulted())
     }
 
-    /// Enables the axes of `mask`; each holds its output until its first command.
-    pub(crate) fn enable(&mut self, mask: AxisMask) {
-        self.of(mask).for_each(Amplifier::enable);
-    }
-
-    /// Disables the axes of `mask`: their outputs go to rest at once.
-    pub(crate) fn disable(&mut self, mask: AxisMask) {
-        self.of(mask).for_each(Amplifier::disable);
-    }
-
-    /// Safe-stops the axes of `mask`: their outputs ramp to rest.
-    pub(crate) fn safe_stop(&mut self, mask: AxisMask) {
-        for a in self.of(mask) {
-            a.safe_stop = true;
-            a.ramp_to_rest();
+    /// The node has initialised: each axis's transition 1, to Switch on disabled.
+    pub(crate) fn boot_done(&mut self) {
+        for a in &mut self.axes {
+            a.drive.boot_done();
         }
     }
 
-    /// Clears the faults of the faulted axes of `mask` (they stay disabled); returns whether an
-    /// axis is still faulted.
+    /// The drive state of each axis.
+    pub(crate) fn drive_states(&self) -> Vec<DriveState> {
+        self.axes.iter().map(|a| a.drive.state()).collect()
+    }
+
+    /// A controlword for `axis` (a write of `0x6040 + 0x800·axis`): the transition taken;
+    /// `None` for an axis the node does not have.
+    pub(crate) fn controlword(&mut self, axis: usize, cw: u16) -> Option<Transition> {
+        self.axes.get_mut(axis).map(|a| a.on_controlword(cw))
+    }
+
+    /// The last controlword of `axis` (`0x6040`) and its statusword (`0x6041`).
+    pub(crate) fn words(&self, axis: usize) -> Option<(u16, u16)> {
+        self.axes.get(axis).map(|a| (a.controlword, a.statusword()))
+    }
+
+    /// CONTROL enable: the axes of `mask` walk to Operation enabled (2 or 6 or 8, then 3 + 4;
+    /// from Quick stop active 12 first); each holds its output until its first command.
+    pub(crate) fn enable(&mut self, mask: AxisMask) {
+        self.of(mask).for_each(Amplifier::walk_to_enabled);
+    }
+
+    /// CONTROL disable: Disable voltage on the axes of `mask` (7, 9, 10 or 12); an output that
+    /// was driven goes to rest at once.
+    pub(crate) fn disable(&mut self, mask: AxisMask) {
+        for a in self.of(mask) {
+            a.request(DriveCommand::DisableVoltage.word());
+        }
+    }
+
+    /// A safe stop of the axes of `mask`: Quick stop (11 from Operation enabled: the output
+    /// ramps to rest; 7 or 10 from the states without output).
+    pub(crate) fn safe_stop(&mut self, mask: AxisMask) {
+        for a in self.of(mask) {
+            a.request(DriveCommand::QuickStop.word());
+        }
+    }
+
+    /// A fault reset of the axes of `mask` (15 from Fault, after a word with bit 7 clear);
+    /// returns whether an axis is still faulted.
     pub(crate) fn fault_reset(&mut self, mask: AxisMask) -> bool {
         self.of(mask).for_each(Amplifier::fault_reset);
         self.any_faulted(AxisMask::ALL)
     }
 
-    /// Marks every axis disabled (outputs untouched).
-    pub(crate) fn clear_enabled(&mut self) {
-        for a in &mut self.axes {
-            a.enabled = false;
-        }
-    }
-
-    /// Latches a fault on the axes of `faulted`, and the watchdog flag on those of `watchdog`.
-    pub(crate) fn latch(&mut self, faulted: AxisMask, watchdog: AxisMask) {
+    /// A fault (transition 13, with CiA 301 emergency error code `code`) on the axes of
+    /// `faulted`, and the watchdog flag on those of `watchdog`.
+    pub(crate) fn latch(&mut self, faulted: AxisMask, watchdog: AxisMask, code: u16) {
         for a in &mut self.axes {
             if watchdog.contains(a.index) {
                 a.watchdog_expired = true;
             }
             if faulted.contains(a.index) {
-                a.fault = true;
+                a.fault(code);
             }
         }
     }
 
-    /// Disables every axis: outputs ramp to rest.
+    /// Leaving NMT operational: Disable voltage on every axis (a fault stays); every output
+    /// ramps to rest.
     pub(crate) fn disable_all(&mut self) {
         for a in &mut self.axes {
-            a.enabled = false;
+            a.request(DriveCommand::DisableVoltage.word());
             a.ramp_to_rest();
         }
     }
 
-    /// Clears every latch (fault, watchdog, safe stop) and forgets the last commands.
+    /// A reset (NMT reset node or communication): every drive back to power-up (transition
+    /// 0, Not ready to switch on, until [`Amplifiers::boot_done`]), the watchdog latch
+    /// cleared, the last commands forgotten.
     pub(crate) fn clear_latches(&mut self) {
         for a in &mut self.axes {
-            a.fault = false;
+            a.drive = DriveStateMachine::new();
+            a.controlword = 0;
             a.watchdog_expired = false;
-            a.safe_stop = false;
             a.last_command = None;
         }
     }
@@ -586,7 +710,9 @@ mod tests {
         let axes = (0..2)
             .map(|i| Amplifier::new(axis(i), &DRIVE, config).expect("valid"))
             .collect();
-        Amplifiers::new(axes)
+        let mut amps = Amplifiers::new(axes);
+        amps.boot_done();
+        amps
     }
 
     #[test]
@@ -661,10 +787,16 @@ mod tests {
         let _ = amps.command(axis(1), 1, 30.0, Duration::from_millis(2), false, true);
         let silent = amps.silent_since(Duration::from_millis(7), Duration::from_millis(5));
         assert_eq!(silent, vec![(axis(1), Duration::from_millis(5))]);
-        amps.latch(AxisMask::single(axis(1)), AxisMask::single(axis(1)));
+        amps.latch(AxisMask::single(axis(1)), AxisMask::single(axis(1)), 0xFF01);
         amps.safe_stop(AxisMask::ALL);
         assert!(amps.any_faulted(AxisMask::single(axis(1))));
         assert_eq!(amps.oldest_command(), None);
+        // Axis 1 in Fault reaction active (13), axis 0 in Quick stop active (11): both
+        // ramping, so both outputs still driven.
+        assert_eq!(
+            amps.drive_states(),
+            vec![DriveState::QuickStopActive, DriveState::FaultReactionActive]
+        );
         let bits = amps.statuses()[1].bits;
         assert_eq!(
             bits,
@@ -673,8 +805,23 @@ mod tests {
                 | AxisStatus::AXIS_FAULT
                 | AxisStatus::WATCHDOG_EXPIRED
         );
+        // A fault reset during the reaction does nothing: 15 leaves Fault only.
+        assert!(amps.fault_reset(AxisMask::single(axis(1))));
+        // Both outputs are at rest (the command never took effect): the ramps end at the
+        // next step, 12 to Switch on disabled (option 2) and 14 to Fault.
+        amps.step(0.001);
+        assert_eq!(
+            amps.drive_states(),
+            vec![DriveState::SwitchOnDisabled, DriveState::Fault]
+        );
+        assert_eq!(
+            amps.statuses()[1].bits,
+            AxisStatus::AXIS_FAULT | AxisStatus::WATCHDOG_EXPIRED
+        );
+        assert_eq!(amps.enabled(), AxisMask::NONE);
         assert!(!amps.fault_reset(AxisMask::single(axis(1))));
-        assert_eq!(amps.enabled(), AxisMask::single(axis(0)));
+        assert_eq!(amps.statuses()[1].bits, 0, "the watchdog latch cleared too");
+        assert_eq!(amps.drive_states()[1], DriveState::SwitchOnDisabled);
     }
 
     #[test]

@@ -17,6 +17,8 @@ pub(crate) struct FaultAction {
     pub(crate) watchdog: AxisMask,
     /// EMCY frames, in order.
     pub(crate) emergencies: Vec<Message>,
+    /// The error code the faulted axes' drives keep (`0x603F`): the EMCY code.
+    pub(crate) code: u16,
 }
 
 /// The error register and the node's emergencies.
@@ -76,6 +78,7 @@ impl Faults {
             faulted: axes,
             watchdog: axes,
             emergencies,
+            code: FaultCode::COMMAND_WATCHDOG.0,
         }
     }
 
@@ -88,6 +91,7 @@ impl Faults {
             faulted: self.axes,
             watchdog: AxisMask::NONE,
             emergencies: vec![self.emergency(FaultCode::HEARTBEAT_TIMEOUT, None, data)],
+            code: FaultCode::HEARTBEAT_TIMEOUT.0,
         }
     }
 

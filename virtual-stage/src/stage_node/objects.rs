@@ -9,6 +9,10 @@
 //! |--------|---------------|------------------|
 //! | `0x5000:00` loop rate, `0x5001:00` command watchdog, `0x1017:00` heartbeat period, `0x1016:01` controller heartbeat timeout | the value in effect ([`Timers::in_effect`]); `0x1016:01` reads 0 (not watched) until set | [`Timers::apply`] |
 //! | `0x2002 + 0x800·a`, subs 1–5: voltage min / max, slew limit, safe-stop ramp, rest voltage of axis *a* | the value in effect ([`Amplifiers::in_effect`]); the slew limit reads 0 (off) until set | [`Amplifiers::apply`] |
+//! | `0x6040 + 0x800·a` controlword of axis *a* | the last word written (0 after boot) | the axis's CiA 402 state machine ([`Amplifiers::controlword`]); see below |
+//! | `0x6041 + 0x800·a` statusword | the axis's drive state and flags ([`Amplifiers::words`]) | read-only (`0x06010002`) |
+//! | `0x6060 + 0x800·a` modes of operation | the store | `0` (none) or `-1` (the cyclic voltage mode) into the store; any other mode `0x06090030` (CSP, 8, is defined but not run yet) |
+//! | `0x6061 + 0x800·a` modes of operation display | `-1`: the cyclic voltage mode is the one the node runs, also while `0x6060` is 0 | read-only |
 //! | any other | the store | the store ([`ObjectStore`]'s rules and abort codes) |
 //!
 //! After every parameter written the store takes the values in effect
@@ -32,11 +36,26 @@
 //! A write in pre-operational, operational or fault is applied at once, as the old
 //! CONFIG_WRITE was (the store's own rule, node parameters only when not operational, does
 //! not apply to them here).
+//!
+//! # The controlword by SDO
+//!
+//! A controlword takes the transition CiA 402 gives it in the axis's state, or none (a
+//! command the state does not allow is not executed, and the write still succeeds, as
+//! CiA 402 drives answer; the statusword shows the state). Refused: a length other than 2
+//! bytes (`0x06070012` / `0x06070013`), and a command that would enter Operation enabled
+//! (Enable operation, Switch on + enable operation) while the node is not NMT operational
+//! (`0x08000022`). A fault reset (15) of the last faulted axis returns a node in NMT state
+//! fault to operational ([`NodeObjects::fault_reset`] tells the node).
 
 use std::time::Duration;
 
+use axis_control::drive_state::{Controlword, DriveCommand, DriveState};
 use can_driver::Error;
+use can_driver::dictionary::drive::{
+    CONTROLWORD, MODE_CYCLIC_VOLTAGE, MODES_DISPLAY, MODES_OF_OPERATION, STATUSWORD,
+};
 use can_driver::dictionary::store::ObjectStore;
+use can_driver::dictionary::{AXIS_OFFSET, axis_index};
 use can_driver::protocol::{NodeState, Parameter};
 use can_driver::sdo::{AbortCode, ObjectAccess, ObjectAddress};
 
@@ -56,6 +75,34 @@ pub(crate) struct NodeObjects<'a> {
     pub(crate) state: NodeState,
     /// Receive time of the request (a new heartbeat period starts then).
     pub(crate) now: Duration,
+    /// Set when a controlword write took transition 15 (fault reset): the node then checks
+    /// whether its fault state is over.
+    pub(crate) fault_reset: bool,
+}
+
+/// The CiA 402 objects of an axis the node serves itself, by their base index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum DriveObject {
+    Controlword,
+    Statusword,
+    Mode,
+    ModeDisplay,
+}
+
+/// The axis and the drive object at `addr` (sub 0 of `0x6040/41/60/61 + 0x800·a`), if any.
+fn drive_object(addr: ObjectAddress, axes: usize) -> Option<(usize, DriveObject)> {
+    if addr.sub != 0 || addr.index < CONTROLWORD {
+        return None;
+    }
+    let axis = usize::from((addr.index - CONTROLWORD) / AXIS_OFFSET);
+    let object = match addr.index - axis_index(0, axis) {
+        CONTROLWORD => DriveObject::Controlword,
+        STATUSWORD => DriveObject::Statusword,
+        MODES_OF_OPERATION => DriveObject::Mode,
+        MODES_DISPLAY => DriveObject::ModeDisplay,
+        _ => return None,
+    };
+    (axis < axes).then_some((axis, object))
 }
 
 impl NodeObjects<'_> {
@@ -86,10 +133,82 @@ impl NodeObjects<'_> {
         }
         sync_store(self.store, self.timers, self.amps).map_err(|(_, code)| code)
     }
+
+    /// A controlword for `axis` (the refusals are in the module docs).
+    fn write_controlword(&mut self, axis: usize, data: &[u8]) -> Result<(), AbortCode> {
+        let cw = match *data {
+            [lo, hi] => u16::from_le_bytes([lo, hi]),
+            [_, _, _, ..] => return Err(AbortCode::LENGTH_TOO_HIGH),
+            _ => return Err(AbortCode::LENGTH_TOO_LOW),
+        };
+        let state = *self
+            .amps
+            .drive_states()
+            .get(axis)
+            .ok_or(AbortCode::NO_OBJECT)?;
+        let enables = matches!(
+            Controlword(cw).command(state),
+            DriveCommand::EnableOperation | DriveCommand::SwitchOnAndEnable
+        ) && state != DriveState::OperationEnabled;
+        if enables && self.state != NodeState::Operational {
+            return Err(AbortCode::CANNOT_STORE_DEVICE_STATE);
+        }
+        let transition = self
+            .amps
+            .controlword(axis, cw)
+            .ok_or(AbortCode::NO_OBJECT)?;
+        if state == DriveState::Fault && transition.to() == Some(DriveState::SwitchOnDisabled) {
+            self.fault_reset = true;
+        }
+        Ok(())
+    }
+
+    /// Reads a drive object of `axis`.
+    fn read_drive(&mut self, axis: usize, object: DriveObject) -> Result<Vec<u8>, AbortCode> {
+        let (control, status) = self.amps.words(axis).ok_or(AbortCode::NO_OBJECT)?;
+        Ok(match object {
+            DriveObject::Controlword => control.to_le_bytes().to_vec(),
+            DriveObject::Statusword => status.to_le_bytes().to_vec(),
+            DriveObject::ModeDisplay => MODE_CYCLIC_VOLTAGE.to_le_bytes().to_vec(),
+            DriveObject::Mode => return self.store.read(axis_addr(MODES_OF_OPERATION, axis)),
+        })
+    }
+
+    /// Writes a drive object of `axis`.
+    fn write_drive(
+        &mut self,
+        addr: ObjectAddress,
+        axis: usize,
+        object: DriveObject,
+        data: &[u8],
+    ) -> Result<(), AbortCode> {
+        match object {
+            DriveObject::Controlword => self.write_controlword(axis, data),
+            DriveObject::Statusword | DriveObject::ModeDisplay => Err(AbortCode::READ_ONLY),
+            DriveObject::Mode => match *data {
+                [m] if m as i8 == 0 || m as i8 == MODE_CYCLIC_VOLTAGE => {
+                    self.store.write(addr, data)
+                }
+                [_] => Err(AbortCode::INVALID_VALUE),
+                _ => self.store.write(addr, data),
+            },
+        }
+    }
+}
+
+/// Sub 0 of `base + 0x800·axis`.
+fn axis_addr(base: u16, axis: usize) -> ObjectAddress {
+    ObjectAddress {
+        index: axis_index(base, axis),
+        sub: 0,
+    }
 }
 
 impl ObjectAccess for NodeObjects<'_> {
     fn read(&mut self, addr: ObjectAddress) -> Result<Vec<u8>, AbortCode> {
+        if let Some((axis, object)) = drive_object(addr, self.amps.len()) {
+            return self.read_drive(axis, object);
+        }
         match self.in_effect(addr) {
             // A value its object cannot hold (a watchdog of fewer than 100 µs, from few
             // periods at a high loop rate): the device's state does not fit its dictionary.
@@ -101,6 +220,9 @@ impl ObjectAccess for NodeObjects<'_> {
     }
 
     fn write(&mut self, addr: ObjectAddress, data: &[u8]) -> Result<(), AbortCode> {
+        if let Some((axis, object)) = drive_object(addr, self.amps.len()) {
+            return self.write_drive(addr, axis, object, data);
+        }
         match Parameter::from_object(addr, data) {
             Some(decoded) => self.write_parameter(addr, decoded),
             None => self.store.write(addr, data),
@@ -218,6 +340,7 @@ mod tests {
                 amps: &mut self.amps,
                 state,
                 now: Duration::ZERO,
+                fault_reset: false,
             }
         }
     }

@@ -5,7 +5,7 @@
 //! `SdoServer`.)
 
 use can_driver::protocol::{Control, ControlRequest, Nmt, NmtCommand, NodeState};
-use can_driver::{Message, NodeId};
+use can_driver::{AxisMask, Message, NodeId};
 
 use super::amplifiers::Amplifiers;
 use super::faults::Faults;
@@ -140,16 +140,26 @@ impl Services {
             ControlRequest::Disable => amps.disable(c.axes),
             ControlRequest::SafeStop => amps.safe_stop(c.axes),
             ControlRequest::FaultReset => {
-                let still_faulted = amps.fault_reset(c.axes);
-                if self.state == NodeState::Fault && !still_faulted {
-                    self.state = NodeState::Operational;
-                    let cleared = faults.cleared();
-                    amps.clear_enabled();
-                    return Some(cleared);
-                }
+                amps.fault_reset(c.axes);
+                return self.fault_cleared(amps, faults);
             }
         }
         None
+    }
+
+    /// After a fault reset (CONTROL, or a controlword's transition 15): a node in state fault
+    /// with no axis faulted any more returns to operational, and the EMCY `NO_FAULT` is to be
+    /// sent.
+    pub(crate) fn fault_cleared(
+        &mut self,
+        amps: &Amplifiers,
+        faults: &mut Faults,
+    ) -> Option<Message> {
+        if self.state != NodeState::Fault || amps.any_faulted(AxisMask::ALL) {
+            return None;
+        }
+        self.state = NodeState::Operational;
+        Some(faults.cleared())
     }
 }
 
@@ -179,12 +189,14 @@ mod tests {
             rest_voltage_v: 25.0,
         };
         let config = NodeConfig::default();
-        Amplifiers::new(
+        let mut amps = Amplifiers::new(
             AxisIndex::all()
                 .take(3)
                 .map(|i| Amplifier::new(i, &drive, &config).expect("valid"))
                 .collect(),
-        )
+        );
+        amps.boot_done();
+        amps
     }
 
     #[test]
@@ -243,7 +255,7 @@ mod tests {
         let mut amps = amplifiers();
         let mut faults = Faults::new(node(), amps.all());
         let action = faults.heartbeat_timeout(Duration::ZERO);
-        amps.latch(action.faulted, action.watchdog);
+        amps.latch(action.faulted, action.watchdog, action.code);
         s.fault();
         let reset = |axes| Control {
             node: node(),
