@@ -7,6 +7,7 @@ pub mod errors;
 pub mod frame;
 pub mod ids;
 pub mod monitor;
+pub mod pdo;
 pub mod protocol;
 pub mod sdo;
 pub mod sequence;

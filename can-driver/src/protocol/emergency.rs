@@ -125,6 +125,8 @@ impl FaultCode {
     pub const BUS_OFF_RECOVERED: FaultCode = FaultCode(0x8140);
     /// A command frame had the wrong length. Data: the length received.
     pub const PDO_LENGTH: FaultCode = FaultCode(0x8210);
+    /// A PDO arrived with more bytes than mapped; the excess was ignored (CiA 301 Table 21).
+    pub const PDO_LENGTH_EXCEEDED: FaultCode = FaultCode(0x8220);
     /// The command watchdog expired; the axis is ramping to rest. Data: silence in µs.
     pub const COMMAND_WATCHDOG: FaultCode = FaultCode(0xFF01);
     /// The measured position left the allowed stroke. Data: position in pm (i32).
@@ -145,6 +147,7 @@ impl FaultCode {
             Self::HEARTBEAT_TIMEOUT => "heartbeat timeout",
             Self::BUS_OFF_RECOVERED => "recovered from bus-off",
             Self::PDO_LENGTH => "PDO length error",
+            Self::PDO_LENGTH_EXCEEDED => "PDO length exceeded",
             Self::COMMAND_WATCHDOG => "command watchdog expired",
             Self::STROKE_LIMIT => "stroke limit",
             Self::REQUEST_REFUSED => "request refused",
@@ -200,6 +203,7 @@ mod tests {
             (0x8130, "heartbeat timeout"),
             (0x8140, "recovered from bus-off"),
             (0x8210, "PDO length error"),
+            (0x8220, "PDO length exceeded"),
             (0xFF01, "command watchdog expired"),
             (0xFF02, "stroke limit"),
             (0xFF03, "request refused"),
