@@ -107,6 +107,9 @@ MODULES=(
     # object store's write rules (access, lengths, limits, the PDO mapping procedure).
     "cd-sdo|can-driver|$(echo can-driver/src/sdo/*.rs)||--lib --test=sdo_frames --test=sdo_transfers --test=sdo_fuzz --test=object_store"
     "cd-object-store|can-driver|can-driver/src/dictionary/store.rs||--lib --test=object_store --test=eds_agreement"
+    # The PDO engine: mapping words and limits, the received-length rules, COB-ID and
+    # transmission type checks, the set's SYNC counting and the PDOs it leaves out.
+    "cd-pdo|can-driver|$(echo can-driver/src/pdo/*.rs)||--lib --test=pdo_defaults --test=pdo_lengths --test=pdo_set --test=pdo_fuzz"
     # manipulator: watchdog, limits and faults of the stage node; the controller's safety
     # checks; statistics; the planner's limit checks; kinematics; the output directory.
     # The node and its collaborators (amplifiers, faults, timers, readings, services).
