@@ -260,3 +260,254 @@ fn the_sdo_abort_of_a_voltage_limit_the_amplifier_cannot_reach_decodes() {
     assert_eq!(row_count(&report, "0x581"), 4);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Writes `frames` (`ID#DATA`) as a candump -L log in `dir`, 1 ms apart.
+fn handmade_log(dir: &Path, name: &str, frames: &[&str]) -> PathBuf {
+    let text: String = frames
+        .iter()
+        .enumerate()
+        .map(|(k, f)| format!("({:.6}) inproc0 {f}\n", k as f64 * 1e-3))
+        .collect();
+    let log = dir.join(format!("{name}.log"));
+    std::fs::write(&log, text).expect("write the log");
+    log
+}
+
+// A segmented upload of 0x1008 "Manufacturer device name", by hand from CiA 301 §7.2.4.3.5–8
+// (node 1: requests 0x601, responses 0x581; index little-endian 08 10):
+// initiate upload 0x40; its response scs 2 with s = 1, e = 0 (0x41) and the size 20 (0x14);
+// segment requests ccs 3 with toggle t in bit 4 (0x60, 0x70); segment responses with t in
+// bit 4, the unused count n in bits 1–3 and c = 1 on the last: "flexsta" (0x00), "ge stag"
+// (0x10), "e node" with n = 1, c = 1 (0x03).
+const UPLOAD_REQUEST: &str = "601#4008100000000000";
+const UPLOAD_SIZE_20: &str = "581#4108100014000000";
+const SEGMENT_T0: &str = "601#6000000000000000";
+const SEGMENT_T1: &str = "601#7000000000000000";
+const FLEXSTA: &str = "581#00666C6578737461";
+const GE_STAG: &str = "581#1067652073746167";
+const E_NODE_LAST: &str = "581#0365206E6F646500";
+
+#[test]
+fn well_formed_segmented_transfers_decode_to_their_values() {
+    if !has_tools() {
+        return;
+    }
+    let dir = scratch("segmented");
+    let upload = [
+        UPLOAD_REQUEST,
+        UPLOAD_SIZE_20,
+        SEGMENT_T0,
+        FLEXSTA,
+        SEGMENT_T1,
+        GE_STAG,
+        SEGMENT_T0,
+        E_NODE_LAST,
+    ];
+    // A segmented download of 0x5000 (loop rate, UNSIGNED32) = 2000 = D0 07 00 00: initiate
+    // ccs 1 with s = 1 (0x21) and the size 4; one segment t = 0, n = 3, c = 1 (0x07); the
+    // responses 0x60 (initiate) and 0x20 (segment, t = 0).
+    let download = [
+        "601#2100500004000000",
+        "581#6000500000000000",
+        "601#07D0070000000000",
+        "581#2000000000000000",
+    ];
+    let frames: Vec<&str> = upload.iter().chain(&download).copied().collect();
+    let log = handmade_log(&dir, "segmented", &frames);
+    let (out, report) = decode(&log, &["--frames"]);
+    assert_all_decoded(&out, &report, &log);
+    assert_eq!(
+        line_after(&report, "SDO transfers:"),
+        "2 completed, 0 aborted"
+    );
+    assert_eq!(line_after(&report, "upload segmented:"), "1");
+    assert_eq!(line_after(&report, "download segmented:"), "1");
+    assert!(
+        report.contains(
+            "8: (0.007000) inproc0 581#0365206E6F646500  SDO response: upload \
+             0x1008:00 Manufacturer device name = 'flexstage stage node'"
+        ),
+        "{report}"
+    );
+    assert!(
+        report.contains("SDO response: download 0x5000:00 Loop rate = 2000"),
+        "{report}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// One hand-made log the script must refuse: its frames, the line of the one failure (`None`:
+/// the end of the log) and the words the failure must contain.
+struct Refused {
+    frames: &'static [&'static str],
+    line: Option<usize>,
+    says: &'static str,
+}
+
+/// Each case breaks one rule once, with a frame that keeps it on the other side of the
+/// boundary before it where there is one. By hand from the DBC (lengths, value tables,
+/// ranges, uncovered bits), CiA 301 §7.2.4.3 (SDO command bytes), Table 21 (EMCY classes),
+/// Table 22 (abort codes) and §7.5.2.2 (error register bit 0), and the EDS (objects, access,
+/// types).
+const REFUSED: &[Refused] = &[
+    Refused {
+        frames: &["123#00"],
+        line: Some(1),
+        says: "UNKNOWN ID 0x123",
+    },
+    // Node 1's heartbeat is known; node 2 is no node of this bus.
+    Refused {
+        frames: &["701#05000000", "702#05000000"],
+        line: Some(2),
+        says: "UNKNOWN ID 0x702",
+    },
+    Refused {
+        frames: &["701#050000"],
+        line: Some(1),
+        says: "HEARTBEAT: 3 bytes, the DBC says 4",
+    },
+    Refused {
+        frames: &["701#0500000000"],
+        line: Some(1),
+        says: "HEARTBEAT: 5 bytes, the DBC says 4",
+    },
+    // Bit 31 is ErrManufacturer; bit 30, register bit 6, no signal covers.
+    Refused {
+        frames: &["701#05000080", "701#05000040"],
+        line: Some(2),
+        says: "bits no signal covers are not 0",
+    },
+    // NMT 130 (reset communication) is the last command of the value table.
+    Refused {
+        frames: &["000#8201", "000#8301"],
+        line: Some(2),
+        says: "NMT.Command = 131: not in the DBC's value table",
+    },
+    // CONTROL's AxisMask: 63 is the DBC maximum.
+    Refused {
+        frames: &["401#013F01", "401#014001"],
+        line: Some(2),
+        says: "CONTROL.AxisMask = 64 above the DBC maximum 63",
+    },
+    Refused {
+        frames: &["181##10000030064000000"],
+        line: Some(1),
+        says: "AXIS_READING: CAN FD frame, the DBC says classic CAN",
+    },
+    Refused {
+        frames: &["garbage"],
+        line: Some(1),
+        says: "not a candump -L line",
+    },
+    Refused {
+        frames: &["00000181#0000030064000000"],
+        line: Some(1),
+        says: "extended-id frame",
+    },
+    // Upload segments: the second request must toggle to 1.
+    Refused {
+        frames: &[
+            UPLOAD_REQUEST,
+            UPLOAD_SIZE_20,
+            SEGMENT_T0,
+            FLEXSTA,
+            SEGMENT_T0,
+        ],
+        line: Some(5),
+        says: "toggle 0, expected 1",
+    },
+    // The response must echo the request's toggle.
+    Refused {
+        frames: &[UPLOAD_REQUEST, UPLOAD_SIZE_20, SEGMENT_T0, GE_STAG],
+        line: Some(4),
+        says: "toggle 1, the request's 0",
+    },
+    // 21 bytes indicated (0x15), 20 carried.
+    Refused {
+        frames: &[
+            UPLOAD_REQUEST,
+            "581#4108100015000000",
+            SEGMENT_T0,
+            FLEXSTA,
+            SEGMENT_T1,
+            GE_STAG,
+            SEGMENT_T0,
+            E_NODE_LAST,
+        ],
+        line: Some(8),
+        says: "segments carry 20 bytes, the size indicated is 21",
+    },
+    Refused {
+        frames: &["581#6000500000000000"],
+        line: Some(1),
+        says: "SDO response with no request outstanding",
+    },
+    // 0x06040043 is in Table 22, 0x06040044 is not.
+    Refused {
+        frames: &["601#4000500000000000", "581#8000500044000406"],
+        line: Some(2),
+        says: "abort code 0x06040044 is not in CiA 301 Table 22",
+    },
+    Refused {
+        frames: &["601#4000500000000000", "581#8001500043000406"],
+        line: Some(2),
+        says: "abort names 0x5001:00, the transfer 0x5000:00",
+    },
+    // EMCY: 0x0000 with register 0 (no error) is fine; 0x8130 needs bit 0 of the register.
+    Refused {
+        frames: &["081#000000FF00000000", "081#308110FF40000000"],
+        line: Some(2),
+        says: "bit 0 (generic) clear",
+    },
+    Refused {
+        frames: &["081#00A011FF00000000"],
+        line: Some(1),
+        says: "EMCY code 0xA000 is in no class of CiA 301 Table 21",
+    },
+    Refused {
+        frames: &["601#4000500000000000"],
+        line: None,
+        says: "the upload of 0x5000:00 from line 1 never ended",
+    },
+    // 0x1000 (device type) is ro in the EDS; 0x9900 is not in it.
+    Refused {
+        frames: &["601#2300100000000000", "581#6000100000000000"],
+        line: Some(2),
+        says: "download of 0x1000:00 (ro) succeeded",
+    },
+    Refused {
+        frames: &["601#4000990000000000", "581#4300990001000000"],
+        line: Some(2),
+        says: "the EDS has no such object",
+    },
+    // 0x5000 is UNSIGNED32 (0x0007); the answer indicates 2 bytes (0x4B: n = 2, e = s = 1).
+    Refused {
+        frames: &["601#4000500000000000", "581#4B005000D0070000"],
+        line: Some(2),
+        says: "carried 2 bytes, the EDS type 0x0007 has 4",
+    },
+];
+
+#[test]
+fn the_script_refuses_each_broken_rule_with_its_line() {
+    if !has_tools() {
+        return;
+    }
+    let dir = scratch("refused");
+    for (k, case) in REFUSED.iter().enumerate() {
+        let log = handmade_log(&dir, &format!("case{k}"), case.frames);
+        let (out, report) = decode(&log, &[]);
+        assert_eq!(out.status.code(), Some(1), "case {k}: {report}");
+        assert_eq!(line_after(&report, "failures:"), "1", "case {k}: {report}");
+        let at = case
+            .line
+            .map_or("end of log".to_string(), |n| format!("line {n}"));
+        let fail = line_after(&report, "FAIL");
+        assert!(
+            fail.starts_with(&at) && fail.contains(case.says),
+            "case {k}: expected {at} saying {:?}, got {fail}",
+            case.says
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -571,8 +571,11 @@ def decode_frame(frame, routes, od, channel, report):
             check_classic(frame, service, (8,))
         if len(frame.data) != 8:
             raise Bad(f"{service}: {len(frame.data)} bytes, CiA 301 says 8")
-        is_request = service == "SDO request"
-        text = channel.request(frame) if is_request else channel.response(frame)
+        try:
+            text = channel.request(frame) if service == "SDO request" else channel.response(frame)
+        except Bad:
+            channel.transfer = None  # a broken transfer is over: one failure, not two
+            raise
     elif service.startswith("heartbeat"):
         text = decode_heartbeat(frame, route, report, fields)
     elif route.message is None and route.pdo is not None:
