@@ -9,12 +9,15 @@
 //! - A node that watches the controller's heartbeat too tightly: its EMCY 0x8130 decodes.
 //! - A node whose amplifier cannot reach the controller's voltage limit: the SDO abort
 //!   0x06040043 decodes, after the three writes before it.
+//! - Node 5 instead of 1: the same run, every per-node id moved by 4; read as node 1's log,
+//!   every frame but NMT, SYNC and the controller's heartbeat is an unknown id.
 //! - Hand-made logs: the script refuses each broken rule with the line number, and accepts a
 //!   well-formed segmented transfer (the demo's transfers are all expedited).
 //!
 //! Skipped when python3 cannot import cantools and canopen, unless
 //! `FLEXSTAGE_REQUIRE_CANOPEN=1` or `FLEXSTAGE_REQUIRE_CANTOOLS=1` (as in CI).
 
+use std::collections::BTreeMap;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -187,6 +190,7 @@ fn logged_run(config: CoSimConfig, dir: &Path) -> (PathBuf, String) {
         Ok(run) => run.record.summary.stop_reason,
         Err(e) => format!("{e:#}"),
     };
+    std::fs::create_dir_all(dir).expect("log directory");
     let log = dir.join("candump.log");
     std::fs::write(&log, candump.0.lock().expect("not poisoned").as_slice()).expect("write log");
     (log, outcome)
@@ -509,5 +513,58 @@ fn the_script_refuses_each_broken_rule_with_its_line() {
             case.says
         );
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Every table row of a report: CAN id → frames.
+fn rows(report: &str) -> BTreeMap<u16, u64> {
+    report
+        .lines()
+        .filter_map(|l| l.strip_prefix("0x"))
+        .map(|l| {
+            let id = u16::from_str_radix(&l[..3], 16).expect("a hex id");
+            let n = l.split_whitespace().last().expect("a count");
+            (id, n.parse().expect("a count"))
+        })
+        .collect()
+}
+
+#[test]
+fn a_node_other_than_1_decodes_with_its_ids_and_is_unknown_as_node_1() {
+    if !has_tools() {
+        return;
+    }
+    let dir = scratch("node5");
+    let (log1, outcome) = logged_run(demo_config(), &dir.join("1"));
+    assert_eq!(outcome, "completed");
+    let mut config = demo_config();
+    config.node.node_id = 5;
+    config.controller.node = can_driver::NodeId::new(5).expect("node 5");
+    let (log5, outcome) = logged_run(config, &dir.join("5"));
+    assert_eq!(outcome, "completed");
+    let (out, report1) = decode(&log1, &[]);
+    assert_all_decoded(&out, &report1, &log1);
+    let (out, report5) = decode(&log5, &["--node", "5"]);
+    assert_all_decoded(&out, &report5, &log5);
+    // The DBC describes node 1; for node 5 every id but NMT (0x000), SYNC (0x080) and the
+    // controller's heartbeat (0x77F) moves by 4 (the DBC's comment, CiA 301's predefined
+    // connection set), and the run is the same frame for frame.
+    let fixed = [0x000, 0x080, 0x77F];
+    let moved: BTreeMap<u16, u64> = rows(&report1)
+        .into_iter()
+        .map(|(id, n)| (if fixed.contains(&id) { id } else { id + 4 }, n))
+        .collect();
+    assert_eq!(rows(&report5), moved);
+    // Node 5's log read as node 1's: only the fixed ids are known, every other frame fails.
+    let known: u64 = fixed.iter().filter_map(|id| moved.get(id)).sum();
+    let total: u64 = moved.values().sum();
+    let (out, as_node_1) = decode(&log5, &[]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(line_after(&as_node_1, "total decoded"), known.to_string());
+    assert_eq!(
+        line_after(&as_node_1, "failures:"),
+        (total - known).to_string(),
+        "{as_node_1}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
