@@ -9,6 +9,7 @@
 //! - A node that watches the controller's heartbeat too tightly: its EMCY 0x8130 decodes.
 //! - A node whose amplifier cannot reach the controller's voltage limit: the SDO abort
 //!   0x06040043 decodes, after the three writes before it.
+//! - The packed CAN FD readings: one PACKED_READINGS frame per SYNC decodes.
 //! - Node 5 instead of 1: the same run, every per-node id moved by 4; read as node 1's log,
 //!   every frame but NMT, SYNC and the controller's heartbeat is an unknown id.
 //! - Hand-made logs: the script refuses each broken rule with the line number, and accepts a
@@ -566,5 +567,25 @@ fn a_node_other_than_1_decodes_with_its_ids_and_is_unknown_as_node_1() {
         (total - known).to_string(),
         "{as_node_1}"
     );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_packed_can_fd_readings_decode_one_per_sync() {
+    if !has_tools() {
+        return;
+    }
+    let dir = scratch("packed");
+    let mut config = demo_config();
+    config.node.packed_readings = true;
+    let (log, outcome) = logged_run(config, &dir);
+    assert_eq!(outcome, "completed");
+    let (out, report) = decode(&log, &[]);
+    assert_all_decoded(&out, &report, &log);
+    // virtual-stage's config: one CAN FD PACKED_READINGS frame per SYNC instead of one
+    // AXIS_READING per axis.
+    let r = rows(&report);
+    assert_eq!(r.get(&0x281), r.get(&0x080), "{report}");
+    assert_eq!(r.get(&0x181), None, "{report}");
     std::fs::remove_dir_all(&dir).ok();
 }
