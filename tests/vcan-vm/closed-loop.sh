@@ -8,7 +8,10 @@
 #   closed-loop.sh latency            controller latency against a raw socket doing the same cycle
 #   closed-loop.sh sweep              highest loop rate sustained without missed cycles (a table)
 #   closed-loop.sh sdo                `flexstage sdo` against the sim: identity, a segmented read,
-#                                     a write read back, a refusal with its abort code
+#                                     a write read back, a refusal with its abort code, and one
+#                                     axis's CiA 402 state machine walked by controlword
+#   closed-loop.sh foreign-disable    another master disables axis 0 by SDO mid-run: the run stops
+#                                     and names that cause, not a symptom
 #
 # Needs flexstage, raw-cycle-bench and candump on PATH and a vcan (default vcan1, switched to
 # MTU 72 for the packed CAN FD layout when it is not). Exit 0 pass, 1 fail.
@@ -245,20 +248,26 @@ cmd_silent_sensor() {
     say "PASS (attempt $k)"
 }
 
+# run_until_commanding NAME: flexstage run in the background ($RUN), into $OUT/NAME, returning
+# once the capture $OUT/NAME.cap holds its first command frame.
+run_until_commanding() {
+    flexstage run --iface "$IFACE" --out "$OUT/$1" "$MOVE" --rate "$RATE" --jerk-psd "$JERK" >"$OUT/$1.run" 2>&1 &
+    RUN=$!
+    i=0
+    until grep -q " 301##" "$OUT/$1.cap"; do
+        kill -0 "$RUN" 2>/dev/null || { cat "$OUT/$1.run"; fail "flexstage run ended before any command"; }
+        i=$((i + 1))
+        [ "$i" -lt 600 ] || fail "no command frame within 60 s"
+        sleep 0.1
+    done
+}
+
 cmd_silent_controller() {
     fd_iface
     say "controller silence: flexstage run is killed (SIGKILL) mid-plan; the sim's watchdog must trip"
     start_dump killed
     start_sim killed
-    flexstage run --iface "$IFACE" --out "$OUT/killed" "$MOVE" --rate "$RATE" --jerk-psd "$JERK" >"$OUT/killed.run" 2>&1 &
-    RUN=$!
-    i=0
-    until grep -q " 301##" "$OUT/killed.cap"; do
-        kill -0 "$RUN" 2>/dev/null || { cat "$OUT/killed.run"; fail "flexstage run ended before any command"; }
-        i=$((i + 1))
-        [ "$i" -lt 600 ] || fail "no command frame within 60 s"
-        sleep 0.1
-    done
+    run_until_commanding killed
     sleep 0.3
     kill -KILL "$RUN"
     wait "$RUN"
@@ -452,19 +461,50 @@ cmd_sdo() {
     expect_sdo "SDO abort 0x06010002 on 0x6041:00: attempt to write a read only object" write 0x6041:00 0
     expect_sdo "SDO abort 0x06020000 on 0x1002:00: object does not exist" read 0x1002:00 --type u32
     expect_sdo "SDO abort 0x06090032 on 0x5000:00" write 0x5000:00 0
+    # CiA 402 on axis 1 (0x6840/0x6841) in pre-operational: Switch on disabled, Shutdown (2),
+    # Switch on (3); Enable operation is refused until NMT operational.
+    expect_sdo "= 1632 (0x0660)" read 0x6841:00
+    expect_sdo ":= 6 (0x0006)" write 0x6840:00 6
+    expect_sdo "= 1569 (0x0621)" read 0x6841:00
+    expect_sdo ":= 7 (0x0007)" write 0x6840:00 7
+    expect_sdo "= 1571 (0x0623)" read 0x6841:00
+    expect_sdo "SDO abort 0x08000022 on 0x6840:00" write 0x6840:00 15
     stop_sim sdo
     say "PASS: $SDO_CHECKS SDO transfers checked against flexstage sim"
 }
 
+cmd_foreign_disable() {
+    fd_iface
+    say "another master writes controlword 0 (Disable voltage) to axis 0 mid-run: the run must stop and say so"
+    start_dump foreign
+    start_sim foreign
+    run_until_commanding foreign
+    flexstage sdo --iface "$IFACE" --node 1 write 0x6040:00 0 >"$OUT/foreign.sdo" 2>&1 || { cat "$OUT/foreign.sdo"; fail "the foreign SDO write failed"; }
+    say "foreign master: $(cat "$OUT/foreign.sdo")"
+    wait "$RUN"
+    rc=$?
+    RUN=""
+    stop_dump
+    stop_sim foreign
+    sed 's/^/  run| /' "$OUT/foreign.run"
+    [ "$rc" -ne 0 ] || fail "flexstage run exited 0 although axis 0 was disabled under it"
+    grep -q 'output disabled at the node, not by this controller' "$OUT/foreign.run" || fail "the run's error does not name the disabled output"
+    s=$OUT/foreign/summary.json
+    [ -f "$s" ] || fail "no $s"
+    grep -q '"stop_reason": ".*output disabled at the node' "$s" || fail "summary stop_reason: $(json "$s" stop_reason)"
+    say "PASS: stopped after $(json "$s" cycles) cycles, stop reason: $(json "$s" stop_reason | cut -c1-90)"
+}
+
 case ${1:-} in
 loop) cmd_loop ;;
+foreign-disable) cmd_foreign_disable ;;
 sdo) cmd_sdo ;;
 silent-sensor) cmd_silent_sensor ;;
 silent-controller) cmd_silent_controller ;;
 latency) cmd_latency ;;
 sweep) cmd_sweep ;;
 *)
-    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo" >&2
+    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo|foreign-disable" >&2
     exit 2
     ;;
 esac

@@ -573,6 +573,11 @@ impl<T: Transport> Controller<T> {
                 "axis `{}` is in safe stop (watchdog expired: {watchdog_expired})",
                 axis()
             )),
+            Verdict::OutputDisabled => Some(format!(
+                "axis `{}` output disabled at the node, not by this controller: its CiA 402 \
+                 drive left Operation enabled (a controlword by SDO, or an NMT state change)",
+                axis()
+            )),
         };
         if let Some(detail) = fault {
             self.fault(detail);

@@ -29,6 +29,10 @@ pub(crate) enum Verdict {
         /// The command watchdog expired (rather than a requested safe stop).
         watchdog_expired: bool,
     },
+    /// While running, the node says the axis's output is not driven, with no fault and no
+    /// safe stop: its CiA 402 drive left Operation enabled (a controlword of another master,
+    /// an NMT state change), not by this controller's request.
+    OutputDisabled,
 }
 
 /// One reading stream: its sequence tracker and the offset between its `seq` and the cycle
@@ -160,6 +164,9 @@ impl Intake {
         if now.running && (watchdog_expired || status.contains(AxisStatus::SAFE_STOP)) {
             return Verdict::SafeStop { watchdog_expired };
         }
+        if now.running && !status.contains(AxisStatus::OUTPUT_ENABLED) {
+            return Verdict::OutputDisabled;
+        }
         if cycle.is_none() || cycle != now.cycle {
             return Verdict::Late;
         }
@@ -213,7 +220,7 @@ mod tests {
 
     use super::*;
 
-    const VALID: u8 = AxisStatus::SENSOR_VALID;
+    const VALID: u8 = AxisStatus::SENSOR_VALID | AxisStatus::OUTPUT_ENABLED;
     const T: Duration = Duration::from_micros(300);
 
     fn reading(axis: u8, seq: u8, status: u8, position_m: f64) -> AxisReading {
@@ -334,9 +341,25 @@ mod tests {
             Some(Verdict::Taken)
         );
         assert_eq!(
-            intake.axis_reading(&reading(1, 0, 0, 0.0), running(0), T),
+            intake.axis_reading(
+                &reading(1, 0, AxisStatus::OUTPUT_ENABLED, 0.0),
+                running(0),
+                T
+            ),
             Some(Verdict::Invalid),
             "sensor not valid"
+        );
+        // A valid reading of an axis whose output is not driven, while running: the drive
+        // left Operation enabled. Before the run it is where the axis rests: taken.
+        let off = AxisStatus::SENSOR_VALID;
+        assert_eq!(
+            intake.axis_reading(&reading(1, 1, off, 0.0), running(1), T),
+            Some(Verdict::OutputDisabled)
+        );
+        let mut fresh = Intake::new(3, 5);
+        assert_eq!(
+            fresh.axis_reading(&reading(1, 0, off, 0.0), starting, T),
+            Some(Verdict::Taken)
         );
         assert_eq!(
             intake.axis_reading(&reading(2, 0, VALID, f64::NAN), running(0), T),
@@ -367,7 +390,7 @@ mod tests {
         };
         let mut samples = [None; MAX_AXES];
         samples[0] = sample(VALID, 1e-6);
-        samples[2] = sample(0, 3e-6);
+        samples[2] = sample(AxisStatus::OUTPUT_ENABLED, 3e-6);
         samples[4] = sample(VALID, 5e-6);
         let p = PackedReadings {
             node: NodeId::DEFAULT,
