@@ -9,8 +9,11 @@
 #   closed-loop.sh sweep              highest loop rate sustained without missed cycles (a table)
 #   closed-loop.sh sdo                `flexstage sdo` against the sim: identity, a segmented read,
 #                                     a write read back, a refusal with its abort code
+#   closed-loop.sh canopen-master     python-canopen's RemoteNode as the sim's master (master_vs_sim.py)
+#   closed-loop.sh canopen-slave      `flexstage sdo` against python-canopen's LocalNode (local_node.py)
 #
-# Needs flexstage, raw-cycle-bench and candump on PATH and a vcan (default vcan1, switched to
+# Needs flexstage, raw-cycle-bench and candump on PATH (and python3 with python-canopen for the
+# canopen modes) and a vcan (default vcan1, switched to
 # MTU 72 for the packed CAN FD layout when it is not). Exit 0 pass, 1 fail.
 set -u
 
@@ -424,18 +427,25 @@ cmd_sweep() {
     say "PASS (the sweep reports; it fails only when a step is refused or writes no record)"
 }
 
-# expect_sdo WANT ARGS...: `flexstage sdo --iface IFACE --node 1 ARGS`, whose output (stdout
-# and stderr) must contain WANT.
+# expect_sdo WANT ARGS...: `flexstage sdo --iface SDO_IFACE --node SDO_NODE ARGS` (IFACE and
+# node 1 by default), whose output (stdout and stderr) must contain WANT; it must exit
+# non-zero when WANT is an abort ("SDO abort ..."), zero otherwise.
 SDO_CHECKS=0
 expect_sdo() {
     want=$1
     shift
-    got=$(flexstage sdo --iface "$IFACE" --node 1 "$@" 2>&1)
+    got=$(flexstage sdo --iface "${SDO_IFACE:-$IFACE}" --node "${SDO_NODE:-1}" "$@" 2>&1)
+    sdo_rc=$?
     say "  sdo $*: $got"
     case $got in
-    *"$want"*) SDO_CHECKS=$((SDO_CHECKS + 1)) ;;
+    *"$want"*) ;;
     *) fail "flexstage sdo $*: expected \"$want\"" ;;
     esac
+    case $want in
+    "SDO abort"*) [ "$sdo_rc" -ne 0 ] || fail "flexstage sdo $*: exit 0 after an abort" ;;
+    *) [ "$sdo_rc" -eq 0 ] || fail "flexstage sdo $*: exit $sdo_rc" ;;
+    esac
+    SDO_CHECKS=$((SDO_CHECKS + 1))
 }
 
 cmd_sdo() {
@@ -456,15 +466,119 @@ cmd_sdo() {
     say "PASS: $SDO_CHECKS SDO transfers checked against flexstage sim"
 }
 
+# The repository (data entries of the VM) and the node's EDS, for python-canopen.
+REPO=$(cd "$HERE/../.." && pwd)
+EDS=$REPO/can-driver/flexstage.eds
+CANOPEN=$REPO/can-driver/tests/canopen
+
+# sim_sdo_frames NAME: the SDO frames the sim sent, from its counters at exit.
+sim_sdo_frames() { sed -n 's#^heartbeats / EMCY / SDO [0-9]* / [0-9]* / \([0-9]*\);.*#\1#p' "$OUT/$1.sim"; }
+
+cmd_canopen_master() {
+    fd_iface
+    say "python-canopen's RemoteNode of $(basename "$EDS") as the master of flexstage sim (node 1, $IFACE)"
+    start_sim canopen-master
+    python3 "$CANOPEN/master_vs_sim.py" --iface "$IFACE" --node 1 --eds "$EDS" >"$OUT/canopen-master.out" 2>&1
+    rc=$?
+    stop_sim canopen-master
+    sed 's/^/  py| /' "$OUT/canopen-master.out"
+    [ "$rc" -eq 0 ] || fail "master_vs_sim.py exited with $rc"
+    line=$(grep '^python-canopen: [0-9]* SDO transfers' "$OUT/canopen-master.out")
+    [ -n "$line" ] || fail "master_vs_sim.py printed no counts"
+    # every SDO frame the node sent (its own count) reached python-canopen, and no other
+    py_frames=$(echo "$line" | sed -n 's/.*; \([0-9]*\) SDO frames from the node/\1/p')
+    [ "$py_frames" = "$(sim_sdo_frames canopen-master)" ] ||
+        fail "the sim sent $(sim_sdo_frames canopen-master) SDO frames, python-canopen saw $py_frames"
+    say "PASS: $line; the sim counted the same SDO frames"
+}
+
+cmd_canopen_slave() {
+    iface=vcan0
+    node=5
+    out=$OUT/canopen-slave.out
+    mkdir -p "$OUT"
+    say "flexstage sdo against python-canopen's LocalNode of $(basename "$EDS") (node $node, $iface)"
+    python3 "$CANOPEN/local_node.py" --iface "$iface" --node "$node" --eds "$EDS" >"$out" 2>&1 &
+    SIM=$!
+    i=0
+    until grep -q '^local_node: ready' "$out"; do
+        kill -0 "$SIM" 2>/dev/null || { cat "$out"; fail "local_node.py exited at start"; }
+        i=$((i + 1))
+        [ "$i" -lt 600 ] || fail "local_node.py did not come up within 60 s"
+        sleep 0.1
+    done
+    SDO_IFACE=$iface SDO_NODE=$node
+    slave_transfers
+    kill -TERM "$SIM"
+    wait "$SIM"
+    py_rc=$?
+    SIM=""
+    sed 's/^/  py| /' "$out"
+    [ "$py_rc" -eq 0 ] || fail "local_node.py exited with $py_rc"
+    # what the LocalNode stored, as it received it (little-endian, by hand)
+    for w in "0x1400:02 <- 0A" "0x6066:00 <- F401" "0x1006:00 <- E8030000" "0x2002:01 <- 00D3CEFE" \
+        "0x6060:00 <- FF" "0x2010:01 <- $F64_0005"; do
+        grep -q "^local_node: $w\$" "$out" || fail "the LocalNode did not store $w"
+    done
+    served=$(sed -n 's/^local_node: \([0-9]*\) transfers served$/\1/p' "$out")
+    [ "$served" = "$SDO_CHECKS" ] || fail "flexstage sdo ran $SDO_CHECKS transfers, the LocalNode served ${served:-?}"
+    say "PASS: $SDO_CHECKS SDO transfers of flexstage sdo against python-canopen's LocalNode, each served once"
+}
+
+# 0.0005 as REAL64 (IEEE 754 binary64, little-endian): 0x3F40624DD2F1A9FC.
+F64_0005=FCA9F1D24D62403F
+
+# slave_transfers: every `flexstage sdo` transfer of the canopen-slave test (EDS defaults;
+# values and bytes by hand; abort codes as python-canopen's SDO server answers, CiA 301 Table 22).
+slave_transfers() {
+    # expedited uploads: UNSIGNED32, UNSIGNED8, UNSIGNED16, INTEGER32 (the EDS's defaults)
+    expect_sdo "= 1179845010 (0x46530192)" read 0x1018:02
+    expect_sdo "= 1 (0x01)" read 0x1400:02
+    expect_sdo "= 100 (0x0064) [ms]" read 0x1017:00
+    expect_sdo "= -500000000" read 0x2002:01
+    # expedited downloads, each read back: u8, u16, u32, i32, i8
+    expect_sdo ":= 10 (0x0A)" write 0x1400:02 10
+    expect_sdo "= 10 (0x0A)" read 0x1400:02
+    expect_sdo ":= 500 (0x01F4)" write 0x6066:00 500
+    expect_sdo "= 500 (0x01F4)" read 0x6066:00
+    expect_sdo ":= 1000 (0x000003E8)" write 0x1006:00 1000
+    expect_sdo "= 1000 (0x000003E8)" read 0x1006:00
+    expect_sdo ":= -20000000" write 0x2002:01 -20000000
+    expect_sdo "= -20000000" read 0x2002:01
+    expect_sdo ":= -1" write 0x6060:00 -1
+    expect_sdo "= -1" read 0x6060:00
+    # segmented upload: the device name, 20 bytes; a segmented download (8 bytes, REAL64)
+    # read back by a segmented upload
+    expect_sdo '= "flexstage stage node"' read 0x1008:00
+    expect_sdo ":= 0.0005" write 0x2010:01 0.0005
+    expect_sdo "= 0.0005" read 0x2010:01
+    # aborts: no object, no sub-index, a read-only object (expedited, and segmented: the
+    # LocalNode answers after the last segment), 4 bytes to an UNSIGNED16 and 1 byte to an
+    # UNSIGNED32 (python-canopen answers both with 0x06070010, not 0x06070012 / 0x06070013)
+    expect_sdo "SDO abort 0x06020000 on 0x1002:00: object does not exist" read 0x1002:00 --type u32
+    expect_sdo "SDO abort 0x06090011 on 0x1018:05: sub-index does not exist" read 0x1018:05 --type u32
+    expect_sdo "SDO abort 0x06010002 on 0x1018:01: attempt to write a read only object" write 0x1018:01 5
+    expect_sdo "SDO abort 0x06010002 on 0x1009:00: attempt to write a read only object" write 0x1009:00 "new hardware"
+    expect_sdo "SDO abort 0x06070010 on 0x6066:00: data type does not match, length of service parameter does not match" \
+        write 0x6066:00 500 --type u32
+    expect_sdo "SDO abort 0x06070010 on 0x1006:00: data type does not match, length of service parameter does not match" \
+        write 0x1006:00 5 --type u8
+    # the values refused were not stored
+    expect_sdo "= 500 (0x01F4)" read 0x6066:00
+    expect_sdo "= 1000 (0x000003E8)" read 0x1006:00
+}
+
 case ${1:-} in
 loop) cmd_loop ;;
 sdo) cmd_sdo ;;
+canopen-master) cmd_canopen_master ;;
+canopen-slave) cmd_canopen_slave ;;
 silent-sensor) cmd_silent_sensor ;;
 silent-controller) cmd_silent_controller ;;
 latency) cmd_latency ;;
 sweep) cmd_sweep ;;
 *)
-    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo" >&2
+    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo|canopen-master|canopen-slave" >&2
     exit 2
     ;;
 esac

@@ -99,7 +99,7 @@ ensure_tools() {
 
 # ---------------------------------------------------------------------------------------------
 # 2. Manifest: what to build, copy and run.
-BIN_NAMES=() BIN_CMDS=() FILE_NAMES=() FILE_PATHS=() DATA_PATHS=() TEST_NAMES=() TEST_CMDS=()
+BIN_NAMES=() BIN_CMDS=() FILE_NAMES=() FILE_PATHS=() DATA_PATHS=() TEST_NAMES=() TEST_CMDS=() PY_ENTRIES=()
 
 parse_manifest() {
     local line kind name rest n=0
@@ -117,7 +117,8 @@ parse_manifest() {
             seen[$kind:$name]=1
             ;;
         data) [[ -n $name && -z $rest ]] || die "$where: use 'data PATH'" ;;
-        *) die "$where: unknown entry '$kind' (bin, file, data or test)" ;;
+        python) [[ -n $name ]] || die "$where: use 'python ENTRY...' (modules, scripts, -MODULE)" ;;
+        *) die "$where: unknown entry '$kind' (bin, file, data, python or test)" ;;
         esac
         case $kind in
         bin)
@@ -127,6 +128,15 @@ parse_manifest() {
             ;;
         file) FILE_NAMES+=("$name") FILE_PATHS+=("$rest") ;;
         data) DATA_PATHS+=("$name") ;;
+        python)
+            local e
+            for e in $name $rest; do
+                # a script is named by its repo path, as data entries are
+                if [[ $e == *.py && $e != -* && $e != /* ]]; then e=$REPO_ROOT/$e; fi
+                [[ $e != *.py || -f $e ]] || die "$where: python script $e does not exist"
+                PY_ENTRIES+=("$e")
+            done
+            ;;
         test) TEST_NAMES+=("$name") TEST_CMDS+=("$rest") ;;
         esac
     done <"$MANIFEST"
@@ -269,7 +279,8 @@ prepare_kernel() {
 }
 
 # ---------------------------------------------------------------------------------------------
-# 4. Initramfs: busybox, /init, modules, test binaries, can-utils, ip, and their shared libraries.
+# 4. Initramfs: busybox, /init, modules, test binaries, can-utils, ip, python3 (python entries),
+#    and their shared libraries.
 copy_libs() { # FILE...: the libraries ldd lists for the ELF files (and the dynamic loader), same paths
     local f lib elves=()
     for f in "$@"; do is_elf "$f" && elves+=("$f"); done
@@ -311,7 +322,14 @@ for applet in sys.stdin.read().split():
     echo 'root:x:0:0:root:/root:/bin/sh' >"$ROOT/etc/passwd"
     echo 'root:x:0:' >"$ROOT/etc/group"
     printf '127.0.0.1 localhost\n::1 localhost\n' >"$ROOT/etc/hosts"
-    copy_libs "$ROOT/bin/busybox" "$ROOT"/usr/bin/* "$ROOT"/opt/flexstage/bin/*
+    local py_elves=()
+    if ((${#PY_ENTRIES[@]})); then
+        # the host's python3 and the modules the entries import, at their host paths
+        python3 "$SCRIPT_DIR/vmtool.py" python-tree "$ROOT" "$WORK/python-elves" "${PY_ENTRIES[@]}" ||
+            die "cannot put python3 into the guest (python entries of $MANIFEST)"
+        mapfile -t py_elves <"$WORK/python-elves"
+    fi
+    copy_libs "$ROOT/bin/busybox" "$ROOT"/usr/bin/* "$ROOT"/opt/flexstage/bin/* "${py_elves[@]}"
     INITRD=$WORK/initrd.gz
     (cd "$ROOT" && find . -mindepth 1 | LC_ALL=C sort | cpio -o -H newc -R 0:0 --quiet) >"$WORK/initrd.cpio"
     gzip -6 -c "$WORK/initrd.cpio" >"$INITRD"

@@ -13,10 +13,21 @@ Subcommands:
       dependencies first) and OUT_DIR/kernel-release. When vmlinuz holds an ELF kernel with a PVH
       entry note, also write it, decompressed, to OUT_DIR/vmlinux: QEMU boots that directly, which
       skips the kernel's self-decompression (several seconds under TCG emulation).
+  python-tree ROOT ELF_LIST ENTRY...
+      Copy into ROOT, at their host paths, the python3 that runs this script and the modules
+      that importing every ENTRY loads in it (a fresh `python3 -S` with the site-packages on
+      sys.path, so no .pth file of the host runs): ENTRY is a module name (`can.interfaces.
+      socketcan`), a script path ending in .py (executed as a module, not as __main__), or
+      -MODULE, a module left out: importing it fails in the probe as in the guest, so only
+      what imports it optionally may. Sources go in compiled (sourceless .pyc where the .py
+      was), extension modules, the interpreter and the libraries of its prefix stripped;
+      /usr/bin/python3 links to the interpreter. ELF_LIST gets the ELF files written (paths
+      in ROOT), for their system libraries.
 """
 
 import gzip
 import json
+import py_compile
 import lzma
 import os
 import shutil
@@ -223,11 +234,99 @@ def kernel_prepare(tree, out, wanted):
         f.write(release + "\n")
 
 
+# Runs in a fresh `python3 -S`: imports the entries (argv) and prints, as JSON, the interpreter,
+# its prefix and the file of every module loaded.
+PYTHON_PROBE = r"""
+import importlib, importlib.abc, importlib.util, json, os, site, sys
+entries = sys.argv[1:]
+blocked = {e[1:] for e in entries if e.startswith("-")}
+
+class LeftOut(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name in blocked or name.split(".")[0] in blocked:
+            raise ModuleNotFoundError(f"No module named {name!r} (left out of the VM)", name=name)
+        return None
+
+sys.meta_path.insert(0, LeftOut())
+sys.path.extend(site.getsitepackages())
+for n, e in enumerate(entries):
+    if e.startswith("-"):
+        continue
+    if e.endswith(".py"):
+        spec = importlib.util.spec_from_file_location(f"_vm_probe_{n}", e)
+        spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    else:
+        importlib.import_module(e)
+files = {getattr(m, "__file__", None) for m in list(sys.modules.values())}
+files = sorted(os.path.realpath(f) for f in files if f and os.path.isfile(f))
+print(json.dumps({"executable": os.path.realpath(sys.executable), "prefix": sys.prefix,
+                  "files": [f for f in files if f.startswith(sys.prefix + "/")]}))
+"""
+
+
+def strip_to(src, dest):
+    os.makedirs(os.path.dirname(dest), exist_ok=True)
+    subprocess.run(["strip", "--strip-all", "-o", dest, src], check=True)
+    shutil.copymode(src, dest)
+
+
+def prefix_libs(elf, prefix):
+    """The shared libraries ldd lists for `elf` that live under `prefix` (libpython)."""
+    out = subprocess.run(["ldd", elf], capture_output=True, text=True, check=False).stdout
+    return {
+        os.path.realpath(p[2])
+        for p in (line.split() for line in out.splitlines())
+        if len(p) >= 3 and p[1] == "=>" and os.path.realpath(p[2]).startswith(prefix + "/")
+    }
+
+
+def python_tree(root, elf_list, entries):
+    probe = subprocess.run(
+        [sys.executable, "-S", "-c", PYTHON_PROBE, *entries], capture_output=True, text=True, check=False
+    )
+    if probe.returncode != 0:
+        sys.stderr.write(probe.stderr)
+        fail(
+            f"{sys.executable} cannot import the python entries {' '.join(entries)} (above); "
+            "python-canopen and python-can: python3 -m pip install canopen"
+        )
+    found = json.loads(probe.stdout)
+    prefix, exe = found["prefix"], found["executable"]
+    elves, libs = [exe], prefix_libs(exe, prefix)
+    compiled = 0
+    for f in found["files"]:
+        dest = root + f
+        os.makedirs(os.path.dirname(dest), exist_ok=True)
+        if f.endswith(".py"):
+            # a sourceless .pyc where the .py was: imported without the source
+            py_compile.compile(f, cfile=dest + "c", dfile=f, doraise=True)
+            compiled += 1
+        elif f.endswith(".so"):
+            elves.append(f)
+            libs |= prefix_libs(f, prefix)
+        else:
+            shutil.copy2(f, dest)
+    for f in sorted(libs) + elves:
+        strip_to(f, root + f)
+    link = os.path.join(root, "usr/bin/python3")
+    os.makedirs(os.path.dirname(link), exist_ok=True)
+    os.symlink(exe, link)
+    with open(elf_list, "w", encoding="utf-8") as f:
+        f.write("".join(root + e + "\n" for e in sorted(libs) + elves))
+    size = sum(os.path.getsize(os.path.join(d, n)) for d, _, ns in os.walk(root + prefix) for n in ns)
+    print(
+        f"vcan-vm:   python: {exe} with {compiled} modules compiled, {len(elves) - 1} extension "
+        f"modules, {len(libs)} libraries of {prefix}: {size / 1048576:.1f} MiB"
+    )
+
+
 def main(argv):
     if len(argv) >= 2 and argv[1] == "executables" and len(argv) == 3:
         executables(argv[2])
     elif len(argv) >= 4 and argv[1] == "kernel-prepare":
         kernel_prepare(argv[2], argv[3], argv[4:])
+    elif len(argv) >= 5 and argv[1] == "python-tree":
+        python_tree(argv[2], argv[3], argv[4:])
     else:
         fail(__doc__)
 

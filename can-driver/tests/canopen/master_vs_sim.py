@@ -1,0 +1,329 @@
+"""python-canopen as the CANopen master of `flexstage sim`: a CiA 301 stack none of us wrote
+reads and writes the node's object dictionary by SDO, as the EDS describes it.
+
+    python3 master_vs_sim.py --iface vcan1 --node 1 --eds can-driver/flexstage.eds
+
+`flexstage sim` must be running on IFACE with that node id and the EDS's axis count (3 for
+`flexstage.eds`), in NMT pre-operational (its boot state). Steps, each a function:
+
+1. identity: 0x1018:01..04 read by SDO equal the EDS's [DeviceInfo] and defaults;
+2. every readable entry of the EDS read by SDO: its size is its type's, its value the EDS's
+   default, except the entries of `NOT_DEFAULT` (the value the sim runs with, and why);
+3. PDO mapping in pre-operational: TPDO1 read with python-canopen's pdo API equals the
+   EDS's mapping; remapped to two other mappable objects with `tpdo.save()` (CiA 301
+   §7.3.3's procedure: COB-ID invalid, sub 0 = 0, the words, sub 0 = n, COB-ID valid), read
+   back by raw SDO and by `tpdo.read()`; then the EDS's mapping restored the same way;
+4. refusals: each a standard abort code (CiA 301 Table 22), as `dictionary/store.rs` and
+   `stage_node/objects.rs` document them;
+5. NMT: start and pre-operational commands, seen in the node's heartbeat; a PDO parameter
+   written while operational is refused.
+
+Later steps (CiA 402's state machine by controlword 0x6040 / statusword 0x6041, PDOs on
+SYNC) go in as functions of the same shape, once the node has them.
+
+Prints "python-canopen: N SDO transfers, M objects read, K checked, F failed; S SDO frames
+from the node". N is counted on the bus, from the node's answers: every initiate response
+(upload or download) and every abort the node sent; S is every frame of its SDO channel
+(0x580 + node), which `flexstage sim` counts too (its "heartbeats / EMCY / SDO" line). Exit 0 when every check passed, 1 on any mismatch (each printed as FAIL).
+"""
+import argparse
+import struct
+import sys
+
+import canopen
+from canopen.objectdictionary import ODArray, ODRecord, ODVariable
+from canopen.sdo import SdoAbortedError
+
+# Entries whose value in `flexstage sim` is not the EDS's default, and the value it is: the
+# amplifier parameters of each axis a are those in effect (stage_node/objects.rs), from the
+# shipped stage (models/stages/flexstage_3prr.urdf, every actuator): voltage_min_v = -20 V,
+# voltage_max_v = 120 V, and the rest voltage rest_extension_m * k_v_per_m = 5e-5 m * 5e5 V/m
+# = 25 V; in µV (the objects' unit). The EDS's defaults (-500 V, 500 V, 0 V) are the
+# dictionary's, for a node without a stage.
+AXIS_OFFSET = 0x800
+NOT_DEFAULT = {}
+for _a in range(3):
+    NOT_DEFAULT[(0x2002 + AXIS_OFFSET * _a, 1)] = (-20_000_000, "voltage min of the stage's amplifier (-20 V)")
+    NOT_DEFAULT[(0x2002 + AXIS_OFFSET * _a, 2)] = (120_000_000, "voltage max of the stage's amplifier (120 V)")
+    NOT_DEFAULT[(0x2002 + AXIS_OFFSET * _a, 5)] = (25_000_000, "rest voltage of the stage's actuator (25 V)")
+
+# CiA 301 Table 22, the codes the node answers with (dictionary/store.rs's table).
+READ_ONLY = 0x06010002
+NO_OBJECT = 0x06020000
+NO_SUBINDEX = 0x06090011
+UNSUPPORTED_ACCESS = 0x06010000
+CANNOT_MAP = 0x06040041
+PDO_TOO_LONG = 0x06040042
+LENGTH_TOO_HIGH = 0x06070012
+LENGTH_TOO_LOW = 0x06070013
+VALUE_TOO_HIGH = 0x06090031
+DEVICE_STATE = 0x08000022
+
+# The sizes in bytes of the numeric CiA 301 types the EDS uses (Table 44's data type codes).
+TYPE_BYTES = {0x0001: 1, 0x0002: 1, 0x0003: 2, 0x0004: 4, 0x0005: 1, 0x0006: 2, 0x0007: 4,
+              0x0011: 8}
+VISIBLE_STRING = 0x0009
+
+# TPDO1's mapping in the EDS (0x1A00): statusword 0x6041 (16 bits), position actual value
+# 0x6064 (32), reading sequence 0x2003 (8), applied command sequence 0x2004 (8): 64 bits.
+TPDO1_DEFAULT = [0x60410010, 0x60640020, 0x20030008, 0x20040008]
+# The new mapping: voltage actual value 0x2001 (INTEGER32) then statusword 0x6041 (UNSIGNED16).
+TPDO1_NEW = [(0x2001, 0, 32), (0x6041, 0, 16)]
+TPDO1_NEW_WORDS = [0x20010020, 0x60410010]
+
+
+class Tally:
+    """Counts of the run: SDO transfers seen on the bus, objects read, checks, failures."""
+
+    def __init__(self):
+        self.transfers = 0
+        self.frames = 0
+        self.read = 0
+        self.checked = 0
+        self.failed = 0
+
+    def on_server_frame(self, can_id, data, timestamp):
+        """A frame of the node's SDO server (0x580 + node): an initiate response of an
+        upload (command specifier 2) or a download (3), or an abort (4), ends or starts one
+        transfer each; segment responses do not count (`frames` counts every frame)."""
+        self.frames += 1
+        if data and data[0] >> 5 in (2, 3, 4):
+            self.transfers += 1
+
+    def check(self, ok, what):
+        """One check: counted; printed with FAIL when it does not hold."""
+        self.checked += 1
+        if not ok:
+            self.failed += 1
+            print(f"FAIL: {what}")
+        return ok
+
+
+def connect(iface, node_id, eds, tally):
+    """The network on IFACE (SocketCAN, classical frames) and the node as a RemoteNode of the
+    EDS, its SDO server's answers counted by `tally`."""
+    network = canopen.Network()
+    network.connect(interface="socketcan", channel=iface)
+    node = canopen.RemoteNode(node_id, eds)
+    network.add_node(node)
+    # Under emulation (the test VM) the node may take longer than python-canopen's 0.3 s.
+    node.sdo.RESPONSE_TIMEOUT = 3.0
+    network.subscribe(0x580 + node_id, tally.on_server_frame)
+    return network, node
+
+
+def entries(od):
+    """Every variable of the dictionary, in index and sub-index order."""
+    for index in sorted(od.indices):
+        obj = od.indices[index]
+        if isinstance(obj, ODVariable):
+            yield obj
+        elif isinstance(obj, (ODRecord, ODArray)):
+            for sub in sorted(obj.subindices):
+                yield obj.subindices[sub]
+
+
+def upload(node, tally, index, sub):
+    """The bytes of index:sub by SDO upload."""
+    tally.read += 1
+    return node.sdo.upload(index, sub)
+
+
+def decode(var, data):
+    """The value of `data` as the entry's type (little-endian), or None for a wrong size."""
+    if var.data_type == VISIBLE_STRING:
+        return data.decode("ascii", "replace")
+    size = TYPE_BYTES.get(var.data_type)
+    if size is None or len(data) != size:
+        return None
+    return var.decode_raw(data)
+
+
+def check_identity(node, tally):
+    """0x1018:01..04 by SDO against the EDS: its [DeviceInfo] (vendor, product, revision
+    numbers) and 0x1018's defaults (serial number)."""
+    info = node.object_dictionary.device_information
+    want = {1: info.vendor_number, 2: info.product_number, 3: info.revision_number,
+            4: node.object_dictionary[0x1018][4].default}
+    for sub, value in want.items():
+        got = struct.unpack("<I", upload(node, tally, 0x1018, sub))[0]
+        tally.check(got == value, f"0x1018:{sub:02X} = 0x{got:08X}, the EDS says 0x{value:08X}")
+        print(f"  identity 0x1018:{sub:02X} = 0x{got:08X}")
+
+
+def expected_value(var):
+    """What the sim holds at the entry: `NOT_DEFAULT`'s value, else the EDS's default."""
+    return NOT_DEFAULT.get((var.index, var.subindex), (var.default, None))[0]
+
+
+def check_every_readable(node, tally):
+    """Every readable entry of the EDS by SDO: its size is its type's, its value the EDS's
+    default (or `NOT_DEFAULT`'s). Returns how many entries were read."""
+    n = 0
+    for var in entries(node.object_dictionary):
+        if not var.readable:
+            continue
+        n += 1
+        where = f"0x{var.index:04X}:{var.subindex:02X} {var.name}"
+        try:
+            data = upload(node, tally, var.index, var.subindex)
+        except SdoAbortedError as e:
+            tally.check(False, f"{where}: read refused with 0x{e.code:08X}")
+            continue
+        value = decode(var, data)
+        if not tally.check(value is not None, f"{where}: {len(data)} bytes, not its type's size"):
+            continue
+        want = expected_value(var)
+        tally.check(value == want, f"{where} = {value!r}, expected {want!r}")
+    for (index, sub), (value, why) in sorted(NOT_DEFAULT.items()):
+        print(f"  0x{index:04X}:{sub:02X} = {value} rather than the EDS's default: {why}")
+    return n
+
+
+def mapping_words(node, tally, index):
+    """Sub 0 and the mapping words of a PDO mapping object, by raw SDO."""
+    count = upload(node, tally, index, 0)[0]
+    return [struct.unpack("<I", upload(node, tally, index, s))[0] for s in range(1, count + 1)]
+
+
+def expect_abort(tally, code, what, action):
+    """`action` must be refused with abort `code`."""
+    try:
+        action()
+    except SdoAbortedError as e:
+        tally.check(e.code == code, f"{what}: abort 0x{e.code:08X}, expected 0x{code:08X}")
+        print(f"  {what}: abort 0x{e.code:08X} ({SdoAbortedError.CODES.get(e.code, '?')})")
+        return
+    tally.check(False, f"{what}: accepted, expected abort 0x{code:08X}")
+
+
+def enter(node, tally, command, state):
+    """Sends an NMT command and checks the node's next heartbeat shows `state`."""
+    node.nmt.send_command(command)
+    got = node.nmt.wait_for_heartbeat(timeout=5)
+    tally.check(got == state, f"after NMT command 0x{command:02X}: heartbeat says {got}, expected {state}")
+    print(f"  NMT 0x{command:02X}: heartbeat {got}")
+
+
+def save_tpdo1(node, variables):
+    """TPDO1 mapped to `variables` ((index, sub, bits)...) and saved by python-canopen."""
+    node.tpdo.read()
+    tpdo = node.tpdo[1]
+    tpdo.clear()
+    for index, sub, bits in variables:
+        tpdo.add_variable(index, sub, bits)
+    tpdo.enabled = True
+    tpdo.save()
+
+
+def check_tpdo_remap(node, tally):
+    """In pre-operational: TPDO1 read by the pdo API is the EDS's mapping; remapped with
+    `tpdo.save()`, read back; restored."""
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    node.tpdo.read()
+    tpdo = node.tpdo[1]
+    got = [v.index << 16 | v.subindex << 8 | v.length for v in tpdo.map]
+    tally.check(got == TPDO1_DEFAULT, f"TPDO1 mapping {got}, the EDS's is {TPDO1_DEFAULT}")
+    tally.check(tpdo.cob_id == 0x180 + node.id and tpdo.enabled,
+                f"TPDO1 COB-ID 0x{tpdo.cob_id:X} enabled {tpdo.enabled}")
+    save_tpdo1(node, TPDO1_NEW)
+    words = mapping_words(node, tally, 0x1A00)
+    tally.check(words == TPDO1_NEW_WORDS, f"0x1A00 after save: {[hex(w) for w in words]}")
+    cob = struct.unpack("<I", upload(node, tally, 0x1800, 1))[0]
+    tally.check(cob == 0x180 + node.id, f"0x1800:01 after save: 0x{cob:08X}, expected valid 0x{0x180 + node.id:X}")
+    node.tpdo.read()
+    names = [(v.index, v.subindex, v.length) for v in node.tpdo[1].map]
+    tally.check(names == TPDO1_NEW, f"tpdo.read() after save: {names}")
+    print(f"  TPDO1 remapped to {[hex(w) for w in words]} and read back")
+    check_mapping_refusals(node, tally)
+    save_tpdo1(node, [(w >> 16, (w >> 8) & 0xFF, w & 0xFF) for w in TPDO1_DEFAULT])
+    words = mapping_words(node, tally, 0x1A00)
+    tally.check(words == TPDO1_DEFAULT, f"0x1A00 restored: {[hex(w) for w in words]}")
+
+
+def download(node, index, sub, data):
+    """A raw SDO download (the node's answer counted by the tally's subscription)."""
+    return lambda: node.sdo.download(index, sub, data)
+
+
+def check_mapping_refusals(node, tally):
+    """CiA 301 §7.3.3's rules, with store.rs's codes: a mapping changed while the PDO is
+    valid; a word naming no entry, or an entry a TPDO cannot carry; more than 64 bits."""
+    u32 = lambda v: struct.pack("<I", v)
+    expect_abort(tally, UNSUPPORTED_ACCESS, "0x1A00:01 written while TPDO1 is valid",
+                 download(node, 0x1A00, 1, u32(0x60640020)))
+    node.sdo.download(0x1800, 1, u32(0x8000_0000 | 0x180 + node.id))
+    node.sdo.download(0x1A00, 0, b"\x00")
+    expect_abort(tally, CANNOT_MAP, "0x1A00:01 naming 0x1002:00, which does not exist",
+                 download(node, 0x1A00, 1, u32(0x10020020)))
+    expect_abort(tally, CANNOT_MAP, "0x1A00:01 naming 0x6040:00 (controlword: RPDO only)",
+                 download(node, 0x1A00, 1, u32(0x60400010)))
+    # 0x1A00:01..03 (32 + 32 + 16 bits) then sub 0 = 3 is 80 bits: over a classical PDO's 64.
+    for sub, word in ((1, 0x60640020), (2, 0x20010020), (3, 0x60410010)):
+        node.sdo.download(0x1A00, sub, u32(word))
+    expect_abort(tally, PDO_TOO_LONG, "0x1A00:00 = 3 enabling 80 bits",
+                 download(node, 0x1A00, 0, b"\x03"))
+    node.sdo.download(0x1A00, 0, b"\x02")
+    node.sdo.download(0x1800, 1, u32(0x180 + node.id))
+
+
+def check_refusals(node, tally):
+    """Refused reads and writes with CiA 301 Table 22's codes (store.rs, objects.rs)."""
+    expect_abort(tally, READ_ONLY, "write 0x1018:01 (vendor-id, read-only)",
+                 download(node, 0x1018, 1, b"\x01\x00\x00\x00"))
+    expect_abort(tally, READ_ONLY, "write 0x1008:00 (device name, const)",
+                 download(node, 0x1008, 0, b"renamed node"))
+    expect_abort(tally, NO_OBJECT, "read 0x1002:00 (no such object)",
+                 lambda: node.sdo.upload(0x1002, 0))
+    expect_abort(tally, NO_OBJECT, "write 0x1002:00 (no such object)",
+                 download(node, 0x1002, 0, b"\x00\x00\x00\x00"))
+    expect_abort(tally, NO_SUBINDEX, "read 0x1018:05 (no such sub-index)",
+                 lambda: node.sdo.upload(0x1018, 5))
+    expect_abort(tally, LENGTH_TOO_HIGH, "write 4 bytes to 0x1017:00 (UNSIGNED16)",
+                 download(node, 0x1017, 0, b"\x64\x00\x00\x00"))
+    expect_abort(tally, LENGTH_TOO_LOW, "write 1 byte to 0x1006:00 (UNSIGNED32)",
+                 download(node, 0x1006, 0, b"\x64"))
+    # 0x5000 loop rate: 1 ..= 100 000 Hz (README's defaults table); 100 001 is above.
+    expect_abort(tally, VALUE_TOO_HIGH, "write 100001 to 0x5000:00 (loop rate, at most 100000 Hz)",
+                 download(node, 0x5000, 0, struct.pack("<I", 100_001)))
+
+
+def check_operational_refusal(node, tally):
+    """In operational, a PDO parameter is not written (CiA 301 §7.3.3: 0x08000022); back in
+    pre-operational it is."""
+    enter(node, tally, 0x01, "OPERATIONAL")
+    expect_abort(tally, DEVICE_STATE, "write 0x1800:02 while operational",
+                 download(node, 0x1800, 2, b"\x01"))
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    node.sdo.download(0x1800, 2, b"\x01")
+    tally.check(upload(node, tally, 0x1800, 2) == b"\x01", "0x1800:02 written back in pre-operational")
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--iface", required=True)
+    p.add_argument("--node", type=int, required=True)
+    p.add_argument("--eds", required=True)
+    args = p.parse_args()
+    tally = Tally()
+    network, node = connect(args.iface, args.node, args.eds, tally)
+    try:
+        print("python-canopen: identity")
+        check_identity(node, tally)
+        print("python-canopen: every readable entry of the EDS")
+        n = check_every_readable(node, tally)
+        print(f"  {n} entries read")
+        print("python-canopen: TPDO1 mapping in pre-operational")
+        check_tpdo_remap(node, tally)
+        print("python-canopen: refusals")
+        check_refusals(node, tally)
+        check_operational_refusal(node, tally)
+    finally:
+        network.disconnect()
+    print(f"python-canopen: {tally.transfers} SDO transfers, {tally.read} objects read, "
+          f"{tally.checked} checked, {tally.failed} failed; {tally.frames} SDO frames from the node")
+    return 1 if tally.failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
