@@ -427,14 +427,14 @@ cmd_sweep() {
     say "PASS (the sweep reports; it fails only when a step is refused or writes no record)"
 }
 
-# expect_sdo WANT ARGS...: `flexstage sdo --iface SDO_IFACE --node SDO_NODE ARGS` (IFACE and
-# node 1 by default), whose output (stdout and stderr) must contain WANT; it must exit
+# expect_sdo WANT ARGS...: `flexstage sdo --iface SDO_IFACE --node SDO_NODE --timeout
+# SDO_TIMEOUT ARGS` (IFACE, node 1 and 1 s by default), whose output (stdout and stderr) must contain WANT; it must exit
 # non-zero when WANT is an abort ("SDO abort ..."), zero otherwise.
 SDO_CHECKS=0
 expect_sdo() {
     want=$1
     shift
-    got=$(flexstage sdo --iface "${SDO_IFACE:-$IFACE}" --node "${SDO_NODE:-1}" "$@" 2>&1)
+    got=$(flexstage sdo --iface "${SDO_IFACE:-$IFACE}" --node "${SDO_NODE:-1}" --timeout "${SDO_TIMEOUT:-1}" "$@" 2>&1)
     sdo_rc=$?
     say "  sdo $*: $got"
     case $got in
@@ -487,7 +487,7 @@ cmd_canopen_master() {
     [ -n "$line" ] || fail "master_vs_sim.py printed no counts"
     # every SDO frame the node sent (its own count) reached python-canopen, and no other
     py_frames=$(echo "$line" | sed -n 's/.*; \([0-9]*\) SDO frames from the node/\1/p')
-    [ "$py_frames" = "$(sim_sdo_frames canopen-master)" ] ||
+    [ -n "$py_frames" ] && [ "$py_frames" = "$(sim_sdo_frames canopen-master)" ] ||
         fail "the sim sent $(sim_sdo_frames canopen-master) SDO frames, python-canopen saw $py_frames"
     say "PASS: $line; the sim counted the same SDO frames"
 }
@@ -507,7 +507,8 @@ cmd_canopen_slave() {
         [ "$i" -lt 600 ] || fail "local_node.py did not come up within 60 s"
         sleep 0.1
     done
-    SDO_IFACE=$iface SDO_NODE=$node
+    # python under emulation answers slower than the sim: 5 s a frame
+    SDO_IFACE=$iface SDO_NODE=$node SDO_TIMEOUT=5
     slave_transfers
     kill -TERM "$SIM"
     wait "$SIM"
