@@ -14,7 +14,7 @@ reads and writes the node's object dictionary by SDO, as the EDS describes it.
    §7.3.3's procedure: COB-ID invalid, sub 0 = 0, the words, sub 0 = n, COB-ID valid), read
    back by raw SDO and by `tpdo.read()`; then the EDS's mapping restored the same way;
 4. refusals: each a standard abort code (CiA 301 Table 22), as `dictionary/store.rs` and
-   `stage_node/objects.rs` document them;
+   `stage_node/objects.rs` document them, and a refused value is not stored;
 5. NMT: start and pre-operational commands, seen in the node's heartbeat; a PDO parameter
    written while operational is refused.
 
@@ -57,6 +57,8 @@ PDO_TOO_LONG = 0x06040042
 LENGTH_TOO_HIGH = 0x06070012
 LENGTH_TOO_LOW = 0x06070013
 VALUE_TOO_HIGH = 0x06090031
+VALUE_TOO_LOW = 0x06090032
+INVALID_VALUE = 0x06090030
 DEVICE_STATE = 0x08000022
 
 # The sizes in bytes of the numeric CiA 301 types the EDS uses (Table 44's data type codes).
@@ -177,6 +179,8 @@ def check_every_readable(node, tally):
         tally.check(value == want, f"{where} = {value!r}, expected {want!r}")
     for (index, sub), (value, why) in sorted(NOT_DEFAULT.items()):
         print(f"  0x{index:04X}:{sub:02X} = {value} rather than the EDS's default: {why}")
+    print(f"  {n} entries read: {n - len(NOT_DEFAULT)} at the EDS's default, "
+          f"{len(NOT_DEFAULT)} at the stage's values")
     return n
 
 
@@ -246,10 +250,20 @@ def download(node, index, sub, data):
     return lambda: node.sdo.download(index, sub, data)
 
 
+def u32(value):
+    """UNSIGNED32, little-endian."""
+    return struct.pack("<I", value)
+
+
 def check_mapping_refusals(node, tally):
     """CiA 301 §7.3.3's rules, with store.rs's codes: a mapping changed while the PDO is
-    valid; a word naming no entry, or an entry a TPDO cannot carry; more than 64 bits."""
-    u32 = lambda v: struct.pack("<I", v)
+    valid, or while sub 0 is not 0; a word naming no entry, or an entry a TPDO cannot carry;
+    more than 64 bits; a COB-ID changed while the PDO stays valid; a transmission type the
+    node does not run."""
+    expect_abort(tally, INVALID_VALUE, "0x1800:01 = 0x182 while TPDO1 stays valid on 0x181",
+                 download(node, 0x1800, 1, u32(0x182)))
+    expect_abort(tally, INVALID_VALUE, "0x1800:02 = 254 (event-driven; the node runs only 0..=240)",
+                 download(node, 0x1800, 2, b"\xfe"))
     expect_abort(tally, UNSUPPORTED_ACCESS, "0x1A00:01 written while TPDO1 is valid",
                  download(node, 0x1A00, 1, u32(0x60640020)))
     node.sdo.download(0x1800, 1, u32(0x8000_0000 | 0x180 + node.id))
@@ -264,6 +278,8 @@ def check_mapping_refusals(node, tally):
     expect_abort(tally, PDO_TOO_LONG, "0x1A00:00 = 3 enabling 80 bits",
                  download(node, 0x1A00, 0, b"\x03"))
     node.sdo.download(0x1A00, 0, b"\x02")
+    expect_abort(tally, UNSUPPORTED_ACCESS, "0x1A00:01 written while 0x1A00:00 = 2 (TPDO1 not valid)",
+                 download(node, 0x1A00, 1, u32(0x60410010)))
     node.sdo.download(0x1800, 1, u32(0x180 + node.id))
 
 
@@ -285,7 +301,11 @@ def check_refusals(node, tally):
                  download(node, 0x1006, 0, b"\x64"))
     # 0x5000 loop rate: 1 ..= 100 000 Hz (README's defaults table); 100 001 is above.
     expect_abort(tally, VALUE_TOO_HIGH, "write 100001 to 0x5000:00 (loop rate, at most 100000 Hz)",
-                 download(node, 0x5000, 0, struct.pack("<I", 100_001)))
+                 download(node, 0x5000, 0, u32(100_001)))
+    expect_abort(tally, VALUE_TOO_LOW, "write 0 to 0x5000:00 (loop rate, at least 1 Hz)",
+                 download(node, 0x5000, 0, u32(0)))
+    # the loop rate refused twice is still the default
+    tally.check(upload(node, tally, 0x5000, 0) == u32(2000), "0x5000:00 after the refusals")
 
 
 def check_operational_refusal(node, tally):
@@ -311,8 +331,7 @@ def main():
         print("python-canopen: identity")
         check_identity(node, tally)
         print("python-canopen: every readable entry of the EDS")
-        n = check_every_readable(node, tally)
-        print(f"  {n} entries read")
+        check_every_readable(node, tally)
         print("python-canopen: TPDO1 mapping in pre-operational")
         check_tpdo_remap(node, tally)
         print("python-canopen: refusals")
