@@ -469,7 +469,7 @@ cmd_sdo() {
 # The repository (data entries of the VM) and the node's EDS, for python-canopen.
 REPO=$(cd "$HERE/../.." && pwd)
 EDS=$REPO/can-driver/flexstage.eds
-CANOPEN=$REPO/can-driver/tests/canopen
+CANOPEN=$REPO/tests/canopen
 
 # sim_sdo_frames NAME: the SDO frames the sim sent, from its counters at exit.
 sim_sdo_frames() { sed -n 's#^heartbeats / EMCY / SDO [0-9]* / [0-9]* / \([0-9]*\);.*#\1#p' "$OUT/$1.sim"; }

@@ -34,18 +34,28 @@ import canopen
 from canopen.objectdictionary import ODArray, ODRecord, ODVariable
 from canopen.sdo import SdoAbortedError
 
-# Entries whose value in `flexstage sim` is not the EDS's default, and the value it is: the
+# Entries whose value in `flexstage sim` is not the EDS's default, and the value it is. The
 # amplifier parameters of each axis a are those in effect (stage_node/objects.rs), from the
 # shipped stage (models/stages/flexstage_3prr.urdf, every actuator): voltage_min_v = -20 V,
 # voltage_max_v = 120 V, and the rest voltage rest_extension_m * k_v_per_m = 5e-5 m * 5e5 V/m
 # = 25 V; in µV (the objects' unit). The EDS's defaults (-500 V, 500 V, 0 V) are the
 # dictionary's, for a node without a stage.
+#
+# The CiA 402 objects the drive state machine of each axis produces (stage_node/objects.rs):
+# the statusword of Switch on disabled after boot (CiA 402's state coding, as in axis-control's
+# drive_state module docs: bits 0-3 = 0, bit 6 switch on disabled = 1), with bit 5 quick stop
+# (active low) = 1, bit 9 remote = 1 and bit 10 target reached = 1 (the output at its rest
+# target): 0x0040 + 0x0020 + 0x0200 + 0x0400 = 0x0660; the modes of operation display -1, the
+# cyclic voltage mode, which the node runs also while 0x6060 is 0. The EDS's defaults (0) are
+# those of values the device produces.
 AXIS_OFFSET = 0x800
 NOT_DEFAULT = {}
 for _a in range(3):
     NOT_DEFAULT[(0x2002 + AXIS_OFFSET * _a, 1)] = (-20_000_000, "voltage min of the stage's amplifier (-20 V)")
     NOT_DEFAULT[(0x2002 + AXIS_OFFSET * _a, 2)] = (120_000_000, "voltage max of the stage's amplifier (120 V)")
     NOT_DEFAULT[(0x2002 + AXIS_OFFSET * _a, 5)] = (25_000_000, "rest voltage of the stage's actuator (25 V)")
+    NOT_DEFAULT[(0x6041 + AXIS_OFFSET * _a, 0)] = (0x0660, "statusword: Switch on disabled, quick stop off, remote, target reached")
+    NOT_DEFAULT[(0x6061 + AXIS_OFFSET * _a, 0)] = (-1, "modes of operation display: the cyclic voltage mode the node runs")
 
 # CiA 301 Table 22, the codes the node answers with (dictionary/store.rs's table).
 READ_ONLY = 0x06010002
@@ -180,7 +190,7 @@ def check_every_readable(node, tally):
     for (index, sub), (value, why) in sorted(NOT_DEFAULT.items()):
         print(f"  0x{index:04X}:{sub:02X} = {value} rather than the EDS's default: {why}")
     print(f"  {n} entries read: {n - len(NOT_DEFAULT)} at the EDS's default, "
-          f"{len(NOT_DEFAULT)} at the stage's values")
+          f"{len(NOT_DEFAULT)} at the stage's or the drive's values")
     return n
 
 
