@@ -16,10 +16,14 @@ reads and writes the node's object dictionary by SDO, as the EDS describes it.
 4. refusals: each a standard abort code (CiA 301 Table 22), as `dictionary/store.rs` and
    `stage_node/objects.rs` document them, and a refused value is not stored;
 5. NMT: start and pre-operational commands, seen in the node's heartbeat; a PDO parameter
-   written while operational is refused.
+   written while operational is refused;
+6. CiA 402: each axis's drive state machine walked by SDO writes of its controlword (0x6040 +
+   0x800·a), every statusword (0x6041 + 0x800·a) checked as a word and as the state
+   python-canopen's own p402 table (`State402.SW_MASK`) names: Enable operation refused in
+   pre-operational; in operational 0x6060 = -1 on every axis, every axis to Operation enabled,
+   one quick-stopped, the others disabled, a fault reset outside Fault.
 
-Later steps (CiA 402's state machine by controlword 0x6040 / statusword 0x6041, PDOs on
-SYNC) go in as functions of the same shape, once the node has them.
+A later step (PDOs on SYNC) goes in as a function of the same shape, once the node has them.
 
 Prints "python-canopen: N SDO transfers, M objects read, K checked, F failed; S SDO frames
 from the node". N is counted on the bus, from the node's answers: every initiate response
@@ -32,6 +36,7 @@ import sys
 
 import canopen
 from canopen.objectdictionary import ODArray, ODRecord, ODVariable
+from canopen.profiles.p402 import State402
 from canopen.sdo import SdoAbortedError
 
 # Entries whose value in `flexstage sim` is not the EDS's default, and the value it is. The
@@ -56,6 +61,36 @@ for _a in range(3):
     NOT_DEFAULT[(0x2002 + AXIS_OFFSET * _a, 5)] = (25_000_000, "rest voltage of the stage's actuator (25 V)")
     NOT_DEFAULT[(0x6041 + AXIS_OFFSET * _a, 0)] = (0x0660, "statusword: Switch on disabled, quick stop off, remote, target reached")
     NOT_DEFAULT[(0x6061 + AXIS_OFFSET * _a, 0)] = (-1, "modes of operation display: the cyclic voltage mode the node runs")
+
+# The statuswords of the node's axes (virtual-stage/tests/node_drive_state.rs, README "The node
+# as a CANopen device"): CiA 402-2's state coding in bits 0-3, 5 and 6, with bit 9 remote
+# (always), bit 10 target reached (the output at its target) and bit 4 voltage enabled (the
+# output driven: Operation enabled, and the quick stop ramp).
+#   Switch on disabled 0x0040 + quick stop 0x0020 + remote + target reached = 0x0660
+#   Ready to switch on 0x0021 + remote + target reached                       = 0x0621
+#   Switched on        0x0023 + remote + target reached                       = 0x0623
+#   Operation enabled  0x0027 + voltage enabled 0x0010 + remote + reached     = 0x0637
+#   Quick stop active  0x0007 + voltage enabled + remote (ramping, not reached) = 0x0217,
+#                      at rest (the ramp zero long, its target reached) 0x0217 + 0x0400 = 0x0617
+SW_SWITCH_ON_DISABLED = 0x0660
+SW_READY_TO_SWITCH_ON = 0x0621
+SW_SWITCHED_ON = 0x0623
+SW_OPERATION_ENABLED = 0x0637
+SW_QUICK_STOP_AT_REST = 0x0617
+# CiA 402's controlwords (bits 0-3 and 7): Shutdown, Switch on, Enable operation (transitions 2,
+# 3, 4 from Switch on disabled), Quick stop (11), Disable voltage (9), Fault reset (15).
+CW_SHUTDOWN = 0x0006
+CW_SWITCH_ON = 0x0007
+CW_ENABLE_OPERATION = 0x000F
+CW_QUICK_STOP = 0x0002
+CW_DISABLE_VOLTAGE = 0x0000
+CW_FAULT_RESET = 0x0080
+# The walk to Operation enabled: each word, the statusword after it, and the two states it is a
+# transition between (as python-canopen's State402.TRANSITIONTABLE names them).
+WALK = [(CW_SHUTDOWN, SW_READY_TO_SWITCH_ON, "SWITCH ON DISABLED", "READY TO SWITCH ON"),
+        (CW_SWITCH_ON, SW_SWITCHED_ON, "READY TO SWITCH ON", "SWITCHED ON"),
+        (CW_ENABLE_OPERATION, SW_OPERATION_ENABLED, "SWITCHED ON", "OPERATION ENABLED")]
+AXES = 3
 
 # CiA 301 Table 22, the codes the node answers with (dictionary/store.rs's table).
 READ_ONLY = 0x06010002
@@ -212,9 +247,15 @@ def expect_abort(tally, code, what, action):
 
 
 def enter(node, tally, command, state):
-    """Sends an NMT command and checks the node's next heartbeat shows `state`."""
+    """Sends an NMT command and checks the node's heartbeat shows `state`. The first heartbeat
+    after the command may be one the node sent before it took the command (its heartbeat timer
+    fired while the command was on its way: seen once in the VM, at a period of about 100 ms):
+    only then is the next one waited for, and it must show `state`."""
     node.nmt.send_command(command)
     got = node.nmt.wait_for_heartbeat(timeout=5)
+    if got != state:
+        print(f"  NMT 0x{command:02X}: a heartbeat {got} crossed the command; waiting for the next")
+        got = node.nmt.wait_for_heartbeat(timeout=5)
     tally.check(got == state, f"after NMT command 0x{command:02X}: heartbeat says {got}, expected {state}")
     print(f"  NMT 0x{command:02X}: heartbeat {got}")
 
@@ -329,6 +370,123 @@ def check_operational_refusal(node, tally):
     tally.check(upload(node, tally, 0x1800, 2) == b"\x01", "0x1800:02 written back in pre-operational")
 
 
+def p402_state(word):
+    """The state python-canopen's p402 names for statusword `word`: the one entry of
+    `State402.SW_MASK` whose mask and value it matches (None when none or several do)."""
+    names = [name for name, (mask, bits) in State402.SW_MASK.items() if word & mask == bits]
+    return names[0] if len(names) == 1 else None
+
+
+def axis_index(base, axis):
+    """The index of a CiA 402 object of `axis`: `base + 0x800·axis` (stage_node/objects.rs)."""
+    return base + AXIS_OFFSET * axis
+
+
+def statusword(node, tally, axis, want, state, after):
+    """Reads axis's statusword (0x6041) and checks it is `want` and that python-canopen's
+    p402 names it `state`."""
+    word = struct.unpack("<H", upload(node, tally, axis_index(0x6041, axis), 0))[0]
+    name = p402_state(word)
+    tally.check(word == want, f"axis {axis} after {after}: statusword 0x{word:04X}, expected 0x{want:04X}")
+    tally.check(name == state, f"axis {axis} after {after}: p402 names 0x{word:04X} {name}, expected {state}")
+    return word, name
+
+
+def controlword(node, axis, cw):
+    """The download of controlword `cw` (UNSIGNED16) to axis's 0x6040."""
+    return download(node, axis_index(0x6040, axis), 0, struct.pack("<H", cw))
+
+
+def transition(node, tally, axis, cw, want, before, state):
+    """Writes `cw` to axis's controlword, checks it is python-canopen's word for the transition
+    `before` -> `state` (State402.TRANSITIONTABLE), then the statusword after it."""
+    table = State402.TRANSITIONTABLE.get((before, state))
+    tally.check(table == cw, f"p402's word for {before} -> {state} is {table}, we write 0x{cw:04X}")
+    controlword(node, axis, cw)()
+    statusword(node, tally, axis, want, state, f"0x{cw:04X}")
+
+
+def check_enable_refused_pre_operational(node, tally, axis):
+    """In pre-operational, Shutdown and Switch on walk the axis to Switched on; Enable
+    operation is refused with 0x08000022 (objects.rs: only while NMT operational) and the axis
+    stays Switched on; Disable voltage (transition 10) takes it back to Switch on disabled."""
+    for cw, want, before, state in WALK[:2]:
+        transition(node, tally, axis, cw, want, before, state)
+    expect_abort(tally, DEVICE_STATE, f"axis {axis}: 0x6040 = 0x000F (Enable operation) in pre-operational",
+                 controlword(node, axis, CW_ENABLE_OPERATION))
+    statusword(node, tally, axis, SW_SWITCHED_ON, "SWITCHED ON", "the refused 0x000F")
+    transition(node, tally, axis, CW_DISABLE_VOLTAGE, SW_SWITCH_ON_DISABLED, "SWITCHED ON",
+               "SWITCH ON DISABLED")
+
+
+def check_modes_of_operation(node, tally):
+    """0x6060 = -1 (the cyclic voltage mode) on every axis, read back, and 0x6061 reads -1; a
+    mode the node does not run (8, cyclic synchronous position) is refused with 0x06090030
+    and the -1 is kept."""
+    for axis in range(AXES):
+        node.sdo.download(axis_index(0x6060, axis), 0, struct.pack("<b", -1))
+        for base in (0x6060, 0x6061):
+            got = struct.unpack("<b", upload(node, tally, axis_index(base, axis), 0))[0]
+            tally.check(got == -1, f"axis {axis}: 0x{axis_index(base, axis):04X} = {got}, expected -1")
+    expect_abort(tally, INVALID_VALUE, "axis 0: 0x6060 = 8 (CSP, not run)",
+                 download(node, 0x6060, 0, struct.pack("<b", 8)))
+    got = struct.unpack("<b", upload(node, tally, 0x6060, 0))[0]
+    tally.check(got == -1, f"0x6060 after the refused 8: {got}, expected -1 kept")
+    print(f"  0x6060 = -1 on {AXES} axes; 0x6061 reads -1")
+
+
+def check_quick_stop(node, tally, axis):
+    """Quick stop (transition 11) from Operation enabled: Quick stop active while the output
+    ramps to its rest voltage, which takes (output - rest) / ramp s, then on to Switch on
+    disabled (12, quick stop option 2). The word while ramping is 0x0217 (bit 10 target
+    reached clear). Here no command was ever sent, so the output sat at rest when Operation
+    enabled was entered (it holds its voltage then): the ramp is zero long, its target reached
+    at once (0x0217 + bit 10 = 0x0617), and the node ends it (12) as soon as its clock moves
+    on, which a frame received later does, usually our read itself. So the first read is
+    0x0617 or 0x0660; 0x0217 would say the output was away from rest, which nothing in this run
+    drives. A read after it must find Switch on disabled."""
+    table = State402.TRANSITIONTABLE.get(("OPERATION ENABLED", "QUICK STOP ACTIVE"))
+    tally.check(table == CW_QUICK_STOP, f"p402's quick stop word is {table}")
+    controlword(node, axis, CW_QUICK_STOP)()
+    word = struct.unpack("<H", upload(node, tally, axis_index(0x6041, axis), 0))[0]
+    ok = {SW_QUICK_STOP_AT_REST: "QUICK STOP ACTIVE", SW_SWITCH_ON_DISABLED: "SWITCH ON DISABLED"}
+    tally.check(word in ok, f"axis {axis} after 0x0002: statusword 0x{word:04X}, expected 0x0617 or 0x0660")
+    tally.check(p402_state(word) == ok.get(word), f"axis {axis}: p402 names 0x{word:04X} {p402_state(word)}")
+    print(f"  axis {axis} quick stop: 0x{word:04X} ({p402_state(word)}) at the first read")
+    statusword(node, tally, axis, SW_SWITCH_ON_DISABLED, "SWITCH ON DISABLED", "the zero-long ramp")
+
+
+def check_drive_states(node, tally):
+    """CiA 402 by SDO on every axis, with python-canopen's p402 tables as the decode: the
+    pre-operational refusal on axis 0; NMT start; 0x6060 = -1; every axis walked to Operation
+    enabled; axis 0 quick-stopped, the others disabled; a fault reset outside Fault changes
+    nothing; back to pre-operational. Prints the SDO transfers it took."""
+    first = tally.transfers
+    for axis in range(AXES):
+        statusword(node, tally, axis, SW_SWITCH_ON_DISABLED, "SWITCH ON DISABLED", "the earlier steps")
+    check_enable_refused_pre_operational(node, tally, 0)
+    enter(node, tally, 0x01, "OPERATIONAL")
+    check_modes_of_operation(node, tally)
+    for axis in range(AXES):
+        for cw, want, before, state in WALK:
+            transition(node, tally, axis, cw, want, before, state)
+        print(f"  axis {axis}: 0x0006, 0x0007, 0x000F -> 0x0621, 0x0623, 0x0637 (OPERATION ENABLED)")
+    check_quick_stop(node, tally, 0)
+    for axis in range(1, AXES):
+        transition(node, tally, axis, CW_DISABLE_VOLTAGE, SW_SWITCH_ON_DISABLED, "OPERATION ENABLED",
+                   "SWITCH ON DISABLED")
+    # 0x0080 in Switch on disabled: bits 0-3 = 0 decode as Disable voltage, which is no
+    # transition there, and the fault reset (15) needs Fault: the word is stored, nothing moves.
+    controlword(node, 1, CW_FAULT_RESET)()
+    statusword(node, tally, 1, SW_SWITCH_ON_DISABLED, "SWITCH ON DISABLED", "0x0080 outside Fault")
+    got = struct.unpack("<H", upload(node, tally, axis_index(0x6040, 1), 0))[0]
+    tally.check(got == CW_FAULT_RESET, f"axis 1: 0x6040 reads 0x{got:04X}, expected the last word 0x0080")
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    for axis in range(AXES):
+        statusword(node, tally, axis, SW_SWITCH_ON_DISABLED, "SWITCH ON DISABLED", "NMT pre-operational")
+    print(f"  CiA 402: {tally.transfers - first} SDO transfers")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--iface", required=True)
@@ -347,6 +505,8 @@ def main():
         print("python-canopen: refusals")
         check_refusals(node, tally)
         check_operational_refusal(node, tally)
+        print("python-canopen: CiA 402 drive states by SDO")
+        check_drive_states(node, tally)
     finally:
         network.disconnect()
     print(f"python-canopen: {tally.transfers} SDO transfers, {tally.read} objects read, "
