@@ -249,20 +249,22 @@ fn the_sdo_abort_of_a_voltage_limit_the_amplifier_cannot_reach_decodes() {
     assert!(outcome.contains("SDO abort 0x06040043"), "{outcome}");
     let (out, report) = decode(&log, &[]);
     assert_all_decoded(&out, &report, &log);
-    // The writes in order (manipulator's configure step): loop rate 0x5000, watchdog 0x5001,
-    // axis 0's voltage minimum 0x2002:01 taken; its maximum 0x2002:02 refused with
-    // CiA 301 Table 22's 0x06040043 (virtual-stage's objects.rs: beyond the hardware range).
+    // The transfers in order (manipulator's configure step): the identity's four reads
+    // (0x1000, 0x1018:01–03), then the writes: loop rate 0x5000, watchdog 0x5001, axis 0's
+    // voltage minimum 0x2002:01 taken; its maximum 0x2002:02 refused with CiA 301 Table 22's
+    // 0x06040043 (virtual-stage's objects.rs: beyond the hardware range). Two frames a
+    // transfer after the two heartbeat lines: the abort is line 2 + 2·8.
     assert_eq!(
         line_after(&report, "SDO transfers:"),
-        "3 completed, 1 aborted"
+        "7 completed, 1 aborted"
     );
     assert_eq!(
         line_after(&report, "SDO abort:"),
         "Code 0x06040043, General parameter incompatibility reason on 0x2002:02 (download, \
-         by the server) at line 10"
+         by the server) at line 18"
     );
-    assert_eq!(row_count(&report, "0x601"), 4);
-    assert_eq!(row_count(&report, "0x581"), 4);
+    assert_eq!(row_count(&report, "0x601"), 8);
+    assert_eq!(row_count(&report, "0x581"), 8);
     std::fs::remove_dir_all(&dir).ok();
 }
 

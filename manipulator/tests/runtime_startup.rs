@@ -1,5 +1,6 @@
-//! The startup handshake: discovery, configuration by SDO (writes, then read-backs), NMT
-//! start, enable — and its errors.
+//! The startup handshake: discovery, the identity check and the configuration by SDO
+//! (reads of the identity, writes, then read-backs), NMT start, the walk of the CiA 402
+//! drives to Operation enabled by SDO — and its errors.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod runtime_common;
@@ -46,38 +47,53 @@ fn handshake_configures_by_sdo_starts_and_enables_in_order() {
         .map(|m| m.kind().name())
         .collect();
     let first_nmt = kinds.iter().position(|k| *k == "NMT").unwrap();
-    let first_control = kinds.iter().position(|k| *k == "CONTROL").unwrap();
-    // Loop rate, watchdog, and v_min, v_max, safe-stop ramp and rest voltage of three axes:
-    // 14 writes, then 14 read-backs, all before NMT start.
-    assert_eq!(kinds.iter().filter(|k| **k == "SDO_REQUEST").count(), 28);
+    // Before NMT start: the identity (0x1000, 0x1018:01–03), then loop rate, watchdog, and
+    // v_min, v_max, safe-stop ramp and rest voltage of three axes: 4 reads, 14 writes, 14
+    // read-backs. After it: per axis the mode and three controlwords, each controlword's
+    // statusword read: 3 × 7 = 21.
+    assert_eq!(first_nmt, 32);
     assert!(kinds[..first_nmt].iter().all(|k| *k == "SDO_REQUEST"));
-    assert!(first_nmt < first_control);
-    // The first frame on 0x601, by hand: initiate download expedited with 4 bytes (0x23),
+    assert_eq!(
+        kinds[first_nmt + 1..]
+            .iter()
+            .filter(|k| **k == "SDO_REQUEST")
+            .count(),
+        21
+    );
+    // The first write on 0x601, by hand: initiate download expedited with 4 bytes (0x23),
     // 0x5000:00, LoopRate 1000 Hz = 0x03E8 little-endian.
     let first = r
         .stage
         .rx_frames
         .iter()
-        .find(|f| f.id().raw() == 0x601)
+        .find(|f| f.id().raw() == 0x601 && f.data()[0] == 0x23)
         .unwrap();
     assert_eq!(
         first.data(),
         [0x23, 0x00, 0x50, 0x00, 0xE8, 0x03, 0x00, 0x00]
     );
-    // One transfer at a time; the double answered every write with `60` and every read
-    // with `43` (expedited, 4 bytes).
+    // One transfer at a time; the double answered every read of 4 bytes with `43`, every
+    // write with `60`, and (the walk) the mode written with 1 byte (`2F`), each controlword
+    // with 2 (`2B`) and each statusword read with `4B` (2 bytes).
     let requests = one_at_a_time(&r.stage.sdo_seen);
-    assert_eq!(requests.len(), 28);
-    assert_eq!(r.stage.sdo_seen.len(), 56);
+    assert_eq!(requests.len(), 53);
+    assert_eq!(r.stage.sdo_seen.len(), 106);
+    let walk = |k: usize| [[0x2F, 0x60], [0x2B, 0x60], [0x40, 0x4B]][[0, 1, 2, 1, 2, 1, 2][k % 7]];
     for (k, s) in r.stage.sdo_seen.iter().enumerate() {
+        let t = k / 2;
+        let [q, a] = match t {
+            0..4 | 18..32 => [0x40, 0x43],
+            4..18 => [0x23, 0x60],
+            _ => walk(t - 32),
+        };
         let (byte0, want) = match s {
-            SdoSeen::Request(q) => (q[0], if k < 28 { 0x23 } else { 0x40 }),
-            SdoSeen::Response(a) => (a[0], if k < 28 { 0x60 } else { 0x43 }),
+            SdoSeen::Request(r) => (r[0], q),
+            SdoSeen::Response(r) => (r[0], a),
         };
         assert_eq!(byte0, want, "frame {k}");
     }
     // The reads ask for the written objects, in the same order.
-    for (w, rd) in requests[..14].iter().zip(&requests[14..]) {
+    for (w, rd) in requests[4..18].iter().zip(&requests[18..32]) {
         assert_eq!(w[1..4], rd[1..4]);
     }
     // The node's dictionary now holds the configuration: 1000 Hz, 10 periods of 1 ms =
@@ -120,13 +136,13 @@ fn a_missing_node_is_reported_after_the_discovery_timeout() {
     assert!((3.0..3.01).contains(&t), "{t}");
 }
 
-/// The NMT and CONTROL frames the double received.
-fn starts_and_enables(r: &runtime_common::Rig) -> usize {
+/// The NMT frames the double received.
+fn starts(r: &runtime_common::Rig) -> usize {
     r.stage
         .rx_frames
         .iter()
         .filter_map(|f| Message::decode(f).ok())
-        .filter(|m| matches!(m, Message::Nmt(_) | Message::Control(_)))
+        .filter(|m| matches!(m, Message::Nmt(_)))
         .count()
 }
 
@@ -144,15 +160,17 @@ fn an_sdo_abort_names_the_parameter_the_object_and_the_code() {
         "stage node: writing LoopRate = 1000 Hz failed: SDO abort 0x06090031 on 0x5000:00: \
          value of parameter written too high (download only)"
     );
-    // One write, its abort (`80 00 50 00` and 0x06090031 little-endian), nothing after.
+    // The identity's 4 reads and answers; then one write, its abort (`80 00 50 00` and
+    // 0x06090031 little-endian), nothing after.
+    assert_eq!(r.stage.sdo_seen.len(), 10);
     assert_eq!(
-        r.stage.sdo_seen,
-        vec![
+        r.stage.sdo_seen[8..],
+        [
             SdoSeen::Request([0x23, 0x00, 0x50, 0x00, 0xE8, 0x03, 0x00, 0x00]),
             SdoSeen::Response([0x80, 0x00, 0x50, 0x00, 0x31, 0x00, 0x09, 0x06]),
         ]
     );
-    assert_eq!(starts_and_enables(&r), 0);
+    assert_eq!(starts(&r), 0);
 }
 
 #[test]
@@ -169,11 +187,12 @@ fn a_value_read_back_that_differs_from_the_one_sent_ends_the_bring_up() {
         err.to_string(),
         "stage node: RestVoltage read back from 0x2802:05 as 20 V, sent 25 V"
     );
-    // 14 writes and the first 10 read-backs (loop rate, watchdog, 4 of axis 0, 4 of axis 1).
+    // 4 identity reads, 14 writes and the first 10 read-backs (loop rate, watchdog, 4 of
+    // axis 0, 4 of axis 1).
     let requests = one_at_a_time(&r.stage.sdo_seen);
-    assert_eq!(requests.len(), 24);
-    assert_eq!(requests[23], [0x40, 0x02, 0x28, 0x05, 0, 0, 0, 0]);
-    assert_eq!(starts_and_enables(&r), 0);
+    assert_eq!(requests.len(), 28);
+    assert_eq!(requests[27], [0x40, 0x02, 0x28, 0x05, 0, 0, 0, 0]);
+    assert_eq!(starts(&r), 0);
 }
 
 #[test]
@@ -187,19 +206,19 @@ fn a_silent_sdo_server_is_aborted_just_past_the_sdo_timeout() {
     let err = r.startup().unwrap_err();
     assert_eq!(
         err.to_string(),
-        "stage node: writing LoopRate = 1000 Hz failed: SDO timeout on 0x5000:00: no response \
-         for more than 0.5 s (abort 0x05040000: SDO protocol timed out)"
+        "stage node: reading the device type at 0x1000:00 failed: SDO timeout on 0x1000:00: no \
+         response for more than 0.5 s (abort 0x05040000: SDO protocol timed out)"
     );
-    // The write went out with the first heartbeat at 0 ms; at 500 ms it was still awaited,
+    // The read went out with the first heartbeat at 0 ms; at 500 ms it was still awaited,
     // at the next step (501 ms) the controller gave up and sent its abort
-    // (`80 00 50 00` and 0x05040000 little-endian) before reporting.
+    // (`80 00 10 00` and 0x05040000 little-endian) before reporting.
     assert_eq!(r.clock.now(), Duration::from_millis(501));
     r.stage.poll();
     assert_eq!(
         r.stage.sdo_seen,
         vec![
-            SdoSeen::Request([0x23, 0x00, 0x50, 0x00, 0xE8, 0x03, 0x00, 0x00]),
-            SdoSeen::Request([0x80, 0x00, 0x50, 0x00, 0x00, 0x00, 0x04, 0x05]),
+            SdoSeen::Request([0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0]),
+            SdoSeen::Request([0x80, 0x00, 0x10, 0x00, 0x00, 0x00, 0x04, 0x05]),
         ]
     );
 }
@@ -248,7 +267,7 @@ fn sdo_traffic_of_another_tool_is_ignored_and_counted() {
 }
 
 #[test]
-fn a_node_that_never_enables_times_out_with_its_state() {
+fn a_node_that_never_enables_is_named_with_its_drive_state() {
     let out = out_dir("startup-enable");
     let faults = Faults {
         never_enable: true,
@@ -256,7 +275,11 @@ fn a_node_that_never_enables_times_out_with_its_state() {
     };
     let mut r = rig(SHORT_PLAN, &classical_1khz(), faults, &out);
     let err = r.startup().unwrap_err();
-    let msg = err.to_string();
-    assert!(msg.contains("all axes enabled"), "{msg}");
-    assert!(msg.contains("state operational, enabled 0x00"), "{msg}");
+    // The double takes the controlwords but its drives stay in Switch on disabled: the walk
+    // names the axis, the state (the double's statusword: bits 6, 5 and 9) and the command.
+    assert_eq!(
+        err.to_string(),
+        "stage node: axis 0 is in Switch on disabled (statusword 0x0260) after Shutdown \
+         (controlword 0x0006), not in Ready to switch on"
+    );
 }

@@ -1,25 +1,35 @@
-//! The Configure step of the bring-up: each configuration [`Parameter`] written to its object
-//! of the node's dictionary by SDO (CiA 301 v4.2 §7.2.4, expedited download), then read
-//! back (upload) and compared with what was sent, as CiA 302's boot-up checks a node's
-//! configuration before starting it. Sans-IO, like [`super::startup`], which drives it:
-//! responses go in ([`Configurator::response`]), each [`Configurator::step`] returns the
-//! requests to send.
+//! The SDO steps of the bring-up, as CiA 302's boot-up of a slave orders them (CiA 301
+//! v4.2 §7.2.4, expedited transfers): the **identity check** (device type `0x1000`, vendor
+//! id and product code `0x1018:01/02` and the major version of the revision `0x1018:03`
+//! read and compared with the EDS), then the **configuration** (each [`Parameter`] written
+//! to its object, then read back and compared with what was sent), and, once the node is
+//! operational, the **walk of every axis's CiA 402 drive to Operation enabled** (the mode
+//! of operation `0x6060 = -1`, then Shutdown, Switch on and Enable operation written to the
+//! controlword `0x6040`, the statusword `0x6041` read after each and its state checked).
+//! Sans-IO, like [`super::startup`], which drives it: responses go in
+//! ([`Configurator::response`]), each [`Configurator::step`] returns the requests to send.
 //!
 //! # The transfers, one at a time
 //!
 //! An SDO server runs one transfer at a time, so the next request goes out only once the
-//! answer to the last one is in: write 1, …, write n, read-back 1, …, read-back n. Every
-//! parameter object has 4 bytes (`u32`/`i32`, 2 for `0x1017`), so every transfer is
+//! answer to the last one is in: for the configuration, read 1…4 (identity), write 1, …,
+//! write n, read-back 1, …, read-back n; for the walk, per axis the mode, then each
+//! controlword and its statusword. Every object has 1 to 4 bytes, so every transfer is
 //! expedited. Bytes `ii ii` are the object's index (little-endian), `ss` its subindex, `vv`
 //! the value as [`Parameter::object_bytes`] gives it, `cc` the abort code
 //! ([`can_driver::sdo`] has the command bytes):
 //!
 //! | Transfer  | Request (`0x600 + node`)   | Answer (`0x580 + node`)      |
 //! |-----------|----------------------------|------------------------------|
-//! | write     | `23 ii ii ss vv vv vv vv` (`2B` for 2 bytes) | `60 ii ii ss 00 00 00 00` |
-//! | read-back | `40 ii ii ss 00 00 00 00`  | `43 ii ii ss vv vv vv vv` (`4B` for 2 bytes) |
+//! | write     | `23 ii ii ss vv vv vv vv` (`2B` for 2 bytes, `2F` for 1: the mode) | `60 ii ii ss 00 00 00 00` |
+//! | read      | `40 ii ii ss 00 00 00 00`  | `43 ii ii ss vv vv vv vv` (`4B` for 2 bytes: the statusword) |
 //! | refused   |                            | `80 ii ii ss cc cc cc cc`    |
 //! | timed out | `80 ii ii ss 00 00 04 05` (abort `0x05040000`) |              |
+//!
+//! A node whose identity differs is refused before anything is written
+//! ([`RuntimeError::IdentityMismatch`]); a drive whose statusword does not code the state a
+//! command asks for ends the bring-up naming the axis, the command, the state it is in and
+//! the statusword ([`RuntimeError::DriveState`]).
 //!
 //! # Responses that are someone else's
 //!
@@ -33,8 +43,17 @@
 
 use std::time::Duration;
 
+use axis_control::{DriveCommand, DriveState, Statusword};
+use can_driver::dictionary::Identity;
+use can_driver::dictionary::axis_index;
+use can_driver::dictionary::communication::{DEVICE_TYPE_MULTIPLE, DEVICE_TYPE_SERVO};
+use can_driver::dictionary::drive::{
+    CONTROLWORD, MODE_CYCLIC_VOLTAGE, MODES_OF_OPERATION, STATUSWORD,
+};
 use can_driver::protocol::{Parameter, SdoFrame};
-use can_driver::sdo::{AbortCode, ClientStep, FRAME_LEN, SdoClient, SdoError, SdoResponse};
+use can_driver::sdo::{
+    AbortCode, ClientStep, FRAME_LEN, ObjectAddress, SdoClient, SdoError, SdoResponse,
+};
 use can_driver::{Message, NodeId};
 
 use super::stop::RuntimeError;
@@ -53,27 +72,123 @@ struct Planned {
     bytes: Vec<u8>,
 }
 
-/// The SDO configuration of one node: every write, then every read-back.
+/// The walk of one axis to Operation enabled: each command and the state it must enter
+/// (CiA 402 transitions 2, 3 and 4).
+const WALK: [(DriveCommand, &str, DriveState); 3] = [
+    (
+        DriveCommand::Shutdown,
+        "Shutdown (controlword 0x0006)",
+        DriveState::ReadyToSwitchOn,
+    ),
+    (
+        DriveCommand::SwitchOn,
+        "Switch on (controlword 0x0007)",
+        DriveState::SwitchedOn,
+    ),
+    (
+        DriveCommand::EnableOperation,
+        "Enable operation (controlword 0x000F)",
+        DriveState::OperationEnabled,
+    ),
+];
+
+/// One SDO transfer of the bring-up and what it checks.
+#[derive(Debug, Clone)]
+enum Transfer {
+    /// Read an identity object: its bits `mask` must be those of `want`.
+    Identity {
+        addr: ObjectAddress,
+        name: &'static str,
+        want: u32,
+        mask: u32,
+        compared: &'static str,
+    },
+    /// Write a configuration parameter.
+    Write(Planned),
+    /// Read a configuration parameter back: it must be the bytes sent.
+    ReadBack(Planned),
+    /// Write an axis's mode of operation or controlword.
+    Drive {
+        addr: ObjectAddress,
+        bytes: Vec<u8>,
+        what: String,
+    },
+    /// Read an axis's statusword: it must code `want`.
+    State {
+        axis: u8,
+        addr: ObjectAddress,
+        want: DriveState,
+        after: &'static str,
+    },
+}
+
+impl Transfer {
+    fn addr(&self) -> ObjectAddress {
+        match self {
+            Transfer::Write(p) | Transfer::ReadBack(p) => p.parameter.address(),
+            Transfer::Identity { addr, .. }
+            | Transfer::Drive { addr, .. }
+            | Transfer::State { addr, .. } => *addr,
+        }
+    }
+
+    /// The bytes a write sends; `None` for a read.
+    fn written(&self) -> Option<&[u8]> {
+        match self {
+            Transfer::Write(p) => Some(&p.bytes),
+            Transfer::Drive { bytes, .. } => Some(bytes),
+            _ => None,
+        }
+    }
+
+    /// What the transfer does, for an error or a timeout's detail.
+    fn describe(&self) -> String {
+        let addr = self.addr();
+        match self {
+            Transfer::Identity { name, .. } => format!("reading the {name} at {addr}"),
+            Transfer::Write(p) => format!("writing {} at {addr}", p.parameter.name()),
+            Transfer::ReadBack(p) => format!("reading back {} at {addr}", p.parameter.name()),
+            Transfer::Drive { what, .. } => format!("writing {what} at {addr}"),
+            Transfer::State { axis, after, .. } => {
+                format!("reading the statusword of axis {axis} at {addr} after {after}")
+            }
+        }
+    }
+}
+
+/// Sub 0 of `base + 0x800·axis`.
+fn axis_addr(base: u16, axis: usize) -> ObjectAddress {
+    ObjectAddress::new(axis_index(base, axis), 0)
+}
+
+/// A sequence of SDO transfers of the bring-up, one at a time: the identity check and the
+/// configuration ([`Configurator::new`]), or the walk of every axis to Operation enabled
+/// ([`Configurator::drive_walk`]).
 #[derive(Debug)]
 pub(crate) struct Configurator {
     node: NodeId,
-    planned: Vec<Planned>,
+    transfers: Vec<Transfer>,
     client: SdoClient,
     /// When the transfer in progress began: the client's clock counts from there, so that
     /// its timeout ends exactly at its limit (differences of large f64 seconds round).
     epoch: Duration,
-    /// Transfers completed: writes `0..n`, then read-backs `n..2n`.
+    /// Transfers completed.
     done: usize,
     /// Frames to send at the next [`Configurator::step`] (the client's aborts).
     queued: Vec<Message>,
 }
 
 impl Configurator {
-    /// The configuration `parameters` of `node`, its SDO client timing out after the
-    /// shorter of [`SDO_TIMEOUT`] and `step_timeout`. A value outside its object's range is
-    /// refused here, before anything is sent.
+    /// The identity check and the configuration `parameters` of `node`, a node of `axes`
+    /// axes: its device type (`0x1000`), vendor id and product code (`0x1018:01/02`) and
+    /// the major version of its revision (`0x1018:03` bits 16–31) read and compared with the
+    /// EDS ([`Identity::flexstage`]), then every parameter written, then every one read
+    /// back. The SDO client times out after the shorter of [`SDO_TIMEOUT`] and
+    /// `step_timeout`. A value outside its object's range is refused here, before anything is
+    /// sent.
     pub(crate) fn new(
         node: NodeId,
+        axes: usize,
         parameters: &[Parameter],
         step_timeout: Duration,
     ) -> Result<Self, RuntimeError> {
@@ -90,10 +205,55 @@ impl Configurator {
                 Ok(Planned { parameter, bytes })
             })
             .collect::<Result<Vec<_>, RuntimeError>>()?;
+        let mut transfers = identity_checks(axes);
+        transfers.extend(planned.iter().cloned().map(Transfer::Write));
+        transfers.extend(planned.into_iter().map(Transfer::ReadBack));
+        Self::with(node, transfers, step_timeout)
+    }
+
+    /// The walk of the `axes` axes of `node` to Operation enabled (CiA 402), axis by axis:
+    /// the mode of operation set to the cyclic voltage mode (`0x6060 = -1`), then Shutdown,
+    /// Switch on and Enable operation written to the controlword (`0x6040`), the statusword
+    /// (`0x6041`) read after each and its state checked.
+    pub(crate) fn drive_walk(
+        node: NodeId,
+        axes: usize,
+        step_timeout: Duration,
+    ) -> Result<Self, RuntimeError> {
+        let mut transfers = Vec::new();
+        for axis in 0..axes {
+            let a = u8::try_from(axis).unwrap_or(u8::MAX);
+            transfers.push(Transfer::Drive {
+                addr: axis_addr(MODES_OF_OPERATION, axis),
+                bytes: MODE_CYCLIC_VOLTAGE.to_le_bytes().to_vec(),
+                what: format!("the mode of operation -1 (cyclic voltage) of axis {axis}"),
+            });
+            for (command, name, want) in WALK {
+                transfers.push(Transfer::Drive {
+                    addr: axis_addr(CONTROLWORD, axis),
+                    bytes: command.word().0.to_le_bytes().to_vec(),
+                    what: format!("{name} to axis {axis}"),
+                });
+                transfers.push(Transfer::State {
+                    axis: a,
+                    addr: axis_addr(STATUSWORD, axis),
+                    want,
+                    after: name,
+                });
+            }
+        }
+        Self::with(node, transfers, step_timeout)
+    }
+
+    fn with(
+        node: NodeId,
+        transfers: Vec<Transfer>,
+        step_timeout: Duration,
+    ) -> Result<Self, RuntimeError> {
         let client = SdoClient::new(SDO_TIMEOUT.min(step_timeout).as_secs_f64())?;
         Ok(Self {
             node,
-            planned,
+            transfers,
             client,
             epoch: Duration::ZERO,
             done: 0,
@@ -106,15 +266,6 @@ impl Configurator {
         now.saturating_sub(self.epoch).as_secs_f64()
     }
 
-    /// The transfer number `k`: its parameter and whether it is a read-back.
-    fn transfer(&self, k: usize) -> Option<(&Planned, bool)> {
-        let n = self.planned.len();
-        match k.checked_sub(n) {
-            None => self.planned.get(k).map(|p| (p, false)),
-            Some(r) => self.planned.get(r).map(|p| (p, true)),
-        }
-    }
-
     fn request(&self, data: [u8; FRAME_LEN]) -> Message {
         Message::SdoRequest(SdoFrame {
             node: self.node,
@@ -124,16 +275,26 @@ impl Configurator {
 
     /// The error of the failed transfer in progress (or that failed to start).
     fn failed(&self, source: SdoError) -> RuntimeError {
-        let Some((planned, reading)) = self.transfer(self.done) else {
-            return RuntimeError::WrongState("configuring with every transfer done");
-        };
-        let p = planned.parameter;
-        RuntimeError::ConfigTransfer {
-            action: if reading { "reading back" } else { "writing" },
-            parameter: p.name(),
-            value: p.value(),
-            unit: p.unit(),
-            source,
+        match self.transfers.get(self.done) {
+            None => RuntimeError::WrongState("configuring with every transfer done"),
+            Some(t @ (Transfer::Write(p) | Transfer::ReadBack(p))) => {
+                let p = p.parameter;
+                RuntimeError::ConfigTransfer {
+                    action: if matches!(t, Transfer::ReadBack(_)) {
+                        "reading back"
+                    } else {
+                        "writing"
+                    },
+                    parameter: p.name(),
+                    value: p.value(),
+                    unit: p.unit(),
+                    source,
+                }
+            }
+            Some(t) => RuntimeError::BringUpTransfer {
+                what: t.describe(),
+                source,
+            },
         }
     }
 
@@ -143,7 +304,10 @@ impl Configurator {
         let Some(addr) = self.client.transfer() else {
             return false;
         };
-        let reading = self.transfer(self.done).is_some_and(|(_, r)| r);
+        let reading = self
+            .transfers
+            .get(self.done)
+            .is_some_and(|t| t.written().is_none());
         match SdoResponse::decode(data) {
             Ok(SdoResponse::InitiateDownload { addr: got }) => !reading && got == addr,
             Ok(SdoResponse::InitiateUpload { addr: got, .. }) => reading && got == addr,
@@ -172,7 +336,7 @@ impl Configurator {
             }
             ClientStep::Written => self.done += 1,
             ClientStep::Read(bytes) => {
-                self.check_read_back(&bytes)?;
+                self.check_read(&bytes)?;
                 self.done += 1;
             }
             ClientStep::Failed { error, send } => {
@@ -186,34 +350,48 @@ impl Configurator {
         Ok(true)
     }
 
-    /// The value read back from the object of the current transfer: it must decode
-    /// ([`Parameter::from_object`]) and be the value sent, at the object's resolution (the
-    /// bytes sent).
-    fn check_read_back(&self, read: &[u8]) -> Result<(), RuntimeError> {
-        let Some((planned, _)) = self.transfer(self.done) else {
-            return Ok(());
-        };
-        let sent = planned.parameter;
-        let object = sent.address();
-        let decoded = Parameter::from_object(object, read);
-        if let Some(Err(source)) = decoded {
-            return Err(RuntimeError::ConfigReadBack {
-                parameter: sent.name(),
-                object,
-                bytes: read.to_vec(),
-                source,
-            });
+    /// What a read of the current transfer gave must be what it checks for.
+    fn check_read(&self, read: &[u8]) -> Result<(), RuntimeError> {
+        match self.transfers.get(self.done) {
+            Some(Transfer::ReadBack(planned)) => check_read_back(planned, read),
+            Some(&Transfer::Identity {
+                addr,
+                name,
+                want,
+                mask,
+                compared,
+            }) => {
+                let value = u32_of(read);
+                if value & mask == want & mask {
+                    return Ok(());
+                }
+                Err(RuntimeError::IdentityMismatch {
+                    name,
+                    object: addr,
+                    expected: want & mask,
+                    read: value & mask,
+                    compared,
+                })
+            }
+            Some(&Transfer::State {
+                axis, want, after, ..
+            }) => {
+                let word = Statusword(u16::try_from(u32_of(read) & 0xFFFF).unwrap_or(0));
+                if word.state() == Some(want) {
+                    return Ok(());
+                }
+                Err(RuntimeError::DriveState {
+                    axis,
+                    command: after,
+                    expected: want,
+                    state: word
+                        .state()
+                        .map_or_else(|| "no state".to_string(), |s| s.to_string()),
+                    statusword: word.0,
+                })
+            }
+            _ => Ok(()),
         }
-        if read == planned.bytes.as_slice() {
-            return Ok(());
-        }
-        Err(RuntimeError::ConfigMismatch {
-            parameter: sent.name(),
-            object,
-            sent: sent.value(),
-            read: decoded.and_then(Result::ok).map_or(f64::NAN, |p| p.value()),
-            unit: sent.unit(),
-        })
     }
 
     /// One step at `now`: appends the requests to send to `out` (the client's aborts first,
@@ -233,15 +411,13 @@ impl Configurator {
         if self.client.transfer().is_some() {
             return Ok(false);
         }
-        let Some((planned, reading)) = self.transfer(self.done) else {
+        let Some(transfer) = self.transfers.get(self.done) else {
             return Ok(true);
         };
-        let addr = planned.parameter.address();
-        let started = if reading {
-            self.client.start_read(addr, 0.0)
-        } else {
-            let bytes = planned.bytes.clone();
-            self.client.start_write(addr, &bytes, 0.0)
+        let addr = transfer.addr();
+        let started = match transfer.written().map(<[u8]>::to_vec) {
+            None => self.client.start_read(addr, 0.0),
+            Some(bytes) => self.client.start_write(addr, &bytes, 0.0),
         };
         let frame = started.map_err(|e| self.failed(e))?;
         self.epoch = now;
@@ -249,14 +425,39 @@ impl Configurator {
         Ok(false)
     }
 
+    /// A step of the whole sequence at `now`, `(waited, timeout)` since it began: `true` once
+    /// every transfer is done. Waited past its timeout with a transfer still to do, the one in
+    /// progress is aborted (its frame in `out`) and the sequence fails as the startup step
+    /// `name`, with the progress in the detail.
+    pub(crate) fn run(
+        &mut self,
+        now: Duration,
+        (waited, timeout): (Duration, Duration),
+        name: &'static str,
+        out: &mut Vec<Message>,
+    ) -> Result<bool, RuntimeError> {
+        if self.finished() {
+            return Ok(true);
+        }
+        if waited > timeout {
+            out.extend(self.abort());
+            return Err(RuntimeError::StartupTimeout {
+                step: name,
+                waited_s: timeout.as_secs_f64(),
+                detail: self.progress(),
+            });
+        }
+        self.step(now, out)
+    }
+
     /// Appends the frames still to send (the client's aborts) to `out`.
     pub(crate) fn drain(&mut self, out: &mut Vec<Message>) {
         out.append(&mut self.queued);
     }
 
-    /// Whether every parameter is written and read back.
+    /// Whether every transfer is done.
     pub(crate) fn finished(&self) -> bool {
-        self.done >= 2 * self.planned.len()
+        self.done >= self.transfers.len()
     }
 
     /// Ends the transfer in progress (the step's timeout): its abort frame (`0x05040000`).
@@ -266,22 +467,82 @@ impl Configurator {
             .map(|frame| self.request(frame))
     }
 
-    /// Where the configuration is, for a timeout's detail: the transfer in progress and the
-    /// counts, e.g. ` (writing VoltageMin at 0x2002:01; 2 of 14 written, 0 of 14 read back)`.
+    /// Where the sequence is, for a timeout's detail: the transfer in progress and the
+    /// count, e.g. ` (writing VoltageMin at 0x2002:01; 6 of 35 transfers done)`.
     pub(crate) fn progress(&self) -> String {
-        let n = self.planned.len();
-        let current = self.transfer(self.done).map_or_else(String::new, |(p, r)| {
-            format!(
-                "{} {} at {}; ",
-                if r { "reading back" } else { "writing" },
-                p.parameter.name(),
-                p.parameter.address()
-            )
-        });
+        let current = self
+            .transfers
+            .get(self.done)
+            .map_or_else(String::new, |t| format!("{}; ", t.describe()));
         format!(
-            " ({current}{} of {n} written, {} of {n} read back)",
-            self.done.min(n),
-            self.done.saturating_sub(n)
+            " ({current}{} of {} transfers done)",
+            self.done.min(self.transfers.len()),
+            self.transfers.len()
         )
     }
+}
+
+/// The identity objects the bring-up compares with the EDS, for a node of `axes` axes.
+fn identity_checks(axes: usize) -> Vec<Transfer> {
+    let id = Identity::flexstage();
+    let device_type = if axes == 1 {
+        DEVICE_TYPE_SERVO
+    } else {
+        DEVICE_TYPE_MULTIPLE
+    };
+    let check = |index, sub, name, want, mask, compared| Transfer::Identity {
+        addr: ObjectAddress::new(index, sub),
+        name,
+        want,
+        mask,
+        compared,
+    };
+    vec![
+        check(0x1000, 0, "device type", device_type, u32::MAX, ""),
+        check(0x1018, 1, "vendor id", id.vendor_id, u32::MAX, ""),
+        check(0x1018, 2, "product code", id.product_code, u32::MAX, ""),
+        check(
+            0x1018,
+            3,
+            "revision number",
+            id.revision,
+            0xFFFF_0000,
+            " (major version, bits 16–31)",
+        ),
+    ]
+}
+
+/// The value read back of `planned`: it must decode ([`Parameter::from_object`]) and be the
+/// value sent, at the object's resolution (the bytes sent).
+fn check_read_back(planned: &Planned, read: &[u8]) -> Result<(), RuntimeError> {
+    let sent = planned.parameter;
+    let object = sent.address();
+    let decoded = Parameter::from_object(object, read);
+    if let Some(Err(source)) = decoded {
+        return Err(RuntimeError::ConfigReadBack {
+            parameter: sent.name(),
+            object,
+            bytes: read.to_vec(),
+            source,
+        });
+    }
+    if read == planned.bytes.as_slice() {
+        return Ok(());
+    }
+    Err(RuntimeError::ConfigMismatch {
+        parameter: sent.name(),
+        object,
+        sent: sent.value(),
+        read: decoded.and_then(Result::ok).map_or(f64::NAN, |p| p.value()),
+        unit: sent.unit(),
+    })
+}
+
+/// An upload's bytes as an unsigned number (little-endian, at most 4 bytes taken).
+fn u32_of(read: &[u8]) -> u32 {
+    let mut word = [0u8; 4];
+    for (w, b) in word.iter_mut().zip(read) {
+        *w = *b;
+    }
+    u32::from_le_bytes(word)
 }

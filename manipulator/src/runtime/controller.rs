@@ -62,7 +62,7 @@ use super::phases::Phase;
 use super::preflight::Prepared;
 use super::record::{AxisRecord, CycleRecord};
 use super::recorder::{Recorder, RunStreams};
-use super::startup::{Startup, Tokens};
+use super::startup::Startup;
 use super::stop::{RuntimeError, StopReason};
 
 /// Counters of a run.
@@ -150,6 +150,26 @@ struct CycleReadings {
     stop: Option<StopReason>,
 }
 
+/// Request tokens (CONTROL): 1, 2, …, 255, 1, … (0 is never used).
+#[derive(Debug, Clone)]
+struct Tokens {
+    next: u8,
+}
+
+impl Tokens {
+    /// Tokens from 1.
+    fn new() -> Self {
+        Self { next: 1 }
+    }
+
+    /// The next token.
+    fn take(&mut self) -> u8 {
+        let t = self.next;
+        self.next = self.next.wrapping_add(1).max(1);
+        t
+    }
+}
+
 /// The controller runtime over one transport (see the module docs).
 pub struct Controller<T: Transport> {
     pub(crate) prep: Prepared,
@@ -164,6 +184,7 @@ pub struct Controller<T: Transport> {
     pub(crate) state: RunState,
     /// The bring-up handshake (until [`RunState::Running`]).
     startup: Startup,
+    /// CONTROL request tokens.
     tokens: Tokens,
     heartbeat: HeartbeatProducer,
     cycle: u64,
@@ -172,7 +193,6 @@ pub struct Controller<T: Transport> {
     /// Statistics, trace and candump.
     pub(crate) recorder: Recorder,
     stop: Arc<AtomicBool>,
-    axes_mask: AxisMask,
     pending_stop: Option<StopReason>,
     /// Cycles of the approach before the plan's first cycle.
     approach_cycles: u64,
@@ -242,8 +262,7 @@ impl<T: Transport> Controller<T> {
         )?;
         let now = transport.now();
         let approach_cycles = (prep.config.approach_s * prep.config.rate_hz).round() as u64;
-        let axes_mask = axes.iter().fold(AxisMask::NONE, |m, a| m.with(a.index));
-        let startup = Startup::new(&prep, axes_mask, now)?;
+        let startup = Startup::new(&prep, now)?;
         let intake = Intake::new(n, prep.config.max_consecutive_missed);
         Ok(Self {
             node: prep.config.node,
@@ -264,7 +283,6 @@ impl<T: Transport> Controller<T> {
             counters: Counters::default(),
             recorder,
             stop: Arc::new(AtomicBool::new(false)),
-            axes_mask,
             pending_stop: None,
             approach_cycles,
             approach: None,
@@ -394,15 +412,22 @@ impl<T: Transport> Controller<T> {
         Arc::clone(&self.stop)
     }
 
-    /// Stops the run safely now, with `reason` (no-op when already stopped).
+    /// Stops the run safely now, with `reason` (no-op when already stopped): every axis is
+    /// quick-stopped, the node ramps its outputs to rest.
     pub fn safe_stop(&mut self, reason: StopReason) {
         if matches!(self.state, RunState::Stopped(_)) {
             return;
         }
+        // One frame for every axis, so that they stop in the same cycle: CONTROL safe stop,
+        // a quick stop (CiA 402 transition 11) of each axis's drive.
+        let axes = self
+            .axes
+            .iter()
+            .fold(AxisMask::NONE, |m, a| m.with(a.index));
         let req = Message::Control(Control {
             node: self.node,
             request: ControlRequest::SafeStop,
-            axes: self.axes_mask,
+            axes,
             token: self.tokens.take(),
         });
         let reason = match self.send(&req) {
@@ -596,9 +621,7 @@ impl<T: Transport> Controller<T> {
         self.poll_rx()?;
         self.send_heartbeat_if_due()?;
         let mut out = Vec::new();
-        let stepped = self
-            .startup
-            .step(self.transport.now(), &mut self.tokens, &mut out);
+        let stepped = self.startup.step(self.transport.now(), &mut out);
         // Sent even when the step failed: the abort of an SDO transfer it gave up.
         for msg in &out {
             self.send(msg)?;

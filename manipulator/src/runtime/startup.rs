@@ -3,44 +3,25 @@
 //! and each [`Startup::step`] returns the messages to send. It never calls back into the
 //! controller, which sends them and owns the transport.
 //!
-//! Steps: wait for the node's heartbeat (`discover_timeout`); write the loop rate, the
-//! command watchdog and each axis's voltage range, safe-stop ramp and rest voltage to their
-//! objects by SDO, one transfer at a time, and read each one back ([`super::configure`]);
-//! wait for the outputs to settle at their rest voltages; NMT start and wait for an
-//! operational heartbeat; CONTROL enable and wait for a heartbeat with all axes enabled
-//! (each within `step_timeout`, the configuration as a whole too).
+//! Steps, as CiA 302's boot-up of a slave orders them: wait for the node's heartbeat
+//! (`discover_timeout`); check its identity (device type, vendor, product code, major
+//! revision) against the EDS, then write the loop rate, the command watchdog and each axis's
+//! voltage range, safe-stop ramp and rest voltage to their objects by SDO, one transfer at a
+//! time, and read each one back ([`super::configure`]); wait for the outputs to settle at
+//! their rest voltages; NMT start and wait for an operational heartbeat; walk every axis's
+//! CiA 402 drive to Operation enabled by SDO (mode -1, then Shutdown, Switch on, Enable
+//! operation, each statusword read back and checked). Each step within `step_timeout`, the
+//! configuration and the walk as a whole too.
 
 use std::time::Duration;
 
-use can_driver::protocol::{
-    Control, ControlRequest, Heartbeat, Nmt, NmtCommand, NodeState, Parameter,
-};
+use can_driver::protocol::{Heartbeat, Nmt, NmtCommand, NodeState, Parameter};
 use can_driver::sdo::FRAME_LEN;
-use can_driver::{AxisIndex, AxisMask, Message, NodeId};
+use can_driver::{AxisIndex, Message, NodeId};
 
 use super::configure::Configurator;
 use super::preflight::Prepared;
 use super::stop::RuntimeError;
-
-/// Request tokens (CONTROL): 1, 2, …, 255, 1, … (0 is never used).
-#[derive(Debug, Clone)]
-pub(crate) struct Tokens {
-    next: u8,
-}
-
-impl Tokens {
-    /// Tokens from 1.
-    pub(crate) fn new() -> Self {
-        Self { next: 1 }
-    }
-
-    /// The next token.
-    pub(crate) fn take(&mut self) -> u8 {
-        let t = self.next;
-        self.next = self.next.wrapping_add(1).max(1);
-        t
-    }
-}
 
 #[derive(Debug, Clone)]
 enum Step {
@@ -57,8 +38,8 @@ enum Step {
 pub(crate) struct Startup {
     step: Step,
     node: NodeId,
-    axes: AxisMask,
     configure: Configurator,
+    enable: Configurator,
     settle: Duration,
     discover_timeout: Duration,
     step_timeout: Duration,
@@ -67,19 +48,16 @@ pub(crate) struct Startup {
 }
 
 impl Startup {
-    /// The bring-up of the node of `prep`, its axes `axes`, starting at `now`. A
-    /// configuration value outside its object's range, or a step timeout of 0 s, is refused.
-    pub(crate) fn new(
-        prep: &Prepared,
-        axes: AxisMask,
-        now: Duration,
-    ) -> Result<Self, RuntimeError> {
+    /// The bring-up of the node of `prep`, starting at `now`. A configuration value outside
+    /// its object's range, or a step timeout of 0 s, is refused.
+    pub(crate) fn new(prep: &Prepared, now: Duration) -> Result<Self, RuntimeError> {
         let node = prep.config.node;
+        let (axes, timeout) = (prep.axis_count(), prep.config.step_timeout);
         Ok(Self {
             step: Step::Discover { since: now },
             node,
-            axes,
-            configure: Configurator::new(node, &configuration(prep), prep.config.step_timeout)?,
+            configure: Configurator::new(node, axes, &configuration(prep), timeout)?,
+            enable: Configurator::drive_walk(node, axes, timeout)?,
             settle: rest_settle_time(prep),
             discover_timeout: prep.config.discover_timeout,
             step_timeout: prep.config.step_timeout,
@@ -98,10 +76,12 @@ impl Startup {
     /// in progress: the frame is ignored). A failed transfer is returned by the next
     /// [`Startup::step`].
     pub(crate) fn sdo_response(&mut self, data: &[u8; FRAME_LEN], now: Duration) -> bool {
-        if !matches!(self.step, Step::Configure { .. }) {
-            return false;
-        }
-        match self.configure.response(data, now) {
+        let sequence = match self.step {
+            Step::Configure { .. } => &mut self.configure,
+            Step::Enable { .. } => &mut self.enable,
+            _ => return false,
+        };
+        match sequence.response(data, now) {
             Ok(taken) => taken,
             Err(e) => {
                 self.error.get_or_insert(e);
@@ -116,17 +96,17 @@ impl Startup {
         self.error.get_or_insert(e);
     }
 
-    /// One step at `now`: appends the messages to send to `out` (numbered from `tokens`) and
-    /// returns whether the node is operational with every axis enabled. On an error `out`
-    /// may hold the abort of an SDO transfer, still to be sent.
+    /// One step at `now`: appends the messages to send to `out` and returns whether the node
+    /// is operational with every axis in Operation enabled. On an error `out` may hold the
+    /// abort of an SDO transfer, still to be sent.
     pub(crate) fn step(
         &mut self,
         now: Duration,
-        tokens: &mut Tokens,
         out: &mut Vec<Message>,
     ) -> Result<bool, RuntimeError> {
         if let Some(e) = self.error.take() {
             self.configure.drain(out);
+            self.enable.drain(out);
             return Err(e);
         }
         let waited = |since: Duration| now.saturating_sub(since);
@@ -148,30 +128,13 @@ impl Startup {
                     .last_heartbeat
                     .is_some_and(|h| h.state == NodeState::Operational)
                 {
-                    out.push(Message::Control(Control {
-                        node: self.node,
-                        request: ControlRequest::Enable,
-                        axes: self.axes,
-                        token: tokens.take(),
-                    }));
-                    self.last_heartbeat = None;
                     self.step = Step::Enable { since: now };
+                    return self.enable_step(now, now, out);
                 } else if waited(since) > self.step_timeout {
                     return Err(self.timeout("an operational heartbeat after NMT start"));
                 }
             }
-            Step::Enable { since } => {
-                let mask = self.axes.bits();
-                if self
-                    .last_heartbeat
-                    .is_some_and(|h| h.enabled.bits() & mask == mask)
-                {
-                    self.step = Step::Done;
-                    return Ok(true);
-                } else if waited(since) > self.step_timeout {
-                    return Err(self.timeout("a heartbeat with all axes enabled"));
-                }
-            }
+            Step::Enable { since } => return self.enable_step(now, since, out),
             Step::Done => return Ok(true),
         }
         Ok(false)
@@ -215,23 +178,35 @@ impl Startup {
         since: Duration,
         out: &mut Vec<Message>,
     ) -> Result<(), RuntimeError> {
-        if !self.configure.finished() {
-            if now.saturating_sub(since) > self.step_timeout {
-                out.extend(self.configure.abort());
-                return Err(RuntimeError::StartupTimeout {
-                    step: "the configuration by SDO",
-                    waited_s: self.step_timeout.as_secs_f64(),
-                    detail: self.configure.progress(),
-                });
-            }
-            if !self.configure.step(now, out)? {
-                return Ok(());
-            }
+        let waited = now.saturating_sub(since);
+        let within = (waited, self.step_timeout);
+        if !self
+            .configure
+            .run(now, within, "the configuration by SDO", out)?
+        {
+            return Ok(());
         }
         self.step = Step::Settle {
             until: now + self.settle,
         };
         Ok(())
+    }
+
+    /// The walk of the drives to Operation enabled: the next SDO transfer, the SDO timeout,
+    /// the step's timeout over all of it; `true` when every axis is enabled.
+    fn enable_step(
+        &mut self,
+        now: Duration,
+        since: Duration,
+        out: &mut Vec<Message>,
+    ) -> Result<bool, RuntimeError> {
+        let within = (now.saturating_sub(since), self.step_timeout);
+        let name = "the walk of the drives to Operation enabled by SDO";
+        if !self.enable.run(now, within, name, out)? {
+            return Ok(false);
+        }
+        self.step = Step::Done;
+        Ok(true)
     }
 
     fn timeout(&self, step: &'static str) -> RuntimeError {
@@ -311,6 +286,7 @@ mod tests {
     //! `can_driver::protocol::config`, not built by the SDO codec.
     use std::collections::BTreeMap;
 
+    use can_driver::AxisMask;
     use can_driver::protocol::{ErrorRegister, SdoFrame};
 
     use super::*;
@@ -332,7 +308,7 @@ mod tests {
     }
 
     fn startup_of(prep: &Prepared) -> Startup {
-        Startup::new(prep, AxisMask::new(0b111).unwrap(), Duration::ZERO).unwrap()
+        Startup::new(prep, Duration::ZERO).unwrap()
     }
 
     fn startup() -> (Startup, Prepared) {
@@ -350,16 +326,16 @@ mod tests {
         }
     }
 
-    fn step(s: &mut Startup, now: Duration, t: &mut Tokens) -> (bool, Vec<Message>) {
+    fn step(s: &mut Startup, now: Duration) -> (bool, Vec<Message>) {
         let mut out = Vec::new();
-        let done = s.step(now, t, &mut out).unwrap();
+        let done = s.step(now, &mut out).unwrap();
         (done, out)
     }
 
     /// A step that fails: the error's text and what was still to send.
-    fn failed(s: &mut Startup, now: Duration, t: &mut Tokens) -> (String, Vec<Message>) {
+    fn failed(s: &mut Startup, now: Duration) -> (String, Vec<Message>) {
         let mut out = Vec::new();
-        let e = s.step(now, t, &mut out).unwrap_err();
+        let e = s.step(now, &mut out).unwrap_err();
         (e.to_string(), out)
     }
 
@@ -381,15 +357,48 @@ mod tests {
         }
     }
 
-    /// A node's answer by hand: an expedited 4-byte download `23 ii ii ss vv vv vv vv` is
-    /// stored and answered `60 ii ii ss 00 00 00 00`; an upload `40 ii ii ss` is answered
-    /// `43 ii ii ss` and the 4 bytes stored.
+    /// The identity the node by hand holds: device type `0xFFFF0192` (several CiA 402
+    /// drives: additional information 0xFFFF, profile 0x0192 = 402) at `0x1000`, vendor 0,
+    /// product code `0x46530192` ("FS", 0x0192) and revision `0x00000001` (version 0.1:
+    /// major 0 in bits 16–31, minor 1) at `0x1018:01–03`.
+    fn node_objects() -> BTreeMap<[u8; 3], [u8; 4]> {
+        BTreeMap::from([
+            ([0x00, 0x10, 0x00], [0x92, 0x01, 0xFF, 0xFF]),
+            ([0x18, 0x10, 0x01], [0x00, 0x00, 0x00, 0x00]),
+            ([0x18, 0x10, 0x02], [0x92, 0x01, 0x53, 0x46]),
+            ([0x18, 0x10, 0x03], [0x01, 0x00, 0x00, 0x00]),
+        ])
+    }
+
+    /// A node's answer by hand: an expedited download of 4, 2 or 1 bytes (`23`, `2B`, `2F`
+    /// ii ii ss vv …) is stored and answered `60 ii ii ss 00 00 00 00`; an upload `40 ii ii
+    /// ss` is answered `43 ii ii ss` and the 4 bytes stored, or `4B` and 2 bytes for a
+    /// statusword (`0x6041 + 0x800·a`: index bytes `41 60`, `41 68`, `41 70`). A controlword
+    /// written (`0x6040 + 0x800·a`) sets its axis's statusword as CiA 402 gives it: Shutdown
+    /// `0x0006` → `0x0621` Ready to switch on, Switch on `0x0007` → `0x0623` Switched on,
+    /// Enable operation `0x000F` → `0x0637` Operation enabled (with bit 9 remote and bit 10
+    /// target reached as the node sets them).
     fn answer(req: [u8; 8], objects: &mut BTreeMap<[u8; 3], [u8; 4]>) -> [u8; 8] {
         let at = [req[1], req[2], req[3]];
+        let statusword = |at: [u8; 3]| at[0] == 0x41 && [0x60, 0x68, 0x70].contains(&at[1]);
         match req[0] {
-            0x23 => {
+            0x23 | 0x2B | 0x2F => {
                 objects.insert(at, [req[4], req[5], req[6], req[7]]);
+                if at[0] == 0x40 && [0x60, 0x68, 0x70].contains(&at[1]) {
+                    let sw: u16 = match req[4] {
+                        0x06 => 0x0621,
+                        0x07 => 0x0623,
+                        0x0F => 0x0637,
+                        other => panic!("unexpected controlword 0x{other:02X}"),
+                    };
+                    let [lo, hi] = sw.to_le_bytes();
+                    objects.insert([0x41, at[1], 0x00], [lo, hi, 0, 0]);
+                }
                 [0x60, req[1], req[2], req[3], 0, 0, 0, 0]
+            }
+            0x40 if statusword(at) => {
+                let v = objects[&at];
+                [0x4B, req[1], req[2], req[3], v[0], v[1], 0, 0]
             }
             0x40 => {
                 let v = objects[&at];
@@ -397,6 +406,32 @@ mod tests {
             }
             other => panic!("unexpected SDO command byte 0x{other:02X}"),
         }
+    }
+
+    /// The identity check's reads, by hand: `40 ii ii ss 00 00 00 00` of 0x1000:00 and
+    /// 0x1018:01–03.
+    fn identity_reads() -> Vec<[u8; 8]> {
+        vec![
+            [0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0],
+            [0x40, 0x18, 0x10, 0x01, 0, 0, 0, 0],
+            [0x40, 0x18, 0x10, 0x02, 0, 0, 0, 0],
+            [0x40, 0x18, 0x10, 0x03, 0, 0, 0, 0],
+        ]
+    }
+
+    /// Discovery at 1 ms and the identity check, each read answered by [`answer`] at 1 ms:
+    /// what the last step sent (the first write's request).
+    fn begin(s: &mut Startup) -> Vec<Message> {
+        let mut objects = node_objects();
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        let (_, mut out) = step(s, MS);
+        for want in identity_reads() {
+            let req = request(&out);
+            assert_eq!(req, want);
+            assert!(s.sdo_response(&answer(req, &mut objects), MS));
+            out = step(s, MS).1;
+        }
+        out
     }
 
     /// The 14 writes of the default configuration at 2000 Hz, by hand: the object
@@ -423,17 +458,17 @@ mod tests {
     /// Heartbeat at 1 ms; each request answered by [`answer`] 1 ms after it went out.
     /// Returns when the last read-back is answered and stepped (the settling begins then),
     /// and every request in order.
-    fn configure_all(s: &mut Startup, t: &mut Tokens) -> (Duration, Vec<[u8; 8]>) {
-        let mut objects = BTreeMap::new();
+    fn configure_all(s: &mut Startup) -> (Duration, Vec<[u8; 8]>) {
+        let mut objects = node_objects();
         s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        let (_, mut out) = step(s, MS, t);
+        let (_, mut out) = step(s, MS);
         let mut now = MS;
         let mut requests = Vec::new();
         while let [Message::SdoRequest(f)] = out.as_slice() {
             requests.push(f.data);
             now += MS;
             assert!(s.sdo_response(&answer(f.data, &mut objects), now));
-            out = step(s, now, t).1;
+            out = step(s, now).1;
         }
         assert_eq!(out, vec![], "settling sends nothing");
         (now, requests)
@@ -442,18 +477,13 @@ mod tests {
     #[test]
     fn the_handshake_writes_and_reads_back_one_transfer_at_a_time_in_order() {
         let (mut s, prep) = startup();
-        let mut t = Tokens::new();
         // No heartbeat yet: nothing to send.
-        assert_eq!(step(&mut s, MS, &mut t), (false, vec![]));
+        assert_eq!(step(&mut s, MS), (false, vec![]));
         s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        // The first write: LoopRate 2000 Hz = 0x07D0 to 0x5000:00, expedited with 4 bytes
-        // (0x23), to 0x601.
-        let (done, out) = step(&mut s, 2 * MS, &mut t);
+        // The first request: an upload (0x40) of the device type 0x1000:00, to 0x601.
+        let (done, out) = step(&mut s, 2 * MS);
         assert!(!done);
-        assert_eq!(
-            out,
-            vec![sdo([0x23, 0x00, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00])]
-        );
+        assert_eq!(out, vec![sdo(identity_reads()[0])]);
         assert_eq!(
             Message::SdoRequest(SdoFrame {
                 node: NodeId::DEFAULT,
@@ -466,37 +496,43 @@ mod tests {
             0x601
         );
         // No second request before the first response.
-        assert_eq!(step(&mut s, 3 * MS, &mut t), (false, vec![]));
-        assert_eq!(step(&mut s, 4 * MS, &mut t), (false, vec![]));
-        assert!(s.sdo_response(&[0x60, 0x00, 0x50, 0x00, 0, 0, 0, 0], 5 * MS));
-        let (_, out) = step(&mut s, 5 * MS, &mut t);
-        assert_eq!(
-            out,
-            vec![sdo([0x23, 0x01, 0x50, 0x00, 0x88, 0x13, 0x00, 0x00])]
-        );
-        assert_eq!(step(&mut s, 6 * MS, &mut t), (false, vec![]));
-
-        // The whole configuration against a node by hand: 14 writes, then 14 read-backs of
-        // the same objects in the same order (`40 ii ii ss 00 00 00 00`).
+        assert_eq!(step(&mut s, 3 * MS), (false, vec![]));
+        assert_eq!(step(&mut s, 4 * MS), (false, vec![]));
+        assert!(s.sdo_response(&[0x43, 0x00, 0x10, 0x00, 0x92, 0x01, 0xFF, 0xFF], 5 * MS));
+        let (_, out) = step(&mut s, 5 * MS);
+        assert_eq!(out, vec![sdo(identity_reads()[1])]);
+        assert_eq!(step(&mut s, 6 * MS), (false, vec![]));
+        // After the identity, the first write: LoopRate 2000 Hz = 0x07D0 to 0x5000:00,
+        // expedited with 4 bytes (0x23).
         let (mut s, _) = startup();
-        let (configured, requests) = configure_all(&mut s, &mut t);
+        assert_eq!(
+            begin(&mut s),
+            vec![sdo([0x23, 0x00, 0x50, 0x00, 0xD0, 0x07, 0x00, 0x00])]
+        );
+
+        // The whole configuration against a node by hand: the 4 identity reads, 14 writes,
+        // then 14 read-backs of the same objects in the same order (`40 ii ii ss 00 00 00
+        // 00`).
+        let (mut s, _) = startup();
+        let (configured, requests) = configure_all(&mut s);
         let writes = writes_by_hand();
         let reads: Vec<[u8; 8]> = writes
             .iter()
             .map(|w| [0x40, w[1], w[2], w[3], 0, 0, 0, 0])
             .collect();
-        assert_eq!(requests.len(), 28);
-        assert_eq!(requests[..14], writes[..]);
-        assert_eq!(requests[14..], reads[..]);
-        // 28 transfers, each answered 1 ms after its request at 1 ms, 2 ms, …
-        assert_eq!(configured, 29 * MS);
+        assert_eq!(requests.len(), 32);
+        assert_eq!(requests[..4], identity_reads()[..]);
+        assert_eq!(requests[4..18], writes[..]);
+        assert_eq!(requests[18..], reads[..]);
+        // 32 transfers, each answered 1 ms after its request at 1 ms, 2 ms, …
+        assert_eq!(configured, 33 * MS);
         // The outputs settle: the widest range (-20..120 V) at the ramp rate, plus 10 ms.
         assert_eq!(prep.laws[0].limits.v_min, -20.0);
         assert_eq!(prep.laws[0].limits.v_max, 120.0);
         let settle = 140.0 / prep.config.rest_ramp_v_per_s + 0.01;
         let until = configured + Duration::from_secs_f64(settle);
-        assert_eq!(step(&mut s, until - MS, &mut t), (false, vec![]));
-        let (_, start) = step(&mut s, until, &mut t);
+        assert_eq!(step(&mut s, until - MS), (false, vec![]));
+        let (_, start) = step(&mut s, until);
         assert_eq!(
             start,
             vec![Message::Nmt(Nmt {
@@ -505,35 +541,122 @@ mod tests {
             })]
         );
         // A heartbeat from before the start does not count; an operational one does.
-        assert_eq!(step(&mut s, until + MS, &mut t), (false, vec![]));
+        assert_eq!(step(&mut s, until + MS), (false, vec![]));
         s.heartbeat(heartbeat(NodeState::Operational, 0));
-        let (_, enable) = step(&mut s, until + 2 * MS, &mut t);
+        // The walk of each axis to Operation enabled, by hand: the mode -1 (`2F 60 60 00
+        // FF`, 1 byte), then Shutdown, Switch on and Enable operation (`2B 40 60 00 cw 00`, 2
+        // bytes), each followed by a read of the statusword (`40 41 60 00`); axis a's objects
+        // at + 0x800·a (index high bytes 0x60, 0x68, 0x70).
+        let mut objects = node_objects();
+        let at = until + 2 * MS;
+        let (mut done, mut out) = step(&mut s, at);
+        let mut walk = Vec::new();
+        while let [Message::SdoRequest(f)] = out.as_slice() {
+            assert!(!done);
+            walk.push(f.data);
+            assert!(s.sdo_response(&answer(f.data, &mut objects), at));
+            (done, out) = step(&mut s, at);
+        }
+        let mut by_hand = Vec::new();
+        for hi in [0x60, 0x68, 0x70] {
+            by_hand.push([0x2F, 0x60, hi, 0x00, 0xFF, 0, 0, 0]);
+            for cw in [0x06, 0x07, 0x0F] {
+                by_hand.push([0x2B, 0x40, hi, 0x00, cw, 0, 0, 0]);
+                by_hand.push([0x40, 0x41, hi, 0x00, 0, 0, 0, 0]);
+            }
+        }
+        assert_eq!(walk, by_hand);
+        assert!(done);
+        assert_eq!(step(&mut s, at + MS), (true, vec![]));
+    }
+
+    #[test]
+    fn a_drive_that_does_not_take_a_command_is_named_with_its_state() {
+        let (mut s, prep) = startup();
+        let until = configure_all(&mut s).0 + rest_settle_time(&prep);
+        step(&mut s, until);
+        s.heartbeat(heartbeat(NodeState::Operational, 0));
+        let mut objects = node_objects();
+        let mut out = step(&mut s, until).1;
+        // The mode and the Shutdown are written; the statusword then reads 0x0660, Switch on
+        // disabled (bits 6, 5, 9, 10), not Ready to switch on.
+        for _ in 0..2 {
+            let req = request(&out);
+            assert!(s.sdo_response(&answer(req, &mut objects), until));
+            out = step(&mut s, until).1;
+        }
+        assert_eq!(request(&out), [0x40, 0x41, 0x60, 0x00, 0, 0, 0, 0]);
+        assert!(s.sdo_response(&[0x4B, 0x41, 0x60, 0x00, 0x60, 0x06, 0, 0], until));
+        let (e, out) = failed(&mut s, until);
         assert_eq!(
-            enable,
-            vec![Message::Control(Control {
-                node: NodeId::DEFAULT,
-                request: ControlRequest::Enable,
-                axes: AxisMask::new(0b111).unwrap(),
-                token: 1,
-            })]
+            e,
+            "stage node: axis 0 is in Switch on disabled (statusword 0x0660) after Shutdown \
+             (controlword 0x0006), not in Ready to switch on"
         );
-        // Two of three axes enabled is not enough.
-        s.heartbeat(heartbeat(NodeState::Operational, 0b011));
-        assert_eq!(step(&mut s, until + 3 * MS, &mut t), (false, vec![]));
-        s.heartbeat(heartbeat(NodeState::Operational, 0b111));
-        assert_eq!(step(&mut s, until + 4 * MS, &mut t), (true, vec![]));
-        assert_eq!(step(&mut s, until + 5 * MS, &mut t), (true, vec![]));
+        assert_eq!(out, vec![]);
+    }
+
+    #[test]
+    fn a_node_of_another_product_is_refused_before_it_is_configured() {
+        /// The bring-up against the identity `objects`, its first `reads` reads answered at 1
+        /// ms: the next step's outcome and what it sent.
+        fn after_identity(
+            objects: &mut BTreeMap<[u8; 3], [u8; 4]>,
+            reads: usize,
+        ) -> (Result<bool, String>, Vec<Message>) {
+            let (mut s, _) = startup();
+            s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+            let mut out = step(&mut s, MS).1;
+            for k in 0..reads {
+                assert!(s.sdo_response(&answer(request(&out), objects), MS));
+                if k + 1 < reads {
+                    out = step(&mut s, MS).1;
+                }
+            }
+            let mut out = Vec::new();
+            let done = s.step(MS, &mut out).map_err(|e| e.to_string());
+            (done, out)
+        }
+        // Device type and vendor as the EDS gives them; product code 0x00000192 read: refused
+        // with nothing written.
+        let mut objects = node_objects();
+        objects.insert([0x18, 0x10, 0x02], [0x92, 0x01, 0x00, 0x00]);
+        assert_eq!(
+            after_identity(&mut objects, 3),
+            (
+                Err(
+                    "stage node: product code at 0x1018:02 reads 0x00000192, the flexstage EDS \
+                     gives 0x46530192: not a node this controller drives"
+                        .to_string()
+                ),
+                vec![]
+            )
+        );
+        // The revision's minor version is not compared: minor 7 goes on to the first write.
+        let mut objects = node_objects();
+        objects.insert([0x18, 0x10, 0x03], [0x07, 0x00, 0x00, 0x00]);
+        let (done, out) = after_identity(&mut objects, 4);
+        assert_eq!(done, Ok(false));
+        assert_eq!(request(&out)[..4], [0x23, 0x00, 0x50, 0x00], "configuring");
+        // Its major version is: 1.1 read.
+        objects.insert([0x18, 0x10, 0x03], [0x01, 0x00, 0x01, 0x00]);
+        assert_eq!(
+            after_identity(&mut objects, 4).0,
+            Err(
+                "stage node: revision number at 0x1018:03 reads 0x00010000, the flexstage EDS \
+                 gives 0x00000000 (major version, bits 16–31): not a node this controller drives"
+                    .to_string()
+            )
+        );
     }
 
     #[test]
     fn responses_that_answer_no_transfer_of_ours_are_ignored() {
-        let mut t = Tokens::new();
         let (mut s, _) = startup();
         let written = [0x60, 0x00, 0x50, 0x00, 0, 0, 0, 0];
         // Before the configuration: nothing is awaited.
         assert!(!s.sdo_response(&written, MS));
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        begin(&mut s);
         // During the write of 0x5000:00: another object's download response (0x1017:00), an
         // upload response of 0x5000:00 (a read, not our write), another object's abort, and
         // a download response of 0x5001:00.
@@ -546,29 +669,27 @@ mod tests {
             assert!(!s.sdo_response(&other, 2 * MS), "{other:02X?}");
         }
         // Still awaiting its own answer: nothing new is sent, and it is taken.
-        assert_eq!(step(&mut s, 2 * MS, &mut t), (false, vec![]));
+        assert_eq!(step(&mut s, 2 * MS), (false, vec![]));
         assert!(s.sdo_response(&written, 3 * MS));
         assert_eq!(
-            request(&step(&mut s, 3 * MS, &mut t).1),
+            request(&step(&mut s, 3 * MS).1),
             [0x23, 0x01, 0x50, 0x00, 0x88, 0x13, 0x00, 0x00]
         );
         // The same answer again is another client's (ours now awaits 0x5001:00).
         assert!(!s.sdo_response(&written, 4 * MS));
         // After the configuration, nothing is awaited.
         let (mut s, _) = startup();
-        let (at, _) = configure_all(&mut s, &mut t);
+        let (at, _) = configure_all(&mut s);
         assert!(!s.sdo_response(&[0x43, 0x00, 0x50, 0x00, 0xD0, 0x07, 0, 0], at));
     }
 
     #[test]
     fn an_abort_ends_the_bring_up_naming_parameter_object_and_code() {
-        let mut t = Tokens::new();
         let (mut s, _) = startup();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        begin(&mut s);
         // Abort 0x06090031 on 0x5000:00: `80 00 50 00` and the code little-endian.
         assert!(s.sdo_response(&[0x80, 0x00, 0x50, 0x00, 0x31, 0x00, 0x09, 0x06], 2 * MS));
-        let (e, out) = failed(&mut s, 2 * MS, &mut t);
+        let (e, out) = failed(&mut s, 2 * MS);
         assert_eq!(
             e,
             "stage node: writing LoopRate = 2000 Hz failed: SDO abort 0x06090031 on 0x5000:00: \
@@ -578,10 +699,9 @@ mod tests {
         assert_eq!(out, vec![]);
         // The fields stay structured.
         let (mut s, _) = startup();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        begin(&mut s);
         s.sdo_response(&[0x80, 0x00, 0x50, 0x00, 0x31, 0x00, 0x09, 0x06], 2 * MS);
-        match s.step(2 * MS, &mut t, &mut Vec::new()) {
+        match s.step(2 * MS, &mut Vec::new()) {
             Err(RuntimeError::ConfigTransfer {
                 action: "writing",
                 parameter: "LoopRate",
@@ -605,14 +725,12 @@ mod tests {
 
     #[test]
     fn a_response_the_client_refuses_is_aborted_by_the_client() {
-        let mut t = Tokens::new();
         let (mut s, _) = startup();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        begin(&mut s);
         // A download segment response (`20`, scs 1, t 0) names no object: it goes to the
         // client, which has no segment in an expedited write and aborts with 0x05040001.
         assert!(s.sdo_response(&[0x20, 0, 0, 0, 0, 0, 0, 0], 2 * MS));
-        let (e, out) = failed(&mut s, 2 * MS, &mut t);
+        let (e, out) = failed(&mut s, 2 * MS);
         assert_eq!(
             e,
             "stage node: writing LoopRate = 2000 Hz failed: SDO transfer of 0x5000:00 aborted \
@@ -627,20 +745,18 @@ mod tests {
 
     /// The node of [`answer`], but the read-back of 0x5000:00 gives `value` instead.
     fn read_back_with(value: [u8; 4]) -> String {
-        let mut t = Tokens::new();
         let (mut s, _) = startup();
-        let mut objects = BTreeMap::new();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        let (_, mut out) = step(&mut s, MS, &mut t);
+        let mut objects = node_objects();
+        let mut out = begin(&mut s);
         for k in 0..14 {
             let req = request(&out);
             assert!(s.sdo_response(&answer(req, &mut objects), MS), "write {k}");
-            out = step(&mut s, MS, &mut t).1;
+            out = step(&mut s, MS).1;
         }
         assert_eq!(request(&out), [0x40, 0x00, 0x50, 0x00, 0, 0, 0, 0]);
         let [a, b, c, d] = value;
         assert!(s.sdo_response(&[0x43, 0x00, 0x50, 0x00, a, b, c, d], 2 * MS));
-        let (e, out) = failed(&mut s, 2 * MS, &mut t);
+        let (e, out) = failed(&mut s, 2 * MS);
         assert_eq!(out, vec![]);
         e
     }
@@ -667,7 +783,6 @@ mod tests {
 
     #[test]
     fn the_sdo_timeout_ends_exactly_at_its_limit() {
-        let mut t = Tokens::new();
         assert_eq!(
             super::super::configure::SDO_TIMEOUT,
             Duration::from_millis(500)
@@ -680,60 +795,48 @@ mod tests {
         let abort = sdo([0x80, 0x00, 0x50, 0x00, 0x00, 0x00, 0x04, 0x05]);
         // Written at 1 ms, still awaited at 1 ms + 0.5 s, aborted 1 µs later.
         let (mut s, _) = startup();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
-        assert_eq!(step(&mut s, MS + sdo_timeout, &mut t), (false, vec![]));
+        begin(&mut s);
+        assert_eq!(step(&mut s, MS + sdo_timeout), (false, vec![]));
         let just_past = MS + sdo_timeout + Duration::from_micros(1);
-        assert_eq!(
-            failed(&mut s, just_past, &mut t),
-            (timed_out.into(), vec![abort])
-        );
+        assert_eq!(failed(&mut s, just_past), (timed_out.into(), vec![abort]));
         // An answer exactly at the limit is taken …
         let written = [0x60, 0x00, 0x50, 0x00, 0, 0, 0, 0];
         let (mut s, _) = startup();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        begin(&mut s);
         assert!(s.sdo_response(&written, MS + sdo_timeout));
-        assert_eq!(step(&mut s, MS + sdo_timeout, &mut t).1.len(), 1);
+        assert_eq!(step(&mut s, MS + sdo_timeout).1.len(), 1);
         // … one just past it ends the transfer as the timeout does.
         let (mut s, _) = startup();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        begin(&mut s);
         assert!(s.sdo_response(&written, just_past));
-        assert_eq!(
-            failed(&mut s, just_past, &mut t),
-            (timed_out.into(), vec![abort])
-        );
+        assert_eq!(failed(&mut s, just_past), (timed_out.into(), vec![abort]));
     }
 
     #[test]
     fn the_sdo_client_never_waits_longer_than_the_step() {
-        let mut t = Tokens::new();
         let mut prep = prepared();
         prep.config.step_timeout = Duration::from_millis(200);
         // An answer 200 ms after the request is in time; 201 ms is past the client's
         // timeout, which is the step's 0.2 s, not 0.5 s.
         let written = [0x60, 0x00, 0x50, 0x00, 0, 0, 0, 0];
         let mut s = startup_of(&prep);
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        begin(&mut s);
         assert!(s.sdo_response(&written, 201 * MS));
-        assert_eq!(step(&mut s, 201 * MS, &mut t).1.len(), 1);
+        assert_eq!(step(&mut s, 201 * MS).1.len(), 1);
         let mut s = startup_of(&prep);
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        step(&mut s, MS, &mut t);
+        begin(&mut s);
         assert!(s.sdo_response(&written, 202 * MS));
-        let (e, _) = failed(&mut s, 202 * MS, &mut t);
+        let (e, _) = failed(&mut s, 202 * MS);
         assert!(e.contains("no response for more than 0.2 s"), "{e}");
         // A step timeout of 0 s leaves no time for any transfer: refused at once.
         prep.config.step_timeout = Duration::ZERO;
-        let e = Startup::new(&prep, AxisMask::new(0b111).unwrap(), Duration::ZERO).unwrap_err();
+        let e = Startup::new(&prep, Duration::ZERO).unwrap_err();
         assert_eq!(
             e.to_string(),
             "SDO client: SDO timeout 0 s: must be finite and above 0 s"
         );
         prep.config.step_timeout = Duration::from_nanos(1);
-        assert!(Startup::new(&prep, AxisMask::new(0b111).unwrap(), Duration::ZERO).is_ok());
+        assert!(Startup::new(&prep, Duration::ZERO).is_ok());
     }
 
     #[test]
@@ -742,9 +845,9 @@ mod tests {
         // ±500 V in 1 µV steps: −500 V is the last value in range, −500.000001 V the first
         // one out.
         prep.laws[1].limits.v_min = -500.0;
-        assert!(Startup::new(&prep, AxisMask::new(0b111).unwrap(), Duration::ZERO).is_ok());
+        assert!(Startup::new(&prep, Duration::ZERO).is_ok());
         prep.laws[1].limits.v_min = -500.000_001;
-        match Startup::new(&prep, AxisMask::new(0b111).unwrap(), Duration::ZERO) {
+        match Startup::new(&prep, Duration::ZERO) {
             Err(RuntimeError::ConfigValue {
                 parameter: "VoltageMin",
                 source: can_driver::Error::OutOfRange { value, .. },
@@ -755,56 +858,52 @@ mod tests {
 
     #[test]
     fn a_fault_and_the_discovery_timeout_are_errors() {
-        let mut t = Tokens::new();
         // A node in fault is refused at once.
         let (mut s, _) = startup();
         s.heartbeat(heartbeat(NodeState::Fault, 0));
         assert!(matches!(
-            s.step(MS, &mut t, &mut Vec::new()),
+            s.step(MS, &mut Vec::new()),
             Err(RuntimeError::NodeFault(_))
         ));
         // No heartbeat: waits exactly discover_timeout (3 s), then refuses.
         let (mut s, _) = startup();
         let timeout = RuntimeConfig::default().discover_timeout;
-        assert_eq!(step(&mut s, timeout, &mut t), (false, vec![]));
+        assert_eq!(step(&mut s, timeout), (false, vec![]));
         assert!(matches!(
-            s.step(timeout + MS, &mut t, &mut Vec::new()),
+            s.step(timeout + MS, &mut Vec::new()),
             Err(RuntimeError::NoHeartbeat { node: 1, .. })
         ));
     }
 
     #[test]
     fn each_wait_ends_exactly_at_its_timeout() {
-        let mut t = Tokens::new();
         let timeout = RuntimeConfig::default().step_timeout;
         assert_eq!(timeout, Duration::from_secs(1));
-        let failed_step =
-            |s: &mut Startup, now, t: &mut Tokens| match s.step(now, t, &mut Vec::new()) {
-                Err(RuntimeError::StartupTimeout { step, detail, .. }) => (step, detail),
-                other => panic!("expected a startup timeout, got {other:?}"),
-            };
+        let failed_step = |s: &mut Startup, now| match s.step(now, &mut Vec::new()) {
+            Err(RuntimeError::StartupTimeout { step, detail, .. }) => (step, detail),
+            other => panic!("expected a startup timeout, got {other:?}"),
+        };
         // The configuration as a whole: begun at 1 ms, each answer 400 ms after its request
         // (within the SDO timeout), so the third write is in progress at 1 ms + 1 s, still
         // awaited then and given up 1 ms later with its abort
         // (`80 02 20 01 00 00 04 05`: 0x2002:01, 0x05040000).
         let (mut s, _) = startup();
-        let mut objects = BTreeMap::new();
-        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
-        let (_, mut out) = step(&mut s, MS, &mut t);
+        let mut objects = node_objects();
+        let mut out = begin(&mut s);
         for at in [401 * MS, 801 * MS] {
             assert!(s.sdo_response(&answer(request(&out), &mut objects), at));
-            out = step(&mut s, at, &mut t).1;
+            out = step(&mut s, at).1;
         }
         assert_eq!(
             request(&out),
             [0x23, 0x02, 0x20, 0x01, 0x00, 0xD3, 0xCE, 0xFE]
         );
-        assert_eq!(step(&mut s, MS + timeout, &mut t), (false, vec![]));
-        let (e, out) = failed(&mut s, 2 * MS + timeout, &mut t);
+        assert_eq!(step(&mut s, MS + timeout), (false, vec![]));
+        let (e, out) = failed(&mut s, 2 * MS + timeout);
         assert_eq!(
             e,
             "startup: the configuration by SDO did not happen within 1 s (writing VoltageMin \
-             at 0x2002:01; 2 of 14 written, 0 of 14 read back)"
+             at 0x2002:01; 6 of 32 transfers done)"
         );
         assert_eq!(
             out,
@@ -812,49 +911,50 @@ mod tests {
         );
         // NMT start sent at `until`: an operational heartbeat is awaited for 1 s.
         let (mut s, prep) = startup();
-        let until = configure_all(&mut s, &mut t).0 + rest_settle_time(&prep);
-        assert_eq!(step(&mut s, until, &mut t).1.len(), 1, "NMT start");
-        assert_eq!(step(&mut s, until + timeout, &mut t), (false, vec![]));
-        let (what, detail) = failed_step(&mut s, until + timeout + MS, &mut t);
+        let until = configure_all(&mut s).0 + rest_settle_time(&prep);
+        assert_eq!(step(&mut s, until).1.len(), 1, "NMT start");
+        assert_eq!(step(&mut s, until + timeout), (false, vec![]));
+        let (what, detail) = failed_step(&mut s, until + timeout + MS);
         assert_eq!(what, "an operational heartbeat after NMT start");
         assert_eq!(detail, " (no heartbeat since the request)");
-        // Enable sent at `until + 1 ms`: a heartbeat with every axis enabled, for 1 s.
+        // The walk begun at `until + 1 ms`, each answer 400 ms after its request: the third
+        // transfer (axis 0's statusword after Shutdown) is in progress at 1 s, given up 1 ms
+        // later with its abort (`80 41 60 00 00 00 04 05`).
         let (mut s, prep) = startup();
-        let until = configure_all(&mut s, &mut t).0 + rest_settle_time(&prep);
-        step(&mut s, until, &mut t);
+        let until = configure_all(&mut s).0 + rest_settle_time(&prep);
+        step(&mut s, until);
         s.heartbeat(heartbeat(NodeState::Operational, 0));
+        let mut objects = node_objects();
+        let begun = until + MS;
+        let mut out = step(&mut s, begun).1;
+        for at in [begun + 400 * MS, begun + 800 * MS] {
+            assert!(s.sdo_response(&answer(request(&out), &mut objects), at));
+            out = step(&mut s, at).1;
+        }
+        assert_eq!(request(&out), [0x40, 0x41, 0x60, 0x00, 0, 0, 0, 0]);
+        assert_eq!(step(&mut s, begun + timeout), (false, vec![]));
+        let (e, out) = failed(&mut s, begun + timeout + MS);
         assert_eq!(
-            step(&mut s, until + MS, &mut t).1.len(),
-            1,
-            "CONTROL enable"
+            e,
+            "startup: the walk of the drives to Operation enabled by SDO did not happen within \
+             1 s (reading the statusword of axis 0 at 0x6041:00 after Shutdown (controlword \
+             0x0006); 2 of 21 transfers done)"
         );
-        s.heartbeat(heartbeat(NodeState::Operational, 0b001));
-        assert_eq!(step(&mut s, until + MS + timeout, &mut t), (false, vec![]));
-        let (what, detail) = failed_step(&mut s, until + 2 * MS + timeout, &mut t);
-        assert_eq!(what, "a heartbeat with all axes enabled");
-        assert!(detail.ends_with("enabled 0x01)"), "{detail}");
+        assert_eq!(
+            out,
+            vec![sdo([0x80, 0x41, 0x60, 0x00, 0x00, 0x00, 0x04, 0x05])]
+        );
     }
 
     #[test]
     fn the_first_fault_of_the_bring_up_is_returned_once() {
-        let mut t = Tokens::new();
         let (mut s, _) = startup();
         s.fault(RuntimeError::NodeFault("first".into()));
         s.fault(RuntimeError::NodeFault("second".into()));
-        match s.step(MS, &mut t, &mut Vec::new()) {
+        match s.step(MS, &mut Vec::new()) {
             Err(RuntimeError::NodeFault(d)) => assert_eq!(d, "first"),
             other => panic!("expected the first fault, got {other:?}"),
         }
-        assert_eq!(step(&mut s, 2 * MS, &mut t), (false, vec![]));
-    }
-
-    #[test]
-    fn tokens_skip_zero() {
-        let mut t = Tokens::new();
-        let seen: Vec<u8> = (0..256).map(|_| t.take()).collect();
-        assert_eq!(seen[0], 1);
-        assert_eq!(seen[254], 255);
-        assert_eq!(seen[255], 1);
-        assert!(!seen.contains(&0));
+        assert_eq!(step(&mut s, 2 * MS), (false, vec![]));
     }
 }

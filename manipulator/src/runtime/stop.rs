@@ -182,6 +182,50 @@ pub enum RuntimeError {
         /// Why they do not decode.
         source: can_driver::Error,
     },
+    /// The node is not the device the controller drives: an identity object (CiA 301
+    /// `0x1000`, `0x1018`) read at bring-up holds another value than the node's EDS gives.
+    #[error(
+        "stage node: {name} at {object} reads 0x{read:08X}, the flexstage EDS gives 0x{expected:08X}{compared}: not a node this controller drives"
+    )]
+    IdentityMismatch {
+        /// What the object holds (e.g. "product code").
+        name: &'static str,
+        /// The object.
+        object: can_driver::sdo::ObjectAddress,
+        /// The value the EDS gives (the compared bits).
+        expected: u32,
+        /// The value read (the compared bits).
+        read: u32,
+        /// Which bits were compared, when not all (e.g. " (major version, bits 16–31)").
+        compared: &'static str,
+    },
+    /// An axis's CiA 402 drive did not reach the state a controlword of the bring-up asks
+    /// for.
+    #[error(
+        "stage node: axis {axis} is in {state} (statusword 0x{statusword:04X}) after {command}, not in {expected}"
+    )]
+    DriveState {
+        /// The axis (0-based).
+        axis: u8,
+        /// The command written before (e.g. "Shutdown (controlword 0x0006)").
+        command: &'static str,
+        /// The state it should have entered.
+        expected: axis_control::DriveState,
+        /// The state the statusword codes ("no state" when it codes none).
+        state: String,
+        /// The statusword read.
+        statusword: u16,
+    },
+    /// An SDO transfer of the bring-up other than a parameter's failed (an identity object, a
+    /// drive's mode or controlword, a statusword): `source` names the object, the abort code
+    /// and its meaning.
+    #[error("stage node: {what} failed: {source}")]
+    BringUpTransfer {
+        /// The transfer, e.g. "writing controlword 0x0006 (Shutdown) of axis 0".
+        what: String,
+        /// The transfer's failure.
+        source: can_driver::sdo::SdoError,
+    },
     /// The SDO client cannot be set up (a step timeout of 0 s).
     #[error("SDO client: {0}")]
     SdoSetting(#[from] can_driver::sdo::SdoConfigError),

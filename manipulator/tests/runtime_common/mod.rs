@@ -15,6 +15,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
+use axis_control::{Controlword, DriveState, DriveStateMachine, StatusFlags};
 use can_driver::dictionary::Dictionary;
 use can_driver::dictionary::store::ObjectStore;
 use can_driver::protocol::{
@@ -70,15 +71,41 @@ pub struct Faults {
 }
 
 /// The double's object dictionary: the node's [`ObjectStore`] (CiA 301 write rules) with
-/// the SDO faults of [`Faults`] in front of it.
+/// the SDO faults of [`Faults`] in front of it, and a CiA 402 drive state machine per axis
+/// behind the controlword (`0x6040 + 0x800·a`) and the statusword (`0x6041 + 0x800·a`).
 pub struct NodeObjects {
     pub store: ObjectStore,
     refuse_write: Option<(ObjectAddress, AbortCode)>,
     misread: Option<(ObjectAddress, Vec<u8>)>,
+    /// Each axis's drive.
+    pub drives: [DriveStateMachine; 3],
+    /// Controlwords are taken but change no state (a drive that never enables).
+    never_enable: bool,
+}
+
+impl NodeObjects {
+    /// The axis whose object `base` is at `addr` (sub 0), if one of the three.
+    fn axis_of(addr: ObjectAddress, base: u16) -> Option<usize> {
+        (0..3).find(|&a| addr.sub == 0 && addr.index == base + 0x800 * a as u16)
+    }
+
+    /// The axes whose drive is in Operation enabled.
+    pub fn enabled(&self) -> AxisMask {
+        (0..3u8)
+            .filter(|&a| self.drives[usize::from(a)].state() == DriveState::OperationEnabled)
+            .fold(AxisMask::NONE, |m, a| m.with(AxisIndex::new(a).unwrap()))
+    }
 }
 
 impl ObjectAccess for NodeObjects {
     fn read(&mut self, addr: ObjectAddress) -> Result<Vec<u8>, AbortCode> {
+        if let Some(a) = Self::axis_of(addr, 0x6041) {
+            let flags = StatusFlags {
+                remote: true,
+                ..StatusFlags::default()
+            };
+            return Ok(self.drives[a].statusword(flags).0.to_le_bytes().to_vec());
+        }
         match &self.misread {
             Some((at, bytes)) if *at == addr => Ok(bytes.clone()),
             _ => self.store.read(addr),
@@ -87,9 +114,16 @@ impl ObjectAccess for NodeObjects {
 
     fn write(&mut self, addr: ObjectAddress, data: &[u8]) -> Result<(), AbortCode> {
         match self.refuse_write {
-            Some((at, code)) if at == addr => Err(code),
-            _ => self.store.write(addr, data),
+            Some((at, code)) if at == addr => return Err(code),
+            _ => {}
         }
+        if let (Some(a), &[lo, hi]) = (Self::axis_of(addr, 0x6040), data) {
+            let cw = u16::from_le_bytes([lo, hi]);
+            if !self.never_enable {
+                self.drives[a].on_controlword(Controlword(cw));
+            }
+        }
+        self.store.write(addr, data)
     }
 
     fn size_of(&mut self, addr: ObjectAddress) -> Result<Option<usize>, AbortCode> {
@@ -173,6 +207,12 @@ impl TestStage {
                 store: ObjectStore::new(Dictionary::node(3).unwrap(), NodeId::DEFAULT.get()),
                 refuse_write: faults.refuse_write,
                 misread: faults.misread.clone(),
+                drives: std::array::from_fn(|_| {
+                    let mut d = DriveStateMachine::new();
+                    d.boot_done();
+                    d
+                }),
+                never_enable: faults.never_enable,
             },
             sdo_pending: Vec::new(),
             sdo_seen: Vec::new(),
@@ -242,14 +282,9 @@ impl TestStage {
                 self.objects.store.set_operational(true);
                 self.heartbeat();
             }
-            Message::Control(c) if c.node == self.node => match c.request {
-                ControlRequest::Enable if !self.faults.never_enable => {
-                    self.enabled = c.axes;
-                    self.heartbeat();
-                }
-                ControlRequest::SafeStop => self.safe_stop_received = true,
-                _ => {}
-            },
+            Message::Control(c) if c.node == self.node && c.request == ControlRequest::SafeStop => {
+                self.safe_stop_received = true;
+            }
             Message::AxisCommand(c) if c.node == self.node => {
                 let i = usize::from(c.axis.get());
                 if i < 3 && !self.safe_stop_received {
@@ -287,6 +322,7 @@ impl TestStage {
                 }));
             }
         }
+        self.enabled = self.objects.enabled();
     }
 
     fn on_sync(&mut self, k: u32) {
