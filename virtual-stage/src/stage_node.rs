@@ -1,11 +1,17 @@
-//! [`StageNode`]: the virtual stage's behaviour on the bus.
+//! [`StageNode`]: the virtual stage's behaviour on the bus. Here: the node, its constructors,
+//! what it sends and its simulated time; what it receives and how each message is handled
+//! (`receive.rs`), what a stage and its config make (`build.rs`), its counters (`stats.rs`),
+//! and the collaborators the node wires to the bus (`services.rs`, `amplifiers.rs`,
+//! `faults.rs`, `timers.rs`, `readings.rs`, `objects.rs`).
 
 mod amplifiers;
 mod build;
 mod faults;
 mod objects;
 mod readings;
+mod receive;
 mod services;
+mod stats;
 mod timers;
 
 use std::fmt;
@@ -15,26 +21,23 @@ use std::time::{Duration, Instant};
 use can_driver::dictionary::Dictionary;
 use can_driver::dictionary::store::ObjectStore;
 use can_driver::frame::node_filters;
-use can_driver::protocol::{Heartbeat, Nmt, NodeState, SdoFrame};
+use can_driver::protocol::{Heartbeat, NodeState, SdoFrame};
 use can_driver::sdo::{FRAME_LEN, SdoServer};
-use can_driver::{
-    AxisIndex, AxisMask, ErrorKind, Frame, MAX_AXES, Message, MessageKind, NodeId, ReceiveFilter,
-    Received, RxEvent, Transport,
-};
+use can_driver::{AxisMask, Frame, Message, MessageKind, NodeId, ReceiveFilter, Transport};
 
 use super::NodeError;
 use super::config::NodeConfig;
 use super::physics::StagePhysics;
 use manipulator::stage::PlanarStage;
 
+use amplifiers::Amplifiers;
 pub use amplifiers::AxisDrive;
-use amplifiers::{Amplifiers, CommandOutcome};
 use build::{amplifiers_and_sensors, check_axes};
 pub use build::{drives_for_stage, physics_for_stage};
 use faults::{FaultAction, Faults};
-use objects::NodeObjects;
 use readings::Readings;
-use services::{NmtOutcome, Services};
+use services::Services;
+pub use stats::NodeStats;
 use timers::{Timed, Timers};
 
 /// Longest physics chunk while an output is ramping, so the ramp is followed closely.
@@ -47,99 +50,6 @@ const MAX_WAIT: Duration = Duration::from_millis(1);
 /// controller's round trip on a loaded bus, short enough that a tool that died frees the
 /// server quickly.
 pub const SDO_TIMEOUT_S: f64 = 1.0;
-
-/// Counters of a node.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct NodeStats {
-    /// SYNCs handled.
-    pub syncs: u64,
-    /// Reading frames sent (after drops; delayed ones once they go out).
-    pub readings_sent: u64,
-    /// Readings not sent by the drop fault injection.
-    pub readings_dropped: u64,
-    /// Readings held back by the delay fault injection.
-    pub readings_delayed: u64,
-    /// Command frames accepted (stored for the next SYNC).
-    pub commands_received: u64,
-    /// Commands that took effect at a SYNC.
-    pub commands_applied: u64,
-    /// Command frames ignored: axis not enabled, safe-stopping, faulted, node not operational,
-    /// or an axis the node does not have.
-    pub commands_ignored: u64,
-    /// Commands clamped to the amplifier range.
-    pub commands_clamped: u64,
-    /// Command sequence numbers missed (gaps), all axes.
-    pub command_seq_missed: u64,
-    /// Frames that failed to decode (wrong length, reserved bits, out-of-range values).
-    pub malformed_frames: u64,
-    /// Frames not for this node (other nodes, unknown ids, remote frames).
-    pub foreign_frames: u64,
-    /// Bus error events received.
-    pub bus_errors: u64,
-    /// Heartbeats sent.
-    pub heartbeats_sent: u64,
-    /// EMCY frames sent.
-    pub emergencies_sent: u64,
-    /// SDO frames sent on `0x580 + node`: responses and aborts (the SDO timeout's too).
-    pub sdo_responses_sent: u64,
-    /// Command watchdog expiries.
-    pub watchdog_trips: u64,
-    /// Frames not sent because the node is silent (fault injection).
-    pub suppressed_frames: u64,
-    /// Frames the transport refused to send.
-    pub send_errors: u64,
-    /// Simulated time the physics advanced, s.
-    pub physics_time_s: f64,
-    /// Wall-clock time spent in the physics, s.
-    pub physics_wall_s: f64,
-}
-
-impl fmt::Display for NodeStats {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "SYNCs handled          {}", self.syncs)?;
-        writeln!(
-            f,
-            "readings sent          {} (dropped {}, delayed {})",
-            self.readings_sent, self.readings_dropped, self.readings_delayed
-        )?;
-        writeln!(
-            f,
-            "commands               {} received, {} applied, {} ignored, {} clamped, {} missed (seq gaps)",
-            self.commands_received,
-            self.commands_applied,
-            self.commands_ignored,
-            self.commands_clamped,
-            self.command_seq_missed
-        )?;
-        writeln!(
-            f,
-            "frames                 {} malformed, {} foreign, {} bus errors, {} send errors, {} suppressed",
-            self.malformed_frames,
-            self.foreign_frames,
-            self.bus_errors,
-            self.send_errors,
-            self.suppressed_frames
-        )?;
-        writeln!(
-            f,
-            "heartbeats / EMCY / SDO {} / {} / {}; watchdog trips {}",
-            self.heartbeats_sent,
-            self.emergencies_sent,
-            self.sdo_responses_sent,
-            self.watchdog_trips
-        )?;
-        let per = if self.physics_time_s > 0.0 {
-            self.physics_wall_s / self.physics_time_s
-        } else {
-            0.0
-        };
-        write!(
-            f,
-            "physics                {:.3} s simulated in {:.3} s ({per:.2} s per simulated s)",
-            self.physics_time_s, self.physics_wall_s
-        )
-    }
-}
 
 /// A virtual stage node on a [`Transport`].
 ///
@@ -561,174 +471,5 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             self.stats.physics_time_s += dt;
         }
         self.stats.physics_wall_s += wall.elapsed().as_secs_f64();
-    }
-
-    // ---- receiving -----------------------------------------------------------------------
-
-    fn handle_received(&mut self, rx: Received, now: Duration) -> Result<(), NodeError> {
-        let t = rx.timestamp.min(now).max(self.phys_t);
-        self.advance_to(t);
-        if let Some(message) = self.decode(rx.event) {
-            self.dispatch(message, t);
-        }
-        Ok(())
-    }
-
-    /// The message of a received event; counts what is not one.
-    fn decode(&mut self, event: RxEvent) -> Option<Message> {
-        let frame = match event {
-            RxEvent::Frame(f) => f,
-            RxEvent::BusError(_) => {
-                self.stats.bus_errors += 1;
-                return None;
-            }
-            RxEvent::Remote { .. } => {
-                self.stats.foreign_frames += 1;
-                return None;
-            }
-        };
-        match Message::decode(&frame) {
-            Ok(m) => Some(m),
-            Err(e) if e.kind() == ErrorKind::UnknownId => {
-                self.stats.foreign_frames += 1;
-                None
-            }
-            Err(_) => {
-                self.stats.malformed_frames += 1;
-                None
-            }
-        }
-    }
-
-    /// Hands a message received at `t` to its service.
-    fn dispatch(&mut self, message: Message, t: Duration) {
-        match message {
-            Message::Nmt(n) => self.on_nmt(n, t),
-            Message::Sync(_) => self.on_sync(t),
-            Message::AxisCommand(c) if c.node == self.node => {
-                self.on_command(c.axis, c.seq, c.voltage_v, t, false)
-            }
-            Message::PackedCommands(p) if p.node == self.node => {
-                self.amplifiers.observe_packed(p.seq);
-                for (axis, v) in AxisIndex::all().zip(p.voltages_v) {
-                    if let Some(v) = v {
-                        self.on_command(axis, p.seq, v, t, true);
-                    }
-                }
-            }
-            Message::Control(c) if c.node == self.node => {
-                let reply = self
-                    .services
-                    .control(&c, &mut self.amplifiers, &mut self.faults);
-                if let Some(emergency) = reply {
-                    self.send_emergency(&emergency);
-                }
-            }
-            Message::SdoRequest(f) if f.node == self.node => self.on_sdo(&f.data, t),
-            Message::Heartbeat(h) if h.node == NodeId::CONTROLLER => {
-                self.timers.controller_heartbeat(t);
-            }
-            _ => self.stats.foreign_frames += 1,
-        }
-    }
-
-    /// SYNC at `t`: every sensor is sampled, the stored commands take effect, the readings go
-    /// out (operational or fault).
-    fn on_sync(&mut self, t: Duration) {
-        self.stats.syncs += 1;
-        let cycle = self.sync_count;
-        self.sync_count += 1;
-        if self
-            .config
-            .faults
-            .silent_after_cycles
-            .is_some_and(|n| cycle >= n)
-        {
-            self.silent = true;
-        }
-        let n = self.amplifiers.len();
-        let mut positions_m = [0.0; MAX_AXES];
-        for (i, x) in positions_m.iter_mut().enumerate().take(n) {
-            *x = self.physics.position_m(i);
-        }
-        let samples_m = self.readings.sample(cycle, &positions_m[..n]);
-        if self.services.operational() {
-            self.stats.commands_applied += self.amplifiers.apply_pending();
-        }
-        if !self.services.sends_readings() {
-            return;
-        }
-        let messages = self.readings.messages(
-            &samples_m,
-            &self.amplifiers.statuses(),
-            self.amplifiers.packed_applied_seq(),
-        );
-        for m in messages {
-            self.emit_reading(m, t);
-        }
-    }
-
-    /// An SDO request received at `t`: the server answers it from the node's objects. The
-    /// store learns the NMT state first (operational or fault: PDO parameters are not
-    /// written), so it is always that of the request.
-    fn on_sdo(&mut self, data: &[u8; FRAME_LEN], t: Duration) {
-        self.store.set_operational(self.services.sends_readings());
-        let mut objects = NodeObjects {
-            store: &mut self.store,
-            timers: &mut self.timers,
-            amps: &mut self.amplifiers,
-            state: self.services.state(),
-            now: t,
-            fault_reset: false,
-        };
-        let answer = self.sdo.on_request(data, t.as_secs_f64(), &mut objects);
-        let fault_reset = objects.fault_reset;
-        if let Some(answer) = answer {
-            self.send_sdo(answer);
-        }
-        if fault_reset
-            && let Some(cleared) = self
-                .services
-                .fault_cleared(&self.amplifiers, &mut self.faults)
-        {
-            self.send_emergency(&cleared);
-        }
-    }
-
-    fn on_command(&mut self, axis: AxisIndex, seq: u8, voltage_v: f64, t: Duration, packed: bool) {
-        let operational = self.services.operational();
-        match self
-            .amplifiers
-            .command(axis, seq, voltage_v, t, packed, operational)
-        {
-            CommandOutcome::Ignored => self.stats.commands_ignored += 1,
-            CommandOutcome::Accepted { clamped } => {
-                if clamped {
-                    self.stats.commands_clamped += 1;
-                }
-                self.stats.commands_received += 1;
-            }
-        }
-    }
-
-    fn on_nmt(&mut self, n: Nmt, t: Duration) {
-        match self.services.nmt(n) {
-            NmtOutcome::Foreign => self.stats.foreign_frames += 1,
-            NmtOutcome::Done => {}
-            NmtOutcome::Stopped => {
-                self.amplifiers.disable_all();
-                if self.exit_on_nmt_stop {
-                    self.stop_requested = true;
-                }
-            }
-            NmtOutcome::PreOperational => self.amplifiers.disable_all(),
-            NmtOutcome::Reset => {
-                self.amplifiers.clear_latches();
-                self.amplifiers.disable_all();
-                self.faults.reset();
-                self.timers.forget_controller();
-                self.boot(t);
-            }
-        }
     }
 }
