@@ -76,7 +76,7 @@ COMMON_EXCLUDES=(
     # product code (it skips only a bare `#[cfg(test)]`).
     '(replace|in) tests::'
 )
-# Benchmarks (benches/), binaries (src/bin/, src/main.rs, src/cli/) and plotting (plot.rs) are
+# Benchmarks (benches/), binaries (src/bin/, src/main.rs, src/cli/) and plotting (plot/) are
 # not in the module list below at all: they are not safety checks, and their mutants would
 # only measure how much of the CLI the integration tests drive.
 
