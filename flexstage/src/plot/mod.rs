@@ -14,6 +14,11 @@
 //! excluded stretch would widen the range by more than [`CLIP_RATIO`], it is clipped at the
 //! chart's edge, marked there with a triangle, and the legend strip says what was clipped and
 //! how far it went.
+//!
+//! Here: the figure as data ([`Panel`], its [`Series`], their [`Quantity`]s), the font and
+//! [`write_png`]. The axis ranges, the clipped y range and the tick labels are in `scale.rs`,
+//! the clipping and dashing of polylines in `polyline.rs`, the drawing with plotters (layout,
+//! curves, clip marks, legend strip) in `render.rs`.
 
 mod polyline;
 mod render;
