@@ -255,3 +255,47 @@ fn pdo_numbers_name_their_objects() {
     assert_eq!(PdoId::tpdo(6).to_string(), "TPDO6");
     assert_eq!(PdoId::rpdo(1).to_string(), "RPDO1");
 }
+
+#[test]
+fn eight_objects_the_optional_subs_and_each_parameter_width() {
+    let mut o = Objects::default();
+    // Eight 1-byte objects 0x3000..=0x3007, all mapped by TPDO1: 8 objects of 8 bits, 64 bits,
+    // both at their limits; its inhibit time 10 000 × 100 µs = 0x2710 and event timer
+    // 1000 ms = 0x03E8 (subs 3 and 5, UNSIGNED16) are kept as read.
+    let words: Vec<u32> = (0..8u32).map(|i| (0x3000 + i) << 16 | 8).collect();
+    for i in 0..8u16 {
+        o.set(0x3000 + i, 0, &[i as u8]);
+    }
+    o.pdo(0x1800, 0x181, 1, &words);
+    o.set(0x1800, 3, &[0x10, 0x27]);
+    o.set(0x1800, 5, &[0xE8, 0x03]);
+    // TPDO2: a COB-ID of 5 bytes (one more than UNSIGNED32); TPDO3: a transmission type of
+    // none.
+    o.pdo(0x1801, 0x182, 1, &[0x3000_0008]);
+    o.set(0x1801, 1, &[0x82, 0x01, 0, 0, 0]);
+    o.pdo(0x1802, 0x183, 1, &[0x3000_0008]);
+    o.set(0x1802, 2, &[]);
+    let set = PdoSet::from_access(&mut o);
+    let tpdo1 = set.tpdo(1).expect("TPDO1: 8 objects are allowed");
+    assert_eq!(tpdo1.mapping.objects().len(), 8);
+    assert_eq!(tpdo1.pack(&mut o).expect("packs"), [0, 1, 2, 3, 4, 5, 6, 7]);
+    assert_eq!(tpdo1.communication.inhibit_time_100us, 10_000);
+    assert_eq!(tpdo1.communication.event_timer_ms, 1000);
+    assert_eq!(
+        set.rejected(),
+        vec![
+            PdoError::ParameterLength {
+                pdo: PdoId::tpdo(2),
+                object: ObjectAddress::new(0x1801, 1),
+                len: 5,
+                max: 4,
+            },
+            PdoError::ParameterLength {
+                pdo: PdoId::tpdo(3),
+                object: ObjectAddress::new(0x1802, 2),
+                len: 0,
+                max: 1,
+            },
+        ]
+    );
+}
