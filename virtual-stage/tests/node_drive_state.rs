@@ -253,3 +253,40 @@ fn refusals_of_the_drive_objects_carry_their_abort_codes() {
         [0x4F, 0x60, 0x70, 0x00, 0x00, 0, 0, 0]
     );
 }
+
+#[test]
+fn leaving_nmt_operational_quick_stops_every_axis_with_a_ramp() {
+    let mut c = quiet_config();
+    c.safe_stop_ramp_v_per_s = 1000.0;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    for _ in 0..3 {
+        h.cycle(Some([35.0; 3]));
+    }
+    // NMT enter pre-operational: each drive in Quick stop active (11), ramping 35 → 25 V at
+    // 1000 V/s (10 ms), not at rest at once.
+    let t0 = h.now();
+    h.clock.set(t0);
+    nmt(&mut h, NmtCommand::EnterPreOperational);
+    for axis in 0..3 {
+        assert_eq!(read16(&mut h, 0x6041, axis), 0x0217, "axis {axis}");
+    }
+    assert_eq!(h.node.output_voltages_v(), [35.0; 3]);
+    h.clock.set(t0 + std::time::Duration::from_millis(5));
+    h.poll();
+    assert!(
+        h.node
+            .output_voltages_v()
+            .iter()
+            .all(|&v| (v - 30.0).abs() < 1e-9),
+        "half-way after 5 ms: {:?}",
+        h.node.output_voltages_v()
+    );
+    // After the ramp, 12: Switch on disabled.
+    h.clock.set(t0 + std::time::Duration::from_millis(11));
+    h.poll();
+    assert_eq!(h.node.output_voltages_v(), [V_REST; 3]);
+    for axis in 0..3 {
+        assert_eq!(read16(&mut h, 0x6041, axis), 0x0660, "axis {axis}");
+    }
+}

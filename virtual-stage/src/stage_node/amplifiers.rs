@@ -653,12 +653,13 @@ impl Amplifiers {
         }
     }
 
-    /// Leaving NMT operational: Disable voltage on every axis (a fault stays); every output
-    /// ramps to rest.
+    /// Leaving NMT operational (stop, pre-operational): a quick stop of every axis, as
+    /// CiA 402's abort connection option 3 does (11 from Operation enabled: the output ramps
+    /// to rest, then 12; 7 or 10 from the states without output; a fault or a stop already
+    /// running stays).
     pub(crate) fn disable_all(&mut self) {
         for a in &mut self.axes {
-            a.request(DriveCommand::DisableVoltage.word());
-            a.ramp_to_rest();
+            a.request(DriveCommand::QuickStop.word());
         }
     }
 

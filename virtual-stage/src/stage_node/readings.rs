@@ -159,6 +159,21 @@ mod tests {
     use can_driver::AxisIndex;
     use models::sensor::SensorSpec;
 
+    #[test]
+    fn the_draws_are_splitmix64s_published_outputs() {
+        // SplitMix64 seeded with 0 (Steele, Lea & Flood 2014; Vigna's reference
+        // splitmix64.c) gives 0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4, 0x06C45D188009454F; a
+        // draw is the top 53 bits over 2^53.
+        let mut rng = SplitMix64(0);
+        for word in [
+            0xE220_A839_7B1D_CDAFu64,
+            0x6E78_9E6A_A1B9_65F4,
+            0x06C4_5D18_8009_454F,
+        ] {
+            assert_eq!(rng.next_f64(), (word >> 11) as f64 / (1u64 << 53) as f64);
+        }
+    }
+
     fn readings(packed: bool, faults: &FaultConfig) -> Readings {
         let sensors = (0..2)
             .map(|i| {
