@@ -304,9 +304,13 @@ impl Amplifier {
         status
     }
 
-    /// The walk to Operation enabled of a CONTROL enable: from Quick stop active first out
-    /// of it (12), then Shutdown (2, 6 or 8) and Switch on + enable operation (3 + 4).
+    /// The walk to Operation enabled of a CONTROL enable: none when already there (the output
+    /// holds); from Quick stop active first out of it (12), then Shutdown (2 or 6) and Switch
+    /// on + enable operation (3 + 4).
     fn walk_to_enabled(&mut self) {
+        if self.drive.state() == DriveState::OperationEnabled {
+            return;
+        }
         if self.drive.state() == DriveState::QuickStopActive {
             self.request(DriveCommand::DisableVoltage.word());
         }
@@ -754,6 +758,10 @@ mod tests {
             vec![100.0, 25.0],
             "no slew limit: at once"
         );
+        // Enabling an axis in Operation enabled again changes nothing: its output holds.
+        amps.enable(AxisMask::single(axis(0)));
+        assert_eq!(amps.outputs_v(), vec![100.0, 25.0]);
+        assert_eq!(amps.drive_states()[0], DriveState::OperationEnabled);
         let status = amps.statuses()[0];
         assert_eq!(status.applied_seq, 3);
         assert_eq!(
