@@ -390,9 +390,9 @@ mod tests {
     }
 
     #[test]
-    fn three_axes_classical_top_out_near_1200_hz() {
-        // SYNC 4 B: 32+47+floor(65/4)=95; command 6 B: 48+47+floor(81/4)=115;
-        // reading 8 B: 135. Cycle 95 + 3*(115+135) = 845 bits = 845 us at 1 Mbit/s.
+    fn three_axes_classical_top_out_near_1140_hz() {
+        // SYNC 4 B: 32+47+floor(65/4)=95; command 7 B: 56+47+floor(89/4)=125;
+        // reading 8 B: 135. Cycle 95 + 3*(125+135) = 875 bits = 875 us at 1 Mbit/s.
         let r = bus_load(&BusLoadConfig {
             axes: 3,
             rate_hz: 1000.0,
@@ -400,14 +400,19 @@ mod tests {
             fd_data_bitrate_bps: None,
         })
         .unwrap();
-        assert!((r.cycle_time_s - 845e-6).abs() < 1e-12);
-        assert!((r.load - 0.845).abs() < 1e-9);
+        assert!((r.cycle_time_s - 875e-6).abs() < 1e-12);
+        assert!((r.load - 0.875).abs() < 1e-9);
         assert!(r.fits);
-        assert!((r.max_rate_hz - 1183.43).abs() < 0.01, "{}", r.max_rate_hz);
+        // 1 / 875 us = 1142.857 Hz.
+        assert!(
+            (r.max_rate_hz - 1142.857).abs() < 0.001,
+            "{}",
+            r.max_rate_hz
+        );
         let text = r.to_string();
-        assert!(text.contains("load 84.5 % -> fits"), "{text}");
+        assert!(text.contains("load 87.5 % -> fits"), "{text}");
         let r2 = bus_load(&BusLoadConfig {
-            rate_hz: 1200.0,
+            rate_hz: 1150.0,
             ..r.config
         })
         .unwrap();

@@ -210,11 +210,21 @@ impl ReceiveFilter {
     }
 }
 
-/// The filters that pass one node's traffic and the broadcasts (NMT, SYNC).
+/// The filters that pass the nodes' traffic and the broadcasts (NMT, SYNC). A stage node
+/// (id 1–63) also has the ids of node id + 64: its fifth and sixth PDOs, packed frames and
+/// CONTROL ([`crate::ids`]).
 pub fn node_filters(nodes: &[crate::ids::NodeId]) -> Vec<ReceiveFilter> {
-    let mut v = Vec::with_capacity(nodes.len() + 1);
+    use crate::ids::NodeId;
+    let mut v = Vec::with_capacity(2 * nodes.len() + 1);
     v.push(ReceiveFilter::broadcast());
-    v.extend(nodes.iter().map(|n| ReceiveFilter::node(*n)));
+    for n in nodes {
+        v.push(ReceiveFilter::node(*n));
+        if n.get() <= NodeId::MAX_STAGE
+            && let Some(upper) = NodeId::new(n.get() + 64)
+        {
+            v.push(ReceiveFilter::node(upper));
+        }
+    }
     v
 }
 
@@ -268,5 +278,19 @@ mod tests {
         let e = ReceiveFilter::exact(sid(0x205));
         assert!(e.matches(sid(0x205)));
         assert!(!e.matches(sid(0x206)));
+    }
+
+    #[test]
+    fn a_stage_nodes_filters_pass_its_upper_ids_too() {
+        let f = node_filters(&[NodeId::new(3).unwrap()]);
+        let passes = |raw: u16| f.iter().any(|f| f.matches(sid(raw)));
+        // TPDO5 0x1C3, packed readings 0x3C3, CONTROL 0x543; not node 4's or 68's.
+        for raw in [0x000, 0x080, 0x183, 0x1C3, 0x3C3, 0x543, 0x703] {
+            assert!(passes(raw), "{raw:#x}");
+        }
+        assert!(!passes(0x184) && !passes(0x1C4));
+        // Node 100 is no stage node: only its own ids.
+        let f = node_filters(&[NodeId::new(100).unwrap()]);
+        assert_eq!(f.len(), 2);
     }
 }

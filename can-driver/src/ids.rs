@@ -13,14 +13,25 @@
 //! | `0x000`           | NMT node control               | controller → nodes | classical   | 2      |
 //! | `0x080`           | SYNC with cycle counter        | controller → nodes | classical   | 4      |
 //! | `0x080 + node`    | EMCY fault / emergency         | node → controller  | classical   | 8      |
-//! | `0x180 + node`    | TPDO1 axis sensor reading      | node → controller  | classical   | 8      |
-//! | `0x200 + node`    | RPDO1 axis voltage command     | controller → node  | classical   | 6      |
-//! | `0x280 + node`    | TPDO2 packed readings (all axes) | node → controller | CAN FD     | 48     |
-//! | `0x300 + node`    | RPDO2 packed commands (all axes) | controller → node | CAN FD     | 32     |
-//! | `0x400 + node`    | RPDO3 enable / disable / safe-stop request | controller → node | classical | 3 |
+//! | `0x180`, `0x280`, `0x380`, `0x480` `+ node` | TPDO1–4: AXIS_READING of axes 0–3 | node → controller | classical | 8 |
+//! | `0x1C0`, `0x2C0` `+ node` | TPDO5–6: AXIS_READING of axes 4 and 5 | node → controller | classical | 8 |
+//! | `0x200`, `0x300`, `0x400`, `0x500` `+ node` | RPDO1–4: AXIS_COMMAND of axes 0–3 | controller → node | classical | 7 |
+//! | `0x240`, `0x340` `+ node` | RPDO5–6: AXIS_COMMAND of axes 4 and 5 | controller → node | classical | 7 |
+//! | `0x3C0 + node`    | packed readings (all axes)     | node → controller  | CAN FD      | 48     |
+//! | `0x440 + node`    | packed commands (all axes)     | controller → node  | CAN FD      | 32     |
+//! | `0x540 + node`    | CONTROL: enable / disable / safe-stop request | controller → node | classical | 3 |
 //! | `0x580 + node`    | SDO response (CiA 301)         | node → controller  | classical   | 8      |
 //! | `0x600 + node`    | SDO request (CiA 301)          | controller → node  | classical   | 8      |
 //! | `0x700 + node`    | heartbeat / node state         | both               | classical   | 4      |
+//!
+//! Axis *a*'s reading and command are its CiA 402 TPDO and RPDO (the default mappings of
+//! [`crate::dictionary`]). CiA 301's pre-defined connection set gives a node four PDOs of
+//! each direction; the fifth and sixth, and the packed CAN FD frames and CONTROL, use the
+//! pre-defined ids of node `node + 64`. A **stage node's id is therefore 1–63**
+//! ([`NodeId::MAX_STAGE`]): in each PDO range (`0x180–0x57F`) an id whose low seven bits
+//! are 1–63 is the PDO of that node, one whose low bits are 65–127 is the node-minus-64
+//! frame of the table (in the TPDO4 range, `0x4C1–0x4FF`, it is unused), and low bits 64
+//! are no stage node's.
 //!
 //! Node ids are `1..=127` ([`NodeId`]); the published DBC file describes node 1
 //! ([`NodeId::DEFAULT`]). The controller's own heartbeat uses its own node id (by
@@ -99,6 +110,9 @@ impl NodeId {
     pub const DEFAULT: NodeId = NodeId(1);
     /// The node id the controller uses for its own heartbeat, by convention.
     pub const CONTROLLER: NodeId = NodeId(127);
+    /// The largest id of a stage node: its fifth and sixth PDOs, packed frames and CONTROL
+    /// use the ids of node `id + 64` (see the [module docs](self)).
+    pub const MAX_STAGE: u8 = 63;
 
     /// A node id; `None` unless `1 <= raw <= 127`.
     pub const fn new(raw: u8) -> Option<Self> {
@@ -129,6 +143,9 @@ pub const MAX_AXES: usize = 6;
 pub struct AxisIndex(u8);
 
 impl AxisIndex {
+    /// Axis 0.
+    pub const FIRST: AxisIndex = AxisIndex(0);
+
     /// An axis index; `None` unless `raw < MAX_AXES`.
     pub const fn new(raw: u8) -> Option<Self> {
         if (raw as usize) < MAX_AXES {
@@ -217,7 +234,8 @@ impl fmt::Display for AxisMask {
     }
 }
 
-/// The function part of a COB-ID (the id with the node id removed).
+/// The function part of a COB-ID (the id with the node id, and for per-axis kinds the axis,
+/// removed).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[non_exhaustive]
 pub enum MessageKind {
@@ -227,15 +245,15 @@ pub enum MessageKind {
     Sync,
     /// Fault / emergency, id `0x080 + node`.
     Emergency,
-    /// Per-axis sensor reading, id `0x180 + node`.
+    /// Per-axis sensor reading, axis *a*'s TPDO *a+1* ([`MessageKind::axis_base`]).
     AxisReading,
-    /// Per-axis voltage command, id `0x200 + node`.
+    /// Per-axis voltage command, axis *a*'s RPDO *a+1* ([`MessageKind::axis_base`]).
     AxisCommand,
-    /// CAN FD packed readings of all axes, id `0x280 + node`.
+    /// CAN FD packed readings of all axes, id `0x3C0 + node`.
     PackedReadings,
-    /// CAN FD packed commands of all axes, id `0x300 + node`.
+    /// CAN FD packed commands of all axes, id `0x440 + node`.
     PackedCommands,
-    /// Enable / disable / safe-stop / fault-reset request, id `0x400 + node`.
+    /// Enable / disable / safe-stop / fault-reset request, id `0x540 + node`.
     Control,
     /// SDO response (server → client, CiA 301), id `0x580 + node`.
     SdoResponse,
@@ -243,6 +261,22 @@ pub enum MessageKind {
     SdoRequest,
     /// Heartbeat / node state, id `0x700 + node`.
     Heartbeat,
+}
+
+/// The TPDO COB-ID bases of axes 0–5 (TPDO1–6, without the node id).
+const READING_BASES: [u16; MAX_AXES] = [0x180, 0x280, 0x380, 0x480, 0x1C0, 0x2C0];
+/// The RPDO COB-ID bases of axes 0–5 (RPDO1–6, without the node id).
+const COMMAND_BASES: [u16; MAX_AXES] = [0x200, 0x300, 0x400, 0x500, 0x240, 0x340];
+
+/// What a CAN id names: its kind, node and axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Classified {
+    /// The message kind.
+    pub kind: MessageKind,
+    /// The node; `None` for NMT and SYNC.
+    pub node: Option<NodeId>,
+    /// The axis, for the per-axis PDOs.
+    pub axis: Option<AxisIndex>,
 }
 
 impl MessageKind {
@@ -261,26 +295,56 @@ impl MessageKind {
         MessageKind::Heartbeat,
     ];
 
-    /// The function base of the COB-ID. For node-specific kinds the id is `base + node`.
+    /// The function base of the COB-ID. For node-specific kinds the id is `base + node`;
+    /// for the per-axis kinds this is axis 0's ([`MessageKind::axis_base`]).
     pub const fn base(self) -> u16 {
         match self {
             MessageKind::Nmt => 0x000,
             MessageKind::Sync => 0x080,
             MessageKind::Emergency => 0x080,
-            MessageKind::AxisReading => 0x180,
-            MessageKind::AxisCommand => 0x200,
-            MessageKind::PackedReadings => 0x280,
-            MessageKind::PackedCommands => 0x300,
-            MessageKind::Control => 0x400,
+            MessageKind::AxisReading => READING_BASES[0],
+            MessageKind::AxisCommand => COMMAND_BASES[0],
+            MessageKind::PackedReadings => 0x3C0,
+            MessageKind::PackedCommands => 0x440,
+            MessageKind::Control => 0x540,
             MessageKind::SdoResponse => 0x580,
             MessageKind::SdoRequest => 0x600,
             MessageKind::Heartbeat => 0x700,
         }
     }
 
+    /// The function base of `axis`'s frame of this kind: the TPDO (readings) or RPDO
+    /// (commands) of number `axis + 1`; [`MessageKind::base`] for the other kinds.
+    pub const fn axis_base(self, axis: AxisIndex) -> u16 {
+        match self {
+            MessageKind::AxisReading => READING_BASES[axis.0 as usize],
+            MessageKind::AxisCommand => COMMAND_BASES[axis.0 as usize],
+            _ => self.base(),
+        }
+    }
+
     /// Whether the id carries a node id (`base + node`); NMT and SYNC are broadcast.
     pub const fn is_per_node(self) -> bool {
         !matches!(self, MessageKind::Nmt | MessageKind::Sync)
+    }
+
+    /// Whether the id carries an axis too: the per-axis PDOs.
+    pub const fn is_per_axis(self) -> bool {
+        matches!(self, MessageKind::AxisReading | MessageKind::AxisCommand)
+    }
+
+    /// Whether this kind is a stage node's PDO, packed frame or CONTROL: for a node above
+    /// [`NodeId::MAX_STAGE`] its id would be unused or another node's (see the
+    /// [module docs](self)).
+    pub const fn needs_stage_node(self) -> bool {
+        matches!(
+            self,
+            MessageKind::AxisReading
+                | MessageKind::AxisCommand
+                | MessageKind::PackedReadings
+                | MessageKind::PackedCommands
+                | MessageKind::Control
+        )
     }
 
     /// Whether this kind travels in a CAN FD frame (the packed layouts).
@@ -298,7 +362,7 @@ impl MessageKind {
             MessageKind::Sync => 4,
             MessageKind::Emergency => 8,
             MessageKind::AxisReading => 8,
-            MessageKind::AxisCommand => 6,
+            MessageKind::AxisCommand => 7,
             MessageKind::PackedReadings => 48,
             MessageKind::PackedCommands => 32,
             MessageKind::Control => 3,
@@ -308,7 +372,8 @@ impl MessageKind {
         }
     }
 
-    /// The message name as in the DBC file.
+    /// The message name as in the DBC file (the per-axis kinds' DBC messages add `_A` and
+    /// the axis: `AXIS_READING_A0`).
     pub const fn name(self) -> &'static str {
         match self {
             MessageKind::Nmt => "NMT",
@@ -325,10 +390,18 @@ impl MessageKind {
         }
     }
 
-    /// The CAN id of this kind for `node` (ignored for NMT and SYNC).
+    /// The CAN id of this kind for `node` (ignored for NMT and SYNC); axis 0's for the
+    /// per-axis kinds.
     pub const fn can_id(self, node: NodeId) -> CanId {
+        self.axis_can_id(node, AxisIndex(0))
+    }
+
+    /// The CAN id of `axis`'s frame of this kind for `node` (both ignored where the kind
+    /// has none). For a node above [`NodeId::MAX_STAGE`] the kinds of
+    /// [`MessageKind::needs_stage_node`] give another node's id: check that first.
+    pub const fn axis_can_id(self, node: NodeId, axis: AxisIndex) -> CanId {
         let raw = if self.is_per_node() {
-            self.base() + node.get() as u16
+            self.axis_base(axis) + node.get() as u16
         } else {
             self.base()
         };
@@ -338,39 +411,72 @@ impl MessageKind {
         }
     }
 
-    /// Splits a CAN id into its message kind and node id (`None` for broadcast kinds).
+    /// Splits a CAN id into its message kind, node id (`None` for broadcast kinds) and axis
+    /// (the per-axis PDOs).
     ///
     /// Returns `None` for ids that the protocol does not use, including every
     /// extended id.
-    pub const fn classify(id: CanId) -> Option<(MessageKind, Option<NodeId>)> {
+    pub const fn classify(id: CanId) -> Option<Classified> {
         if id.extended {
             return None;
         }
         let raw = id.raw as u16;
         if raw == 0x000 {
-            return Some((MessageKind::Nmt, None));
+            return Some(Classified {
+                kind: MessageKind::Nmt,
+                node: None,
+                axis: None,
+            });
         }
         if raw == 0x080 {
-            return Some((MessageKind::Sync, None));
+            return Some(Classified {
+                kind: MessageKind::Sync,
+                node: None,
+                axis: None,
+            });
         }
-        let base = raw & 0x780;
-        let node = match NodeId::new((raw & 0x07F) as u8) {
-            Some(n) => n,
-            None => return None,
+        let region = raw & 0x780;
+        let low = (raw & 0x07F) as u8;
+        // In the eight PDO ranges, low 65–127 is node low − 64's second frame and 64 is no
+        // stage node's (module docs).
+        let in_pdo_range = region >= 0x180 && region <= 0x500;
+        if in_pdo_range && low == 64 {
+            return None;
+        }
+        let upper = in_pdo_range && low > 64;
+        let Some(node) = NodeId::new(if upper { low - 64 } else { low }) else {
+            return None;
         };
-        let kind = match base {
-            0x080 => MessageKind::Emergency,
-            0x180 => MessageKind::AxisReading,
-            0x200 => MessageKind::AxisCommand,
-            0x280 => MessageKind::PackedReadings,
-            0x300 => MessageKind::PackedCommands,
-            0x400 => MessageKind::Control,
-            0x580 => MessageKind::SdoResponse,
-            0x600 => MessageKind::SdoRequest,
-            0x700 => MessageKind::Heartbeat,
+        let (kind, axis) = match (region, upper) {
+            (0x080, _) => (MessageKind::Emergency, None),
+            (0x180, false) => (MessageKind::AxisReading, Some(0)),
+            (0x280, false) => (MessageKind::AxisReading, Some(1)),
+            (0x380, false) => (MessageKind::AxisReading, Some(2)),
+            (0x480, false) => (MessageKind::AxisReading, Some(3)),
+            (0x180, true) => (MessageKind::AxisReading, Some(4)),
+            (0x280, true) => (MessageKind::AxisReading, Some(5)),
+            (0x380, true) => (MessageKind::PackedReadings, None),
+            (0x200, false) => (MessageKind::AxisCommand, Some(0)),
+            (0x300, false) => (MessageKind::AxisCommand, Some(1)),
+            (0x400, false) => (MessageKind::AxisCommand, Some(2)),
+            (0x500, false) => (MessageKind::AxisCommand, Some(3)),
+            (0x200, true) => (MessageKind::AxisCommand, Some(4)),
+            (0x300, true) => (MessageKind::AxisCommand, Some(5)),
+            (0x400, true) => (MessageKind::PackedCommands, None),
+            (0x500, true) => (MessageKind::Control, None),
+            (0x580, _) => (MessageKind::SdoResponse, None),
+            (0x600, _) => (MessageKind::SdoRequest, None),
+            (0x700, _) => (MessageKind::Heartbeat, None),
             _ => return None,
         };
-        Some((kind, Some(node)))
+        Some(Classified {
+            kind,
+            node: Some(node),
+            axis: match axis {
+                Some(a) => Some(AxisIndex(a)),
+                None => None,
+            },
+        })
     }
 }
 
@@ -408,31 +514,63 @@ mod tests {
         assert_eq!(
             got,
             vec![
-                0x000, 0x080, 0x085, 0x185, 0x205, 0x285, 0x305, 0x405, 0x585, 0x605, 0x705
+                0x000, 0x080, 0x085, 0x185, 0x205, 0x3C5, 0x445, 0x545, 0x585, 0x605, 0x705
             ]
+        );
+        let axes = |kind: MessageKind| -> Vec<u32> {
+            AxisIndex::all()
+                .map(|a| kind.axis_can_id(n, a).raw())
+                .collect()
+        };
+        // CiA 301 Table 72: TPDO1–4 0x185, 0x285, 0x385, 0x485; RPDO1–4 0x205 ... 0x505;
+        // the fifth and sixth are node 69's TPDO1–2 and RPDO1–2.
+        assert_eq!(
+            axes(MessageKind::AxisReading),
+            [0x185, 0x285, 0x385, 0x485, 0x1C5, 0x2C5]
+        );
+        assert_eq!(
+            axes(MessageKind::AxisCommand),
+            [0x205, 0x305, 0x405, 0x505, 0x245, 0x345]
         );
     }
 
     #[test]
-    fn classify_inverts_can_id_for_every_node() {
+    fn classify_inverts_can_id_for_every_node_and_axis() {
         for raw in NodeId::MIN..=NodeId::MAX {
             let n = NodeId::new(raw).unwrap();
             for k in MessageKind::ALL {
-                let (kind, node) = MessageKind::classify(k.can_id(n)).unwrap();
-                assert_eq!(kind, k);
-                if k.is_per_node() {
-                    assert_eq!(node, Some(n));
-                } else {
-                    assert_eq!(node, None);
+                for a in AxisIndex::all() {
+                    if raw > NodeId::MAX_STAGE && k.needs_stage_node() {
+                        continue;
+                    }
+                    let c = MessageKind::classify(k.axis_can_id(n, a)).unwrap();
+                    assert_eq!(c.kind, k, "{n} {a}");
+                    assert_eq!(c.node, k.is_per_node().then_some(n));
+                    assert_eq!(c.axis, k.is_per_axis().then_some(a));
                 }
             }
         }
     }
 
     #[test]
+    fn ids_of_nodes_above_64_in_the_pdo_ranges_are_node_minus_64s() {
+        let c = |raw: u16| MessageKind::classify(CanId::standard(raw).unwrap()).unwrap();
+        // 0x1C1 is node 1's axis 4, not node 65's TPDO1; node 64 has no PDOs.
+        assert!(MessageKind::classify(CanId::standard(0x1C0).unwrap()).is_none());
+        assert!(MessageKind::classify(CanId::standard(0x540).unwrap()).is_none());
+        assert_eq!(c(0x1C1).node, NodeId::new(1));
+        assert_eq!(c(0x1C1).axis, AxisIndex::new(4));
+        assert_eq!(c(0x3FF).kind, MessageKind::PackedReadings);
+        assert_eq!(c(0x3FF).node, NodeId::new(63));
+        // EMCY, SDO and heartbeat ids are every node's own.
+        assert_eq!(c(0x0C1).node, NodeId::new(65));
+        assert_eq!(c(0x77F).node, NodeId::new(127));
+    }
+
+    #[test]
     fn classify_rejects_unused_ids() {
         for raw in [
-            0x001u16, 0x100, 0x17F, 0x480, 0x500, 0x57F, 0x680, 0x780, 0x7FF,
+            0x001u16, 0x100, 0x17F, 0x180, 0x480, 0x4C1, 0x4FF, 0x500, 0x680, 0x780, 0x7FF,
         ] {
             assert!(
                 MessageKind::classify(CanId::standard(raw).unwrap()).is_none(),

@@ -16,7 +16,7 @@ pub mod transport;
 pub use busload::{BusLoadConfig, BusLoadReport, bus_load};
 pub use errors::{Error, ErrorKind};
 pub use frame::{Frame, ReceiveFilter};
-pub use ids::{AxisIndex, AxisMask, CanId, MAX_AXES, MessageKind, NodeId};
+pub use ids::{AxisIndex, AxisMask, CanId, Classified, MAX_AXES, MessageKind, NodeId};
 pub use monitor::{MonitorOptions, MonitorSummary, monitor_iface};
 pub use protocol::Message;
 pub use sequence::{SeqStats, SeqStatus, SequenceTracker};

@@ -100,20 +100,22 @@ pub fn format_message(m: &Message) -> String {
             e.data
         ),
         Message::AxisReading(r) => format!(
-            "AXIS_READING node {} axis {} seq {} position {} status {} applied-seq {}",
+            "AXIS_READING node {} axis {} seq {} position {} statusword {:#06x} status {} applied-seq {}",
             r.node,
             r.axis,
             r.seq,
             um(r.position_m),
-            r.status,
+            r.statusword.0,
+            r.status(),
             r.applied_seq
         ),
         Message::AxisCommand(c) => format!(
-            "AXIS_COMMAND node {} axis {} seq {} voltage {}",
+            "AXIS_COMMAND node {} axis {} seq {} voltage {} controlword {:#06x}",
             c.node,
             c.axis,
             c.seq,
-            volts(c.voltage_v)
+            volts(c.voltage_v),
+            c.controlword
         ),
         Message::PackedReadings(p) => format_packed_readings(p),
         Message::PackedCommands(p) => format_packed_commands(p),
@@ -436,20 +438,22 @@ mod tests {
     #[test]
     fn reading_line_shows_meaning_with_units() {
         let mut m = Monitor::new();
-        // Axis 5, seq 16, status 0x03, applied 15, 1_500_000 pm.
-        let line = m.line(&rx(0x181, &[5, 16, 3, 15, 0x60, 0xE3, 0x16, 0], 1500));
+        // Axis 5 (TPDO6, 0x2C1), statusword 0x0737 (Operation enabled, sensor valid),
+        // 1_500_000 pm, seq 16, applied 15.
+        let line = m.line(&rx(0x2C1, &[0x37, 0x07, 0x60, 0xE3, 0x16, 0, 16, 15], 1500));
         assert_eq!(
             line,
-            "    0.001500  181#0510030F60E31600     AXIS_READING node 1 axis 5 seq 16 position +1.500000 um status SensorValid|OutputEnabled applied-seq 15"
+            "    0.001500  2C1#370760E31600100F     AXIS_READING node 1 axis 5 seq 16 position +1.500000 um statusword 0x0737 status SensorValid|OutputEnabled applied-seq 15"
         );
     }
 
     #[test]
     fn command_config_heartbeat_lines() {
         let mut m = Monitor::new();
-        let l = m.line(&rx(0x202, &[2, 7, 0x4E, 0x61, 0xBC, 0], 0));
+        // Axis 2 of node 2 (RPDO3, 0x402): 12.345678 V, seq 7, controlword 0x000F.
+        let l = m.line(&rx(0x402, &[0x4E, 0x61, 0xBC, 0, 7, 0x0F, 0], 0));
         assert!(
-            l.ends_with("AXIS_COMMAND node 2 axis 2 seq 7 voltage +12.345678 V"),
+            l.ends_with("AXIS_COMMAND node 2 axis 2 seq 7 voltage +12.345678 V controlword 0x000f"),
             "{l}"
         );
         // An expedited SDO download of 10 kHz (0x2710) to 0x5000:00, its answer, an abort.
@@ -512,7 +516,7 @@ mod tests {
     #[test]
     fn sequence_gaps_and_sync_gaps_are_flagged() {
         let mut m = Monitor::new();
-        let cmd = |seq: u8| rx(0x201, &[0, seq, 0, 0, 0, 0], 0);
+        let cmd = |seq: u8| rx(0x201, &[0, 0, 0, 0, seq, 0x0F, 0], 0);
         assert!(!m.line(&cmd(1)).contains("!!"));
         assert!(!m.line(&cmd(2)).contains("!!"));
         let l = m.line(&cmd(5));
@@ -523,7 +527,10 @@ mod tests {
         let l = m.line(&cmd(5));
         assert!(l.contains("duplicate sequence number 5"), "{l}");
         // Another axis is a separate stream.
-        assert!(!m.line(&rx(0x201, &[1, 9, 0, 0, 0, 0], 0)).contains("!!"));
+        assert!(
+            !m.line(&rx(0x301, &[0, 0, 0, 0, 9, 0x0F, 0], 0))
+                .contains("!!")
+        );
         m.line(&rx(0x080, &[10, 0, 0, 0], 0));
         let l = m.line(&rx(0x080, &[13, 0, 0, 0], 0));
         assert!(

@@ -1,8 +1,8 @@
 //! Field checks of the codec with hand-derived values: the status-bit test every safety
-//! decision above the codec relies on, and what a refused axis byte reports.
+//! decision above the codec relies on, and what a PDO's COB-ID names.
 #![allow(clippy::unwrap_used)]
 
-use can_driver::protocol::{AxisCommand, AxisStatus, Parameter};
+use can_driver::protocol::{AxisCommand, AxisStatus, Parameter, Statusword};
 use can_driver::{AxisIndex, Error, Frame, Message, NodeId};
 
 #[test]
@@ -23,29 +23,32 @@ fn status_contains_means_all_of_the_bits_are_set() {
 }
 
 #[test]
-fn an_axis_byte_past_the_last_axis_is_refused_with_the_range() {
-    let f = Message::AxisCommand(AxisCommand {
-        node: NodeId::new(3).unwrap(),
-        axis: AxisIndex::new(2).unwrap(),
-        seq: 9,
-        voltage_v: 1.0,
-    })
-    .encode()
+fn the_axis_of_a_pdo_is_its_cob_id_and_an_unused_pdo_id_is_refused() {
+    // Node 3's RPDO3 (0x403) is axis 2's command: 1 V = 1_000_000 µV = 0x000F4240.
+    let f = Frame::new(
+        can_driver::CanId::standard(0x403).unwrap(),
+        &[0x40, 0x42, 0x0F, 0x00, 9, 0x0F, 0x00],
+    )
     .unwrap();
-    let mut d = f.data().to_vec();
-    d[0] = 6; // axes are 0-5 (protocol docs, DBC VAL_ table of Axis)
-    let g = Frame::new(f.id(), &d).unwrap();
-    match Message::decode(&g) {
-        Err(Error::RawOutOfRange {
-            field,
-            raw,
-            min,
-            max,
-        }) => assert_eq!((field, raw, min, max), ("Axis", 6, 0, 5)),
+    match Message::decode(&f) {
+        Ok(Message::AxisCommand(c)) => {
+            assert_eq!((c.node.get(), c.axis.get(), c.seq), (3, 2, 9));
+            assert_eq!(c.controlword, AxisCommand::ENABLE_OPERATION);
+            assert!((c.voltage_v - 1.0).abs() < 1e-12);
+        }
         other => panic!("{other:?}"),
     }
-    d[0] = 5;
-    assert!(Message::decode(&Frame::new(f.id(), &d).unwrap()).is_ok());
+    // 0x4C3 would be node 67's TPDO4: the sixth-axis scheme leaves it unused.
+    let f = Frame::new(can_driver::CanId::standard(0x4C3).unwrap(), &[0; 8]).unwrap();
+    match Message::decode(&f) {
+        Err(Error::UnknownId { id }) => assert_eq!(id.raw(), 0x4C3),
+        other => panic!("{other:?}"),
+    }
+    // The statusword flags: 0x0217 is Quick stop active.
+    let s = Statusword(0x0217).status();
+    assert!(s.contains(AxisStatus::SAFE_STOP | AxisStatus::OUTPUT_ENABLED));
+    assert!(!s.contains(AxisStatus::AXIS_FAULT));
+    let _ = AxisIndex::FIRST;
 }
 
 #[test]
@@ -62,7 +65,7 @@ fn the_sequence_streams_are_per_node_and_axis_for_axis_frames_and_per_node_for_p
                 node,
                 axis,
                 seq: 11,
-                status: AxisStatus::from_bits(0),
+                statusword: Statusword::from_status(AxisStatus::from_bits(0)),
                 applied_seq: 3,
                 position_m: 0.0,
             }),
@@ -74,6 +77,7 @@ fn the_sequence_streams_are_per_node_and_axis_for_axis_frames_and_per_node_for_p
                 axis,
                 seq: 12,
                 voltage_v: 0.0,
+                controlword: AxisCommand::ENABLE_OPERATION,
             }),
             Some((MessageKind::AxisCommand, Some(axis), 12)),
         ),
@@ -133,14 +137,14 @@ fn parameter_objects_are_unsigned_or_signed_as_the_dictionary_says() {
 #[test]
 fn bytes_of_an_absent_packed_axis_are_refused_with_status_and_position() {
     use can_driver::CanId;
-    // PACKED_READINGS of node 1 (0x281): mask 0b000001 (axis 0 only); axis 1 is absent but its
+    // PACKED_READINGS of node 1 (0x3C1): mask 0b000001 (axis 0 only); axis 1 is absent but its
     // status byte (4 + 1) is 0x21 and its position (bytes 16-19) is 5: the error reports both,
     // the status above the 32 position bits: 0x21_0000_0005.
     let mut d = [0u8; 48];
     d[1] = 0b1;
     d[5] = 0x21;
     d[16] = 5;
-    let f = Frame::new_fd(CanId::standard(0x281).unwrap(), &d, true).unwrap();
+    let f = Frame::new_fd(CanId::standard(0x3C1).unwrap(), &d, true).unwrap();
     match Message::decode(&f) {
         Err(Error::Reserved { field, raw }) => {
             assert_eq!((field, raw), ("Position_1", 0x21_0000_0005))

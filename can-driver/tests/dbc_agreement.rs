@@ -171,6 +171,25 @@ fn unpack(m: &can_dbc::Message, data: &[u8]) -> BTreeMap<String, (f64, f64)> {
 
 // ---------------------------------------------------------------- Rust side
 
+/// The statusword bits of AXIS_READING_A*i* (bit 15 is reserved), by DBC signal name.
+const STATUSWORD_BITS: [&str; 15] = [
+    "ReadyToSwitchOn",
+    "SwitchedOn",
+    "OperationEnabled",
+    "Fault",
+    "VoltageEnabled",
+    "QuickStop",
+    "SwitchOnDisabled",
+    "Warning",
+    "SensorValid",
+    "Remote",
+    "TargetReached",
+    "VoltageLimit",
+    "SlewLimit",
+    "SensorOverrange",
+    "WatchdogExpired",
+];
+
 const STATUS_BITS: [(&str, u8); 8] = [
     ("SensorValid", AxisStatus::SENSOR_VALID),
     ("OutputEnabled", AxisStatus::OUTPUT_ENABLED),
@@ -218,18 +237,17 @@ fn rust_signals(m: &Message) -> BTreeMap<String, f64> {
             put("Data", f64::from(e.data));
         }
         Message::AxisReading(r) => {
-            put("Axis", f64::from(r.axis.get()));
-            put("Seq", f64::from(r.seq));
-            for (name, b) in STATUS_BITS {
-                put(name, flag(r.status.bits(), b));
+            for (bit, name) in STATUSWORD_BITS.iter().enumerate() {
+                put(name, f64::from((r.statusword.0 >> bit) & 1));
             }
+            put("Seq", f64::from(r.seq));
             put("AppliedSeq", f64::from(r.applied_seq));
             put("Position", r.position_m);
         }
         Message::AxisCommand(c) => {
-            put("Axis", f64::from(c.axis.get()));
             put("Seq", f64::from(c.seq));
             put("Voltage", c.voltage_v);
+            put("Controlword", f64::from(c.controlword));
         }
         Message::PackedReadings(p) => {
             put("Seq", f64::from(p.seq));
@@ -318,7 +336,7 @@ fn random_message(kind: MessageKind, rng: &mut StdRng) -> Message {
             node,
             axis: random_axis(rng),
             seq: rng.random(),
-            status: AxisStatus::from_bits(rng.random()),
+            statusword: Statusword(rng.random::<u16>() & !Statusword::RESERVED),
             applied_seq: rng.random(),
             position_m: pos(rng),
         }),
@@ -327,6 +345,7 @@ fn random_message(kind: MessageKind, rng: &mut StdRng) -> Message {
             axis: random_axis(rng),
             seq: rng.random(),
             voltage_v: volt(rng),
+            controlword: rng.random(),
         }),
         MessageKind::PackedReadings => {
             let mut samples = [None; MAX_AXES];
@@ -431,15 +450,19 @@ fn ids_and_names_agree_both_ways() {
             (u32::from(id), (m.msg.name.clone(), m.msg.size, m.fd))
         })
         .collect();
-    let mut rust_ids: BTreeMap<u32, (String, u64, bool)> = MessageKind::ALL
-        .iter()
-        .map(|k| {
-            (
-                k.can_id(NodeId::DEFAULT).raw(),
-                (k.name().to_owned(), k.data_len() as u64, k.is_fd()),
-            )
-        })
-        .collect();
+    let mut rust_ids: BTreeMap<u32, (String, u64, bool)> = BTreeMap::new();
+    for k in MessageKind::ALL {
+        let axes: Vec<Option<AxisIndex>> = if k.is_per_axis() {
+            AxisIndex::all().map(Some).collect()
+        } else {
+            vec![None]
+        };
+        for a in axes {
+            let id = k.axis_can_id(NodeId::DEFAULT, a.unwrap_or(AxisIndex::FIRST));
+            let entry = (kind_name(k, a), k.data_len() as u64, k.is_fd());
+            assert!(rust_ids.insert(id.raw(), entry).is_none(), "{id} twice");
+        }
+    }
     // The controller's own heartbeat, a HEARTBEAT from node 127 (0x77F).
     let hb = MessageKind::Heartbeat;
     rust_ids.insert(
@@ -456,12 +479,12 @@ fn rust_encoding_reads_back_through_the_dbc() {
     let mut rng = StdRng::seed_from_u64(0xF1E5_57A6);
     let mut checked = 0usize;
     for kind in MessageKind::ALL {
-        let dm = msgs
-            .iter()
-            .find(|m| m.msg.name == kind.name())
-            .expect("message in DBC");
         for _ in 0..ROUNDS {
             let m = random_message(kind, &mut rng);
+            let dm = msgs
+                .iter()
+                .find(|d| d.msg.name == dbc_name(&m))
+                .expect("message in DBC");
             let f = m.encode().unwrap_or_else(|e| panic!("{m:?}: {e}"));
             assert_eq!(f.len() as u64, dm.msg.size, "{}", kind.name());
             assert_eq!(f.is_fd(), dm.fd, "{}", kind.name());
@@ -735,7 +758,7 @@ fn cantools_decodes_candump_lines_of_rust_frames() {
         node: NodeId::DEFAULT,
         axis: AxisIndex::new(5).unwrap(),
         seq: 16,
-        status: AxisStatus::from_bits(0x03),
+        statusword: Statusword(0x0737),
         applied_seq: 15,
         position_m: 1.5e-6,
     });
@@ -774,7 +797,7 @@ fn cantools_decodes_candump_lines_of_rust_frames() {
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
     assert!(out.status.success());
-    assert!(text.contains("AXIS_READING("), "{text}");
+    assert!(text.contains("AXIS_READING_A5("), "{text}");
     assert!(text.contains("Position: 1500.0 nm"), "{text}");
     assert!(text.contains("SensorValid: 1"), "{text}");
     assert!(text.contains("PACKED_COMMANDS("), "{text}");
@@ -1060,9 +1083,18 @@ fn refused(f: &Frame) -> bool {
 
 /// The DBC message a decoded message is: its kind's name, and CONTROLLER_HEARTBEAT for the
 /// heartbeat of node 127.
-fn dbc_name(m: &Message) -> &'static str {
+/// The DBC message of `m`: the per-axis PDOs are one message per axis (`AXIS_READING_A3`),
+/// the controller's heartbeat its own.
+fn dbc_name(m: &Message) -> String {
     match m {
-        Message::Heartbeat(h) if h.node == NodeId::CONTROLLER => "CONTROLLER_HEARTBEAT",
-        _ => m.kind().name(),
+        Message::Heartbeat(h) if h.node == NodeId::CONTROLLER => "CONTROLLER_HEARTBEAT".into(),
+        _ => kind_name(m.kind(), m.axis()),
+    }
+}
+
+fn kind_name(kind: MessageKind, axis: Option<AxisIndex>) -> String {
+    match axis {
+        Some(a) if kind.is_per_axis() => format!("{}_A{a}", kind.name()),
+        _ => kind.name().to_owned(),
     }
 }

@@ -59,7 +59,7 @@ fn random_frame(rng: &mut StdRng) -> Frame {
 }
 
 fn valid_message(rng: &mut StdRng) -> Message {
-    let node = NodeId::new(rng.random_range(1..=127)).unwrap();
+    let node = NodeId::new(rng.random_range(1..=NodeId::MAX_STAGE)).unwrap();
     let axis = AxisIndex::new(rng.random_range(0..MAX_AXES as u8)).unwrap();
     match rng.random_range(0..6) {
         0 => Message::AxisCommand(AxisCommand {
@@ -67,12 +67,13 @@ fn valid_message(rng: &mut StdRng) -> Message {
             axis,
             seq: rng.random(),
             voltage_v: rng.random_range(-500.0..=500.0),
+            controlword: rng.random(),
         }),
         1 => Message::AxisReading(AxisReading {
             node,
             axis,
             seq: rng.random(),
-            status: AxisStatus::from_bits(rng.random()),
+            statusword: Statusword(rng.random::<u16>() & !Statusword::RESERVED),
             applied_seq: rng.random(),
             position_m: rng.random_range(-2e-3..=2e-3),
         }),
@@ -174,7 +175,7 @@ fn decoder_survives_arbitrary_frames() {
 }
 
 fn node() -> impl Strategy<Value = NodeId> {
-    (1u8..=127).prop_map(|n| NodeId::new(n).unwrap())
+    (1u8..=NodeId::MAX_STAGE).prop_map(|n| NodeId::new(n).unwrap())
 }
 fn axis() -> impl Strategy<Value = AxisIndex> {
     (0u8..MAX_AXES as u8).prop_map(|a| AxisIndex::new(a).unwrap())
@@ -189,21 +190,21 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 20_000, failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
-    fn axis_command_roundtrip(node in node(), axis in axis(), seq: u8, v in -500.0f64..=500.0) {
-        let m = Message::AxisCommand(AxisCommand { node, axis, seq, voltage_v: v });
+    fn axis_command_roundtrip(node in node(), axis in axis(), seq: u8, v in -500.0f64..=500.0, cw: u16) {
+        let m = Message::AxisCommand(AxisCommand { node, axis, seq, voltage_v: v, controlword: cw });
         let Message::AxisCommand(b) = roundtrip(&m) else { panic!() };
-        prop_assert_eq!((b.node, b.axis, b.seq), (node, axis, seq));
+        prop_assert_eq!((b.node, b.axis, b.seq, b.controlword), (node, axis, seq, cw));
         prop_assert!((b.voltage_v - v).abs() <= VOLTAGE_LSB_V, "{} vs {}", b.voltage_v, v);
     }
 
     #[test]
-    fn axis_reading_roundtrip(node in node(), axis in axis(), seq: u8, st: u8, ap: u8,
+    fn axis_reading_roundtrip(node in node(), axis in axis(), seq: u8, st in 0u16..0x8000, ap: u8,
                               p in -2.147483648e-3f64..=2.147483647e-3) {
         let m = Message::AxisReading(AxisReading {
-            node, axis, seq, status: AxisStatus::from_bits(st), applied_seq: ap, position_m: p,
+            node, axis, seq, statusword: Statusword(st), applied_seq: ap, position_m: p,
         });
         let Message::AxisReading(b) = roundtrip(&m) else { panic!() };
-        prop_assert_eq!((b.node, b.axis, b.seq, b.status.bits(), b.applied_seq), (node, axis, seq, st, ap));
+        prop_assert_eq!((b.node, b.axis, b.seq, b.statusword.0, b.applied_seq), (node, axis, seq, st, ap));
         prop_assert!((b.position_m - p).abs() <= POSITION_LSB_M, "{} vs {}", b.position_m, p);
     }
 

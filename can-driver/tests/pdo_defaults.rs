@@ -9,7 +9,7 @@ mod pdo_common;
 
 use can_driver::pdo::{Direction, PdoId, PdoSet, Received, TransmissionType};
 use can_driver::sdo::ObjectAccess;
-use pdo_common::{NODE, sdo_write, store};
+use pdo_common::{NODE, store};
 
 #[test]
 fn tpdo1_packs_statusword_position_and_sequences_lsb_first() {
@@ -101,29 +101,24 @@ fn three_axes_have_three_pdos_each_way_on_the_predefined_ids() {
 }
 
 #[test]
-fn pdos_5_and_6_are_invalid_until_validated() {
-    let mut s = store(6);
+fn pdos_5_and_6_are_valid_on_node_plus_64s_first_ids() {
+    let s = store(6);
     let set = PdoSet::from_store(&s);
-    assert_eq!(set.tpdos().len(), 4);
-    assert_eq!(set.rpdos().len(), 4);
+    assert_eq!(set.tpdos().len(), 6);
+    assert_eq!(set.rpdos().len(), 6);
     assert_eq!(set.rejected(), []);
-    assert!(set.tpdo(5).is_none());
-    assert!(set.tpdo(6).is_none());
-    // Their ids while invalid: TPDO5 0x1C5, RPDO5 0x245, RPDO6 0x345 (communication.rs).
-    assert!(set.rpdo(0x245).is_none());
-    assert!(set.rpdo(0x345).is_none());
-    // Validate TPDO5 and RPDO6 (bit 31 cleared, the id kept), as a master does by SDO.
-    sdo_write(&mut s, 0x1804, 1, 0x1C5, 4);
-    sdo_write(&mut s, 0x1405, 1, 0x345, 4);
-    let set = PdoSet::from_store(&s);
-    let tpdo5 = set.tpdo(5).expect("TPDO5 valid now");
+    // TPDO5 0x1C5 and TPDO6 0x2C5, RPDO5 0x245 and RPDO6 0x345: node 69's TPDO1–2 and
+    // RPDO1–2 (communication.rs).
+    let tpdo5 = set.tpdo(5).expect("TPDO5");
     assert_eq!(tpdo5.cob_id(), 0x1C5);
+    assert_eq!(set.tpdo(6).expect("TPDO6").cob_id(), 0x2C5);
     // Axis 4: 0x6041 + 4·0x800 = 0x8041, 0x2003 + 0x2000 = 0x4003.
     assert_eq!(
         tpdo5.mapping.words(),
         [0x8041_0010, 0x8064_0020, 0x4003_0008, 0x4004_0008]
     );
-    let rpdo6 = set.rpdo(0x345).expect("RPDO6 valid now");
+    assert!(set.rpdo(0x245).is_some());
+    let rpdo6 = set.rpdo(0x345).expect("RPDO6");
     assert_eq!(rpdo6.id().direction, Direction::Receive);
     assert_eq!(rpdo6.id().number, 6);
     // Axis 5: 0x2000 + 5·0x800 = 0x4800, 0x6040 + 0x2800 = 0x8840.
@@ -131,9 +126,69 @@ fn pdos_5_and_6_are_invalid_until_validated() {
         rpdo6.mapping.words(),
         [0x4800_0020, 0x4805_0008, 0x8840_0010]
     );
-    assert!(set.tpdo(6).is_none(), "TPDO6 still invalid");
-    assert_eq!(set.tpdos().len(), 5);
-    assert_eq!(set.rpdos().len(), 5);
+}
+
+/// The codec's AXIS_READING and AXIS_COMMAND of every axis are the default TPDO and RPDO:
+/// the same COB-ID and the same bytes as the PDO engine packs from (and unpacks into) the
+/// node's objects.
+#[test]
+fn the_codecs_axis_frames_are_the_default_pdos_of_every_axis() {
+    use can_driver::protocol::{AxisCommand, AxisReading, Statusword};
+    use can_driver::{AxisIndex, Message, NodeId};
+    let mut s = store(6);
+    let node = NodeId::new(NODE).expect("node 5");
+    let set = PdoSet::from_store(&s);
+    for a in AxisIndex::all() {
+        let i = usize::from(a.get());
+        let off = 0x800 * u16::from(a.get());
+        let n = u16::from(a.get()) + 1;
+        // Distinct values per axis: statusword 0x0737 + a, −(a + 1)·1.25 µm, seq 3a + 1.
+        let (sw, pos_pm, seq) = (
+            0x0737 + i as i64,
+            -(i as i64 + 1) * 1_250_000,
+            3 * i as i64 + 1,
+        );
+        s.set_integer(0x6041 + off, 0, sw).expect("statusword");
+        s.set_integer(0x6064 + off, 0, pos_pm).expect("position");
+        s.set_integer(0x2003 + off, 0, seq)
+            .expect("reading sequence");
+        s.set_integer(0x2004 + off, 0, seq - 1)
+            .expect("applied sequence");
+        let tpdo = set.tpdo(n).expect("TPDO");
+        let reading = Message::AxisReading(AxisReading {
+            node,
+            axis: a,
+            seq: seq as u8,
+            statusword: Statusword(sw as u16),
+            applied_seq: (seq - 1) as u8,
+            position_m: pos_pm as f64 * 1e-12,
+        })
+        .encode()
+        .expect("encode");
+        assert_eq!(u32::from(tpdo.cob_id()), reading.id().raw(), "axis {a}");
+        assert_eq!(tpdo.pack(&mut s).expect("pack"), reading.data(), "axis {a}");
+
+        let command = Message::AxisCommand(AxisCommand {
+            node,
+            axis: a,
+            seq: seq as u8,
+            voltage_v: -(i as f64 + 1.0) * 2.5,
+            controlword: 0x000F,
+        })
+        .encode()
+        .expect("encode");
+        let rpdo = set
+            .rpdo(command.id().raw() as u16)
+            .unwrap_or_else(|| panic!("axis {a}: no RPDO on {}", command.id()));
+        assert_eq!(rpdo.id(), PdoId::rpdo(n));
+        assert_eq!(rpdo.unpack(command.data(), &mut s), Ok(Received::Exact));
+        assert_eq!(
+            s.integer(0x2000 + off, 0),
+            Some(-(i as i64 + 1) * 2_500_000)
+        );
+        assert_eq!(s.integer(0x2005 + off, 0), Some(seq));
+        assert_eq!(s.integer(0x6040 + off, 0), Some(0x000F));
+    }
 }
 
 #[test]

@@ -129,7 +129,7 @@ fn classical_examples(n: NodeId) -> Vec<Message> {
             node: n,
             axis: axis(5),
             seq: 200,
-            status: AxisStatus::from_bits(0x03),
+            statusword: Statusword::from_status(AxisStatus::from_bits(0x03)),
             applied_seq: 199,
             position_m: -1.234_567_891e-3,
         }),
@@ -138,6 +138,7 @@ fn classical_examples(n: NodeId) -> Vec<Message> {
             axis: axis(1),
             seq: 17,
             voltage_v: -123.456_789,
+            controlword: AxisCommand::ENABLE_OPERATION,
         }),
         Message::Control(Control {
             node: n,
@@ -280,6 +281,7 @@ fn node_filter_drops_other_nodes() {
             axis: axis(0),
             seq,
             voltage_v: 1.0,
+            controlword: AxisCommand::ENABLE_OPERATION,
         })
     };
     // Other nodes' frames first, then ours: on a FIFO bus the first frame received must
@@ -344,6 +346,7 @@ fn burst_of_10000_frames_loses_none_or_reports_the_loss() {
             axis: axis(0),
             seq: i as u8,
             voltage_v: f64::from(i) * VOLTAGE_LSB_V,
+            controlword: AxisCommand::ENABLE_OPERATION,
         });
         tx.send_message(&m).unwrap();
     }
@@ -518,7 +521,7 @@ fn driver_frame_shows_in_candump_with_documented_bytes() {
         node: node(1),
         axis: axis(5),
         seq: 16,
-        status: AxisStatus::from_bits(0x03),
+        statusword: Statusword::from_status(AxisStatus::from_bits(0x03)),
         applied_seq: 15,
         position_m: 1.5e-6,
     });
@@ -563,6 +566,7 @@ fn monitor_decodes_live_traffic() {
                 axis: axis(0),
                 seq,
                 voltage_v: 2.5,
+                controlword: AxisCommand::ENABLE_OPERATION,
             }))
             .unwrap();
         }
@@ -671,6 +675,7 @@ async fn async_crossing() {
         axis: axis(2),
         seq: 33,
         voltage_v: 4.5,
+        controlword: AxisCommand::ENABLE_OPERATION,
     });
     // Blocking → async, with kernel timestamp.
     let before = SystemTime::now();
@@ -692,7 +697,7 @@ async fn async_crossing() {
         node: node(6),
         axis: axis(2),
         seq: 33,
-        status: AxisStatus::from_bits(0x01),
+        statusword: Statusword::from_status(AxisStatus::from_bits(0x01)),
         applied_seq: 33,
         position_m: 2e-6,
     });

@@ -392,14 +392,14 @@ const REFUSED: &[Refused] = &[
     },
     // CONTROL's AxisMask: 63 is the DBC maximum.
     Refused {
-        frames: &["401#013F01", "401#014001"],
+        frames: &["541#013F01", "541#014001"],
         line: Some(2),
         says: "CONTROL.AxisMask = 64 above the DBC maximum 63",
     },
     Refused {
-        frames: &["181##10000030064000000"],
+        frames: &["181##10000006400000000"],
         line: Some(1),
-        says: "AXIS_READING: CAN FD frame, the DBC says classic CAN",
+        says: "AXIS_READING_A0: CAN FD frame, the DBC says classic CAN",
     },
     Refused {
         frames: &["garbage"],
@@ -587,7 +587,9 @@ fn the_packed_can_fd_readings_decode_one_per_sync() {
     // virtual-stage's config: one CAN FD PACKED_READINGS frame per SYNC instead of one
     // AXIS_READING per axis.
     let r = rows(&report);
-    assert_eq!(r.get(&0x281), r.get(&0x080), "{report}");
-    assert_eq!(r.get(&0x181), None, "{report}");
+    assert_eq!(r.get(&0x3C1), r.get(&0x080), "{report}");
+    for id in [0x181, 0x281, 0x381] {
+        assert_eq!(r.get(&id), None, "{report}");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

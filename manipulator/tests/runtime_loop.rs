@@ -212,14 +212,19 @@ fn candump_log_parses_back_to_the_frames_on_the_bus() {
     // The controller's frames, in order, are exactly what the stage received; the stage's
     // frames, in order, are exactly what it sent.
     let from_controller = |f: &Frame| {
-        let raw = f.id().raw();
-        raw == 0x000
-            || raw == 0x080
-            || raw == 0x77F
-            || (0x200..0x280).contains(&raw)
-            || (0x300..0x380).contains(&raw)
-            || (0x400..0x480).contains(&raw)
-            || (0x600..0x680).contains(&raw)
+        let c = MessageKind::classify(f.id()).expect("a protocol id");
+        match c.kind {
+            MessageKind::Heartbeat => c.node == Some(can_driver::NodeId::CONTROLLER),
+            k => matches!(
+                k,
+                MessageKind::Nmt
+                    | MessageKind::Sync
+                    | MessageKind::AxisCommand
+                    | MessageKind::PackedCommands
+                    | MessageKind::Control
+                    | MessageKind::SdoRequest
+            ),
+        }
     };
     let sent: Vec<Frame> = logged
         .iter()

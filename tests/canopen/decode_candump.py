@@ -20,8 +20,8 @@ and, whatever the service, a frame the DBC describes is also decoded by cantools
 its length is the message's length, CAN FD exactly when the DBC says so, every signal within
 its DBC range (a signal with a value table only takes a listed value), and bits no signal
 covers are 0 (the DBC's rule). The DBC describes node 1: a message whose id ends in node id 1
-is moved to `--node`; one that ends in another node id (0: broadcast; 127: the controller)
-stays. Nothing of the cyclic layouts is written here: they come from the DBC and the EDS.
+(or 65: node 1's frames on the ids of node 1 + 64) is moved to `--node`; one that ends in
+another node id (0: broadcast; 127: the controller) stays. Nothing of the cyclic layouts is written here: they come from the DBC and the EDS.
 
 SDO frames are followed as transfers on the node's one SDO channel: each response answers
 the request before it (same index and subindex for initiate and abort), segment toggles
@@ -154,11 +154,15 @@ def eds_pdos(od):
 
 
 def dbc_ids(db, node):
-    """{id on the bus: DBC message}: node-1 messages moved to `node`, the others kept."""
+    """{id on the bus: DBC message}: node-1 messages moved to `node`, the others kept.
+
+    Node 1's messages are those whose id ends in 1, and in 65: the fifth and sixth PDOs, the
+    packed frames and CONTROL use the ids of node + 64 (a stage node's id is 1-63).
+    """
     ids = {}
     for msg in db.messages:
         fid = msg.frame_id
-        ids[fid - 1 + node if fid & 0x7F == 1 else fid] = msg
+        ids[fid - 1 + node if fid & 0x7F in (1, 65) else fid] = msg
     return ids
 
 

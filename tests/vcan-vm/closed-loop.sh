@@ -257,7 +257,7 @@ run_until_commanding() {
     flexstage run --iface "$IFACE" --out "$OUT/$1" "$MOVE" --rate "$RATE" --jerk-psd "$JERK" >"$OUT/$1.run" 2>&1 &
     RUN=$!
     i=0
-    until grep -q " 301##" "$OUT/$1.cap"; do
+    until grep -q " 441##" "$OUT/$1.cap"; do
         kill -0 "$RUN" 2>/dev/null || { cat "$OUT/$1.run"; fail "flexstage run ended before any command"; }
         i=$((i + 1))
         [ "$i" -lt 600 ] || fail "no command frame within 60 s"
@@ -290,8 +290,8 @@ cmd_silent_controller() {
         fail "outputs not at rest: $(grep 'outputs' "$o")"
     c=$OUT/killed.cap
     grep -q ' 081#01FF' "$c" || fail "no EMCY COMMAND_WATCHDOG (081#01FF...) in the capture"
-    say "capture: last command and the EMCY: $(grep ' 301##' "$c" | tail -n 1 | cut -d' ' -f1) $(grep ' 081#01FF' "$c" | head -n 1)"
-    gap=$(awk '/ 301##/ { gsub(/[()]/, "", $1); last = $1 } / 081#01FF/ && !e { gsub(/[()]/, "", $1); e = $1 } END { if (last && e) printf "%.1f", (e - last) * 1e3 }' "$c")
+    say "capture: last command and the EMCY: $(grep ' 441##' "$c" | tail -n 1 | cut -d' ' -f1) $(grep ' 081#01FF' "$c" | head -n 1)"
+    gap=$(awk '/ 441##/ { gsub(/[()]/, "", $1); last = $1 } / 081#01FF/ && !e { gsub(/[()]/, "", $1); e = $1 } END { if (last && e) printf "%.1f", (e - last) * 1e3 }' "$c")
     say "watchdog tripped $gap ms after the last command (watchdog 10 periods = $(fmt 1e4 "$(awk -v r="$RATE" 'BEGIN { print 1 / r }')") ms); outputs ramped to rest"
     [ -n "$gap" ] || fail "EMCY before any command?"
     say "PASS"

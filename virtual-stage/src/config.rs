@@ -2,7 +2,7 @@
 //! optional with the default written next to it.
 //!
 //! ```toml
-//! node_id = 1                      # CANopen node id, 1..=127
+//! node_id = 1                      # CANopen node id, 1..=63
 //! loop_rate_hz = 2000.0            # expected SYNC rate (sets the watchdog period), Hz
 //! command_watchdog_periods = 10    # commands may stop for this many periods, then safe stop
 //! heartbeat_period_s = 0.1         # own heartbeat, s (1 ms ..= 60 s)
@@ -47,9 +47,14 @@
 //! Cycles count the SYNCs the node has handled since it started: the first SYNC is cycle 0.
 
 use axis_control::Num;
+use can_driver::NodeId;
 use serde::{Deserialize, Serialize};
 
 use super::NodeError;
+
+/// The limit of `node_id`: a stage node's fifth and sixth PDOs, packed frames and CONTROL
+/// use the ids of node id + 64 (`can_driver::ids`).
+const STAGE_NODE_IDS: &str = "must be within [1, 63] (the fifth and sixth PDOs, the packed frames and CONTROL use the ids of node id + 64)";
 use super::physics::NodeHysteresis;
 
 /// Sensor settings (per axis, same for all axes).
@@ -271,8 +276,8 @@ impl NodeConfig {
     /// limit. Limits that depend on the stage (axis count, amplifier range) are checked when
     /// the node is built.
     pub fn validate(&self) -> Result<(), NodeError> {
-        if !(1..=127).contains(&self.node_id) {
-            return Err(bad("node_id", self.node_id, "must be within [1, 127]"));
+        if !(1..=NodeId::MAX_STAGE).contains(&self.node_id) {
+            return Err(bad("node_id", self.node_id, STAGE_NODE_IDS));
         }
         check_range("loop_rate_hz", self.loop_rate_hz, 1.0, 100_000.0)?;
         if self.command_watchdog_periods == 0 {
@@ -460,5 +465,13 @@ stuck_sensor = { axis = 1, after_cycle = 500 }
         assert!(e.to_string().contains("unknown field `stuck`"), "{e}");
         let e = NodeConfig::from_toml_str("node_id = 0\n").expect_err("id");
         assert!(e.to_string().contains("`node_id` = 0"), "{e}");
+        // 63 is the last stage node id; 64 would put its PDOs on no node's ids.
+        assert!(NodeConfig::from_toml_str("node_id = 63\n").is_ok());
+        let e = NodeConfig::from_toml_str("node_id = 64\n").expect_err("id");
+        assert!(
+            e.to_string()
+                .contains("`node_id` = 64 must be within [1, 63]"),
+            "{e}"
+        );
     }
 }

@@ -162,7 +162,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         let node = NodeId::new(config.node_id).ok_or_else(|| NodeError::Config {
             field: "node_id",
             value: config.node_id.to_string(),
-            limit: "must be within [1, 127]".into(),
+            limit: "must be within [1, 63]".into(),
         })?;
         let (amplifiers, sensors) = amplifiers_and_sensors(&physics, drives, &config)?;
         let amplifiers = Amplifiers::new(amplifiers);

@@ -12,7 +12,7 @@
 //! remote always, bit 10 target reached while the output is at its target, bit 4 voltage
 //! enabled while the output is driven. Switch on disabled `0x0660`, Ready to switch on
 //! `0x0621`, Switched on `0x0623`, Operation enabled `0x0637`, Quick stop active (ramping)
-//! `0x0217`, Fault `0x0628`.
+//! `0x0217`, Fault `0x0628` (`0x4628` with flexstage's bit 14, watchdog expired).
 
 mod node_common;
 
@@ -109,7 +109,7 @@ fn the_controlword_walks_each_axis_to_operation_enabled_and_the_statusword_follo
     let r = readings(&h.cycle(None));
     let enabled: Vec<bool> = r
         .iter()
-        .map(|r| r.status.contains(AxisStatus::OUTPUT_ENABLED))
+        .map(|r| r.status().contains(AxisStatus::OUTPUT_ENABLED))
         .collect();
     assert_eq!(enabled, [false, true, false]);
     assert_eq!(h.node.output_voltages_v()[1], 40.0);
@@ -165,8 +165,9 @@ fn a_fault_reset_by_controlword_of_every_axis_ends_the_node_fault() {
         h.cycle(None);
     }
     assert_eq!(h.node.state(), NodeState::Fault);
+    // Fault 0x0628 with flexstage's bit 14, watchdog expired: 0x4628.
     for axis in 0..3 {
-        assert_eq!(read16(&mut h, 0x6041, axis), 0x0628, "axis {axis}");
+        assert_eq!(read16(&mut h, 0x6041, axis), 0x4628, "axis {axis}");
     }
     // Fault reset (15) of axes 0 and 1: the node stays in fault while axis 2 is.
     for axis in 0..2 {
@@ -194,7 +195,7 @@ fn a_fault_reset_by_controlword_of_every_axis_ends_the_node_fault() {
     let r = readings(&h.cycle(None));
     assert!(
         r.iter()
-            .all(|r| r.status.bits() == AxisStatus::SENSOR_VALID),
+            .all(|r| r.status().bits() == AxisStatus::SENSOR_VALID),
         "{r:?}"
     );
 }
@@ -289,4 +290,74 @@ fn leaving_nmt_operational_quick_stops_every_axis_with_a_ramp() {
     for axis in 0..3 {
         assert_eq!(read16(&mut h, 0x6041, axis), 0x0660, "axis {axis}");
     }
+}
+
+/// Sends axis `axis`'s RPDO with `voltage_v` and controlword `cw` (no SYNC).
+fn rpdo(h: &mut Harness<UncoupledStage>, axis: u8, voltage_v: f64, cw: u16) {
+    h.send(Message::AxisCommand(can_driver::protocol::AxisCommand {
+        node: h.node_id,
+        axis: can_driver::AxisIndex::new(axis).expect("axis"),
+        seq: 0,
+        voltage_v,
+        controlword: cw,
+    }));
+    h.poll();
+}
+
+/// One cycle with axes 0 and 2 commanded at 35 V (their watchdogs fed), axis 1 left to the
+/// test: its readings.
+fn cycle_others(h: &mut Harness<UncoupledStage>) -> Vec<can_driver::protocol::AxisReading> {
+    let r = readings(&h.cycle(None));
+    h.command(0, 35.0);
+    h.command(2, 35.0);
+    h.poll();
+    r
+}
+
+#[test]
+fn an_rpdos_controlword_takes_effect_at_the_next_sync_with_its_voltage() {
+    let mut c = quiet_config();
+    c.safe_stop_ramp_v_per_s = 1000.0;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    h.cycle(Some([35.0; 3]));
+    cycle_others(&mut h);
+    assert_eq!(h.node.output_voltages_v(), vec![35.0; 3]);
+    // Axis 1's RPDO with Quick stop (0x0002): nothing before the SYNC, then Quick stop
+    // active (11), ramping from 35 V; 0x6040 reads the RPDO's word back.
+    rpdo(&mut h, 1, 35.0, 0x0002);
+    assert_eq!(read16(&mut h, 0x6041, 1), 0x0637, "not before the SYNC");
+    let r = cycle_others(&mut h);
+    assert_eq!(read16(&mut h, 0x6041, 1), 0x0217);
+    assert_eq!(read16(&mut h, 0x6040, 1), 0x0002);
+    // The SYNC's own reading already carries it: Quick stop active with the sample's bit 8.
+    assert_eq!(r[1].statusword.0, 0x0317);
+    assert!(r[1].status().contains(AxisStatus::SAFE_STOP));
+    assert_eq!(
+        r[0].statusword.0, 0x0737,
+        "axis 0 still in Operation enabled"
+    );
+    // After the ramp (10 V at 1000 V/s, 20 periods) Switch on disabled; an RPDO's Enable
+    // operation there changes nothing (CiA 402: Switch on disabled leaves by Shutdown only).
+    for _ in 0..22 {
+        cycle_others(&mut h);
+    }
+    assert_eq!(read16(&mut h, 0x6041, 1), 0x0660);
+    rpdo(&mut h, 1, 40.0, 0x000F);
+    cycle_others(&mut h);
+    assert_eq!(read16(&mut h, 0x6041, 1), 0x0660);
+    assert_eq!(h.node.output_voltages_v()[1], V_REST);
+    // Shutdown (2), then Switch on + enable operation (3, 4) by RPDO: Operation enabled,
+    // the output holding at rest until the next command (the enabling RPDO's voltage is not
+    // applied: the drive did not take commands when it came).
+    rpdo(&mut h, 1, 40.0, 0x0006);
+    cycle_others(&mut h);
+    assert_eq!(read16(&mut h, 0x6041, 1), 0x0621);
+    rpdo(&mut h, 1, 40.0, 0x000F);
+    cycle_others(&mut h);
+    assert_eq!(read16(&mut h, 0x6041, 1), 0x0637);
+    assert_eq!(h.node.output_voltages_v()[1], V_REST);
+    rpdo(&mut h, 1, 40.0, 0x000F);
+    cycle_others(&mut h);
+    assert_eq!(h.node.output_voltages_v()[1], 40.0);
 }

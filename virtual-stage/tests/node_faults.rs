@@ -61,7 +61,7 @@ fn watchdog_ramps_to_rest_within_the_configured_periods_and_sends_emcy() {
     let r = readings(&seen);
     let after: Vec<_> = r
         .iter()
-        .filter(|r| r.status.contains(AxisStatus::WATCHDOG_EXPIRED))
+        .filter(|r| r.status().contains(AxisStatus::WATCHDOG_EXPIRED))
         .collect();
     // From the expiry (SYNC 23) to the end of the 40 cycles (SYNC 59): 37 readings per axis,
     // all faulted. CiA 402: Fault reaction active (SAFE_STOP) while the 10 ms ramp runs, 20
@@ -71,13 +71,13 @@ fn watchdog_ramps_to_rest_within_the_configured_periods_and_sends_emcy() {
     assert!(
         after
             .iter()
-            .all(|r| r.status.contains(AxisStatus::AXIS_FAULT))
+            .all(|r| r.status().contains(AxisStatus::AXIS_FAULT))
     );
     for axis in 0..3 {
         let of_axis: Vec<bool> = after
             .iter()
             .filter(|r| r.axis.get() == axis)
-            .map(|r| r.status.contains(AxisStatus::SAFE_STOP))
+            .map(|r| r.status().contains(AxisStatus::SAFE_STOP))
             .collect();
         let ramping = of_axis.iter().take_while(|&&s| s).count();
         assert!((20..=21).contains(&ramping), "axis {axis}: {ramping}");
@@ -140,12 +140,12 @@ fn one_silent_axis_trips_the_watchdog_while_the_others_are_commanded() {
     let r = readings(&seen);
     let late: Vec<_> = r
         .iter()
-        .filter(|r| r.status.contains(AxisStatus::SAFE_STOP))
+        .filter(|r| r.status().contains(AxisStatus::SAFE_STOP))
         .collect();
     assert!(!late.is_empty());
     for r in late {
         assert_eq!(
-            r.status.contains(AxisStatus::WATCHDOG_EXPIRED),
+            r.status().contains(AxisStatus::WATCHDOG_EXPIRED),
             r.axis.get() == 1,
             "only the silent axis is marked expired: {r:?}"
         );
@@ -188,11 +188,11 @@ fn fault_reset_returns_to_operational_with_axes_disabled() {
     let r = readings(&h.cycle(None));
     assert!(
         r.iter()
-            .all(|r| !r.status.contains(AxisStatus::WATCHDOG_EXPIRED))
+            .all(|r| !r.status().contains(AxisStatus::WATCHDOG_EXPIRED))
     );
     assert!(
         r.iter()
-            .all(|r| !r.status.contains(AxisStatus::OUTPUT_ENABLED))
+            .all(|r| !r.status().contains(AxisStatus::OUTPUT_ENABLED))
     );
 }
 
@@ -291,7 +291,7 @@ fn stuck_sensor_holds_its_value_after_the_cycle() {
     let held = by_cycle[5][1].position_m;
     for r in &by_cycle[6..] {
         assert_eq!(r[1].position_m, held, "axis 1 stuck");
-        assert!(r[1].status.contains(AxisStatus::SENSOR_VALID), "silently");
+        assert!(r[1].status().contains(AxisStatus::SENSOR_VALID), "silently");
     }
     assert!(
         by_cycle[39][0].position_m > by_cycle[6][0].position_m + 1e-6,
@@ -418,9 +418,9 @@ fn a_position_beyond_the_wire_range_is_sent_saturated_and_flagged_overrange() {
     for (r, want) in r.iter().zip(want) {
         let i = usize::from(r.axis.get());
         assert!((r.position_m - want).abs() < 1e-15, "axis {i}: {r:?}");
-        assert!(r.status.contains(AxisStatus::SENSOR_VALID), "{r:?}");
+        assert!(r.status().contains(AxisStatus::SENSOR_VALID), "{r:?}");
         assert_eq!(
-            r.status.contains(AxisStatus::SENSOR_OVERRANGE),
+            r.status().contains(AxisStatus::SENSOR_OVERRANGE),
             i < 2,
             "only the axes past the range are flagged: {r:?}"
         );

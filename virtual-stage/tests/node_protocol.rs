@@ -69,8 +69,8 @@ fn boots_to_pre_operational_and_reads_only_when_operational() {
     assert_eq!(r.len(), 3);
     for (i, r) in r.iter().enumerate() {
         assert_eq!(usize::from(r.axis.get()), i);
-        assert!(r.status.contains(AxisStatus::SENSOR_VALID));
-        assert!(!r.status.contains(AxisStatus::OUTPUT_ENABLED));
+        assert!(r.status().contains(AxisStatus::SENSOR_VALID));
+        assert!(!r.status().contains(AxisStatus::OUTPUT_ENABLED));
         assert!(r.position_m.abs() < 1e-12, "starts at home");
     }
 }
@@ -493,9 +493,9 @@ fn voltages_are_clamped_to_the_amplifier_range_and_flagged() {
     h.cycle(Some([400.0, -100.0, 50.0]));
     let r = readings(&h.cycle(Some([400.0, -100.0, 50.0])));
     assert_eq!(h.node.output_voltages_v(), vec![V_MAX, V_MIN, 50.0]);
-    assert!(r[0].status.contains(AxisStatus::VOLTAGE_LIMIT));
-    assert!(r[1].status.contains(AxisStatus::VOLTAGE_LIMIT));
-    assert!(!r[2].status.contains(AxisStatus::VOLTAGE_LIMIT));
+    assert!(r[0].status().contains(AxisStatus::VOLTAGE_LIMIT));
+    assert!(r[1].status().contains(AxisStatus::VOLTAGE_LIMIT));
+    assert!(!r[2].status().contains(AxisStatus::VOLTAGE_LIMIT));
     assert_eq!(h.node.stats().commands_clamped, 4);
 }
 
@@ -532,8 +532,8 @@ fn disable_is_immediate_and_safe_stop_ramps_at_the_configured_rate() {
     assert!((v[1] - 40.0).abs() < 1e-9, "{}", v[1]);
     assert_eq!(v[2], 45.0, "axis 2 untouched");
     let r = readings(&h.cycle(None));
-    assert!(r[1].status.contains(AxisStatus::SAFE_STOP));
-    assert!(!r[0].status.contains(AxisStatus::OUTPUT_ENABLED));
+    assert!(r[1].status().contains(AxisStatus::SAFE_STOP));
+    assert!(!r[0].status().contains(AxisStatus::OUTPUT_ENABLED));
     for _ in 0..20 {
         h.cycle(Some([45.0; 3]));
     }
@@ -575,6 +575,7 @@ fn commands_for_other_nodes_and_disabled_axes_are_ignored() {
         axis: AxisIndex::new(0).expect("axis"),
         seq: 0,
         voltage_v: 80.0,
+        controlword: can_driver::protocol::AxisCommand::ENABLE_OPERATION,
     }));
     h.cycle(None);
     h.cycle(None);

@@ -80,6 +80,7 @@ fn run_realtime_answers_syncs_and_ends_on_nmt_stop() {
                 axis: AxisIndex::new(a).expect("axis"),
                 seq: k as u8,
                 voltage_v: 35.0,
+                controlword: AxisCommand::ENABLE_OPERATION,
             }))
             .expect("cmd");
         }

@@ -29,11 +29,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use can_driver::protocol::{AxisCommand, AxisReading, AxisStatus};
+use can_driver::protocol::{AxisCommand, AxisReading, AxisStatus, Statusword};
 use can_driver::transport::socket::interface_exists;
 use can_driver::{
-    AxisIndex, FdMode, Message, NodeId, ReceiveFilter, SocketCanConfig, SocketCanTransport,
-    Transport,
+    AxisIndex, FdMode, Message, MessageKind, NodeId, ReceiveFilter, SocketCanConfig,
+    SocketCanTransport, Transport,
 };
 use socketcan::{
     CanDataFrame, CanFilter, CanFrame, EmbeddedFrame, Frame as _, Socket, SocketOptions, StandardId,
@@ -113,9 +113,9 @@ fn driver_echo(
                 node: c.node,
                 axis: c.axis,
                 seq: c.seq,
-                status: AxisStatus::from_bits(
+                statusword: Statusword::from_status(AxisStatus::from_bits(
                     AxisStatus::SENSOR_VALID | AxisStatus::OUTPUT_ENABLED,
-                ),
+                )),
                 applied_seq: c.seq,
                 position_m: c.voltage_v * 1e-6,
             });
@@ -157,6 +157,15 @@ fn raw_echo(
         }
     }
     Ok(n)
+}
+
+/// The sequence number of a reply: byte 6 of an AXIS_READING (the driver echoes), byte 4 of
+/// the AXIS_COMMAND the raw echo sends back as it came.
+fn reply_seq(data: &[u8]) -> Option<u8> {
+    match data.len() {
+        8 => data.get(6).copied(),
+        _ => data.get(4).copied(),
+    }
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -221,18 +230,19 @@ fn run(a: &Args) -> Result<(), String> {
                 axis,
                 seq,
                 voltage_v: 1.25,
+                controlword: AxisCommand::ENABLE_OPERATION,
             })
             .encode()
             .map_err(|e| e.to_string())?;
-            let out_id = 0x200 + u16::from(node.get());
-            let back_id = 0x180 + u32::from(node.get());
+            let out_id = MessageKind::AxisCommand.axis_can_id(node, axis).raw() as u16;
+            let back_id = MessageKind::AxisReading.axis_can_id(node, axis).raw();
             let frame = CanDataFrame::new(sid(out_id)?, cmd.data()).ok_or("frame")?;
             let t0 = Instant::now();
             client.write_frame(&frame).map_err(|e| e.to_string())?;
             let ok = loop {
                 match client.read_frame() {
                     Ok(CanFrame::Data(d))
-                        if d.raw_id() == back_id && d.data().get(1) == Some(&seq) =>
+                        if d.raw_id() == back_id && reply_seq(d.data()) == Some(seq) =>
                     {
                         break true;
                     }

@@ -10,9 +10,9 @@
 //! stage node (`flexstage sim --start-operational --packed-readings`), paced as the runtime
 //! paces (a start over a period late re-phases the schedule). Per cycle k: sleep to the
 //! boundary, drop what arrived since the last deadline (stale), write SYNC(k), read until
-//! the node's PACKED_READINGS frame (id `0x280 + node`, kernel filter) of cycle k arrives or
+//! the node's PACKED_READINGS frame (id `0x3C0 + node`, kernel filter) of cycle k arrives or
 //! 0.8 of the period has passed (the runtime's deadline), and write a PACKED_COMMANDS frame
-//! (id `0x300 + node`, seq k, a fixed payload encoded once) at once. It waits as the driver
+//! (id `0x440 + node`, seq k, a fixed payload encoded once) at once. It waits as the driver
 //! does: `ppoll` for what is left until the deadline, then the read. A reading's cycle comes
 //! from its seq (byte 0) as in the runtime: the first reading fixes the offset, and one that
 //! maps to a cycle not yet started fixes it again. It times the interval the controller
@@ -50,8 +50,6 @@ const USAGE: &str = "usage: raw-cycle-bench respond --iface IFACE [--node 1] [--
 /// Ids of the cycle's frames (see can-driver's protocol table).
 // The protocol's COB-ID bases, from the driver's table (the responder itself does not decode).
 const SYNC_ID: u32 = MessageKind::Sync.base() as u32;
-const AXIS_READING: u32 = MessageKind::AxisReading.base() as u32;
-const AXIS_COMMAND: u32 = MessageKind::AxisCommand.base() as u32;
 const PACKED_READINGS: u32 = MessageKind::PackedReadings.base() as u32;
 const PACKED_COMMANDS: u32 = MessageKind::PackedCommands.base() as u32;
 
@@ -318,10 +316,18 @@ fn wire(a: &Args) -> Result<(), String> {
                 syncs += 1;
                 sync_at = Some(t);
                 reading_at = None;
-            } else if id == PACKED_READINGS + node || id == AXIS_READING + node {
+            } else if is_kind(
+                id,
+                node,
+                &[MessageKind::PackedReadings, MessageKind::AxisReading],
+            ) {
                 readings += 1;
                 reading_at = Some(t);
-            } else if id == PACKED_COMMANDS + node || id == AXIS_COMMAND + node {
+            } else if is_kind(
+                id,
+                node,
+                &[MessageKind::PackedCommands, MessageKind::AxisCommand],
+            ) {
                 commands += 1;
                 if let Some(r) = reading_at.take() {
                     response_us.push((t - r) as f64);
@@ -374,4 +380,16 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Whether the standard id `id` is one of `kinds` for node `node` (any axis).
+fn is_kind(id: u32, node: u32, kinds: &[MessageKind]) -> bool {
+    let Some(c) = u16::try_from(id)
+        .ok()
+        .and_then(can_driver::CanId::standard)
+        .and_then(MessageKind::classify)
+    else {
+        return false;
+    };
+    kinds.contains(&c.kind) && c.node.map(|n| u32::from(n.get())) == Some(node)
 }

@@ -29,10 +29,11 @@
 //! | TPDO a+1 | a   | `0x180 + 0x100·a + node` for a < 4 | `0x6041+0x800a:00` statusword (16), `0x6064+0x800a:00` position actual value (32), `0x2003+0x800a:00` reading sequence (8), `0x2004+0x800a:00` applied command sequence (8) |
 //!
 //! CiA 301's pre-defined connection set has four PDOs of each direction per node. The fifth
-//! and sixth (axes 4 and 5) default to *invalid* (bit 31 set) with the ids
-//! `0x1C0 + 0x100·(a−4) + node` (RPDO `0x240 + …`): the pre-defined ids of node `node + 64`,
-//! free on a bus whose nodes are all below 65. A master enables them, or others, by SDO in
-//! pre-operational (CiA 302's boot-up does).
+//! and sixth (axes 4 and 5) are valid with the ids `0x1C0 + 0x100·(a−4) + node` (RPDO
+//! `0x240 + …`): the pre-defined ids of node `node + 64`, which is why a stage node's id is
+//! 1–63 ([`NodeId::MAX_STAGE`](crate::NodeId::MAX_STAGE)) and why the bus must have no node
+//! above 64 but the controller (127) and tools that use no PDOs. A master remaps them, or
+//! others, by SDO in pre-operational.
 
 use super::{
     Access, DataType, Entry, Identity, Object, ObjectKind, PdoMapping, Value, axis_index, drive,
@@ -215,7 +216,7 @@ fn default_cob_id(base: u32, axis: usize) -> Value {
     if axis < 4 {
         Value::NodeIdPlus(base + 0x100 * axis)
     } else {
-        Value::NodeIdPlus(COB_ID_INVALID | (base + 0x40 + 0x100 * (axis - 4)))
+        Value::NodeIdPlus(base + 0x40 + 0x100 * (axis - 4))
     }
 }
 
@@ -295,7 +296,7 @@ mod tests {
     use super::*;
 
     /// The pre-defined connection set (CiA 301 Table 72) for node 5, by hand: TPDO1 0x185,
-    /// RPDO1 0x205, TPDO4 0x485, RPDO4 0x505; the fifth PDOs invalid.
+    /// RPDO1 0x205, TPDO4 0x485, RPDO4 0x505; the fifth and sixth on node 69's TPDO1 and RPDO2.
     #[test]
     fn pdo_cob_ids_follow_the_predefined_connection_set() {
         let d = Dictionary::node(6).expect("six axes");
@@ -304,8 +305,8 @@ mod tests {
         assert_eq!(cob(0x1400), Value::Integer(0x205));
         assert_eq!(cob(0x1803), Value::Integer(0x485));
         assert_eq!(cob(0x1403), Value::Integer(0x505));
-        assert_eq!(cob(0x1804), Value::Integer(0x8000_01C5));
-        assert_eq!(cob(0x1405), Value::Integer(0x8000_0345));
+        assert_eq!(cob(0x1804), Value::Integer(0x1C5));
+        assert_eq!(cob(0x1405), Value::Integer(0x345));
         assert!(d.object(0x1806).is_none());
         assert!(d.object(0x1A06).is_none());
     }

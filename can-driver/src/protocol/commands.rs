@@ -1,8 +1,8 @@
 //! The controller's voltage commands, applied at the next SYNC: one axis per frame
-//! (AXIS_COMMAND, `0x200 + node`) or all axes in one CAN FD frame (PACKED_COMMANDS,
-//! `0x300 + node`). Byte layouts in the [module docs](super).
+//! (AXIS_COMMAND, the axis's RPDO) or all axes in one CAN FD frame (PACKED_COMMANDS,
+//! `0x440 + node`). Byte layouts in the [module docs](super).
 
-use super::wire::{Fixed, check_reserved, decode_axis, decode_mask, le_i32};
+use super::wire::{Fixed, check_reserved, decode_mask, le_i32, le_u16};
 use crate::errors::Error;
 use crate::frame::Frame;
 use crate::ids::{AxisIndex, AxisMask, CanId, MAX_AXES, NodeId};
@@ -17,40 +17,51 @@ const VOLTAGE_I: [Fixed; MAX_AXES] = [
     Fixed::voltage("Voltage_5"),
 ];
 
-/// One axis's voltage command (`0x200 + node`), applied at the next SYNC.
+/// One axis's voltage command: its RPDO (axis *a*: RPDO *a+1*,
+/// [`MessageKind::axis_base`]), taking effect at the next SYNC.
+///
+/// [`MessageKind::axis_base`]: crate::MessageKind::axis_base
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisCommand {
     /// The node.
     pub node: NodeId,
     /// The axis.
     pub axis: AxisIndex,
-    /// Sequence number of this axis's command stream.
+    /// Sequence number of this axis's command stream (`0x2005`).
     pub seq: u8,
-    /// Amplifier voltage setpoint, V (1 µV steps, ±500 V).
+    /// Target voltage (`0x2000`), V (1 µV steps, ±500 V).
     pub voltage_v: f64,
+    /// The CiA 402 controlword (`0x6040`); a master in cyclic voltage mode sends
+    /// Enable operation (`0x000F`) with each command.
+    pub controlword: u16,
 }
 
 impl AxisCommand {
+    /// CiA 402's Enable operation controlword (Table 27: `0xxx 1111`), the controlword of a
+    /// running master's commands.
+    pub const ENABLE_OPERATION: u16 = 0x000F;
+
     pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
         let raw = VOLTAGE.encode(self.voltage_v)? as i32;
-        let mut d = [0u8; 6];
-        d[0] = self.axis.get();
-        d[1] = self.seq;
-        d[2..6].copy_from_slice(&raw.to_le_bytes());
+        let mut d = [0u8; 7];
+        d[0..4].copy_from_slice(&raw.to_le_bytes());
+        d[4] = self.seq;
+        d[5..7].copy_from_slice(&self.controlword.to_le_bytes());
         Frame::new(id, &d)
     }
 
-    pub(super) fn decode(node: NodeId, d: &[u8; 6]) -> Result<Self, Error> {
+    pub(super) fn decode(node: NodeId, axis: AxisIndex, d: &[u8; 7]) -> Result<Self, Error> {
         Ok(Self {
             node,
-            axis: decode_axis(d[0])?,
-            seq: d[1],
-            voltage_v: VOLTAGE.decode(i64::from(le_i32(d, 2)))?,
+            axis,
+            seq: d[4],
+            voltage_v: VOLTAGE.decode(i64::from(le_i32(d, 0)))?,
+            controlword: le_u16(d, 5),
         })
     }
 }
 
-/// Commands for all axes of a node in one CAN FD frame (`0x300 + node`).
+/// Commands for all axes of a node in one CAN FD frame (`0x440 + node`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PackedCommands {
     /// The node.
@@ -119,23 +130,28 @@ mod tests {
 
     #[test]
     fn axis_command_bytes() {
-        // 12.345678 V = 12_345_678 µV = 0x00BC614E.
+        // Axis 2 is RPDO3 of node 1: 0x400 + 1. 12.345678 V = 12_345_678 µV = 0x00BC614E;
+        // controlword Enable operation 0x000F.
         let m = Message::AxisCommand(AxisCommand {
             node: node(1),
             axis: axis(2),
             seq: 7,
             voltage_v: 12.345678,
+            controlword: AxisCommand::ENABLE_OPERATION,
         });
         let f = m.encode().unwrap();
-        assert_eq!(f.to_string(), "201#02074E61BC00");
-        // -1 µV = 0xFFFFFFFF.
+        assert_eq!(f.to_string(), "401#4E61BC00070F00");
+        assert_eq!(Message::decode(&f).unwrap(), m);
+        // -1 µV = 0xFFFFFFFF; axis 4 of node 3 is RPDO5 on node 67's RPDO1, 0x243;
+        // controlword quick stop 0x0002.
         let m = Message::AxisCommand(AxisCommand {
             node: node(3),
-            axis: axis(0),
+            axis: axis(4),
             seq: 255,
             voltage_v: -1e-6,
+            controlword: 0x0002,
         });
-        assert_eq!(m.encode().unwrap().to_string(), "203#00FFFFFFFFFF");
+        assert_eq!(m.encode().unwrap().to_string(), "243#FFFFFFFFFF0200");
     }
 
     #[test]
@@ -164,6 +180,7 @@ mod tests {
             axis: axis(0),
             seq: 0,
             voltage_v: 500.1,
+            controlword: 0,
         });
         let e = m.encode().unwrap_err();
         assert_eq!(e.kind(), ErrorKind::OutOfRange);
@@ -176,6 +193,7 @@ mod tests {
             axis: axis(0),
             seq: 0,
             voltage_v: f64::NAN,
+            controlword: 0,
         });
         assert_eq!(m.encode().unwrap_err().kind(), ErrorKind::NotFinite);
     }

@@ -53,25 +53,30 @@
 //! Fault codes are an open set (as in CANopen): a code this version does not name is
 //! passed through unchanged, so no fault report is ever dropped.
 //!
-//! # AXIS_READING (`0x180 + node`, 8 bytes, node → controller)
+//! # AXIS_READING (axis *a*'s TPDO *a+1*, 8 bytes, node → controller)
 //!
-//! | Byte | Field      | Type   | Meaning                                                  |
-//! |------|------------|--------|----------------------------------------------------------|
-//! | 0    | Axis       | u8     | axis 0–5                                                 |
-//! | 1    | Seq        | u8     | sequence number of this axis's reading stream (wraps)    |
-//! | 2    | Status     | u8     | [`AxisStatus`] bits                                       |
-//! | 3    | AppliedSeq | u8     | Seq of the command in effect when the sample was taken   |
-//! | 4–7  | Position   | i32 LE | position, 1 pm/LSB, ±2.147483647 mm                      |
+//! The ids are `0x180`, `0x280`, `0x380`, `0x480`, `0x1C0`, `0x2C0` `+ node` for axes 0–5
+//! ([`crate::ids`]). The layout is the TPDO's default mapping ([`crate::dictionary`]).
 //!
-//! # AXIS_COMMAND (`0x200 + node`, 6 bytes, controller → node)
+//! | Byte | Field      | Object   | Type   | Meaning                                          |
+//! |------|------------|----------|--------|--------------------------------------------------|
+//! | 0–1  | Statusword | `0x6041` | u16 LE | CiA 402 statusword with flexstage's bits ([`Statusword`]); bit 15 reserved |
+//! | 2–5  | Position   | `0x6064` | i32 LE | position actual value, 1 pm/LSB, ±2.147483647 mm |
+//! | 6    | Seq        | `0x2003` | u8     | sequence number of this axis's reading stream (wraps) |
+//! | 7    | AppliedSeq | `0x2004` | u8     | Seq of the command in effect when the sample was taken |
 //!
-//! | Byte | Field   | Type   | Meaning                                                   |
-//! |------|---------|--------|-----------------------------------------------------------|
-//! | 0    | Axis    | u8     | axis 0–5                                                  |
-//! | 1    | Seq     | u8     | sequence number of this axis's command stream (wraps)     |
-//! | 2–5  | Voltage | i32 LE | amplifier voltage setpoint, 1 µV/LSB, ±500 V              |
+//! # AXIS_COMMAND (axis *a*'s RPDO *a+1*, 7 bytes, controller → node)
 //!
-//! # PACKED_READINGS (`0x280 + node`, CAN FD, 48 bytes, node → controller)
+//! The ids are `0x200`, `0x300`, `0x400`, `0x500`, `0x240`, `0x340` `+ node` for axes 0–5.
+//! The layout is the RPDO's default mapping.
+//!
+//! | Byte | Field       | Object   | Type   | Meaning                                          |
+//! |------|-------------|----------|--------|--------------------------------------------------|
+//! | 0–3  | Voltage     | `0x2000` | i32 LE | target voltage, 1 µV/LSB, ±500 V                 |
+//! | 4    | Seq         | `0x2005` | u8     | sequence number of this axis's command stream (wraps) |
+//! | 5–6  | Controlword | `0x6040` | u16 LE | CiA 402 controlword; a running master sends Enable operation, `0x000F` |
+//!
+//! # PACKED_READINGS (`0x3C0 + node`, CAN FD, 48 bytes, node → controller)
 //!
 //! | Byte           | Field       | Type   | Meaning                                      |
 //! |----------------|-------------|--------|----------------------------------------------|
@@ -84,7 +89,7 @@
 //! | 12 + 4i (i<6)  | Position_i  | i32 LE | position of axis *i*, 1 pm/LSB (0 if absent) |
 //! | 36–47          | reserved    |        | 0                                            |
 //!
-//! # PACKED_COMMANDS (`0x300 + node`, CAN FD, 32 bytes, controller → node)
+//! # PACKED_COMMANDS (`0x440 + node`, CAN FD, 32 bytes, controller → node)
 //!
 //! | Byte          | Field     | Type   | Meaning                                       |
 //! |---------------|-----------|--------|-----------------------------------------------|
@@ -94,7 +99,7 @@
 //! | 4 + 4i (i<6)  | Voltage_i | i32 LE | setpoint of axis *i*, 1 µV/LSB, ±500 V (0 if absent) |
 //! | 28–31         | reserved  |        | 0                                             |
 //!
-//! # CONTROL (`0x400 + node`, 3 bytes, controller → node)
+//! # CONTROL (`0x540 + node`, 3 bytes, controller → node)
 //!
 //! | Byte | Field    | Type | Meaning                                                      |
 //! |------|----------|------|--------------------------------------------------------------|
@@ -148,14 +153,14 @@ pub use config::Parameter;
 pub use control::{Control, ControlRequest};
 pub use emergency::{Emergency, ErrorRegister, FaultCode};
 pub use nmt::{Heartbeat, Nmt, NmtCommand, NodeState};
-pub use readings::{AxisReading, AxisSample, AxisStatus, PackedReadings};
+pub use readings::{AxisReading, AxisSample, AxisStatus, PackedReadings, Statusword};
 pub use sdo::SdoFrame;
 pub use sync::Sync;
 pub use wire::{POSITION_LSB_M, RATE_LSB_V_PER_S, VOLTAGE_LIMIT_V, VOLTAGE_LSB_V};
 
 use crate::errors::Error;
 use crate::frame::Frame;
-use crate::ids::{AxisIndex, CanId, MessageKind, NodeId};
+use crate::ids::{AxisIndex, CanId, Classified, MessageKind, NodeId};
 use wire::{payload, require_node};
 
 /// Identifies one sequence-numbered stream, for [`crate::SequenceTracker`] bookkeeping.
@@ -252,10 +257,25 @@ impl Message {
         })
     }
 
-    /// The CAN id this message is sent with.
+    /// The axis the CAN id names: that of a per-axis reading or command.
+    pub const fn axis(&self) -> Option<AxisIndex> {
+        match self {
+            Message::AxisReading(m) => Some(m.axis),
+            Message::AxisCommand(m) => Some(m.axis),
+            _ => None,
+        }
+    }
+
+    /// The CAN id this message is sent with. For a node above [`NodeId::MAX_STAGE`] the
+    /// kinds of [`MessageKind::needs_stage_node`] name another node's id; [`Message::encode`]
+    /// refuses them.
     pub const fn can_id(&self) -> CanId {
+        let axis = match self.axis() {
+            Some(a) => a,
+            None => AxisIndex::FIRST,
+        };
         match self.node() {
-            Some(n) => self.kind().can_id(n),
+            Some(n) => self.kind().axis_can_id(n, axis),
             None => self.kind().can_id(NodeId::DEFAULT),
         }
     }
@@ -284,6 +304,19 @@ impl Message {
 
     /// Encodes into a frame. CAN FD kinds give CAN FD frames with bit-rate switching.
     pub fn encode(&self) -> Result<Frame, Error> {
+        if let Some(node) = self.node()
+            && node.get() > NodeId::MAX_STAGE
+            && self.kind().needs_stage_node()
+        {
+            return Err(Error::InvalidArgument {
+                name: "node",
+                reason: format!(
+                    "{} of node {node} would take another node's CAN id: a stage node's id is 1 to {}",
+                    self.kind(),
+                    NodeId::MAX_STAGE
+                ),
+            });
+        }
         let id = self.can_id();
         match self {
             Message::Nmt(m) => m.encode(id),
@@ -307,17 +340,28 @@ impl Message {
     /// fields.
     pub fn decode(frame: &Frame) -> Result<Message, Error> {
         let id = frame.id();
-        let Some((kind, id_node)) = MessageKind::classify(id) else {
+        let Some(Classified {
+            kind,
+            node: id_node,
+            axis,
+        }) = MessageKind::classify(id)
+        else {
             return Err(Error::UnknownId { id });
         };
-        // Every kind but NMT and SYNC is sent by or to one node, named by the CAN id.
+        // Every kind but NMT and SYNC is sent by or to one node, named by the CAN id; the
+        // per-axis PDOs name the axis too.
         let node = || require_node(id_node, id);
+        let axis = || axis.ok_or(Error::UnknownId { id });
         Ok(match kind {
             MessageKind::Nmt => Nmt::decode(payload(frame, kind)?)?.into(),
             MessageKind::Sync => Sync::decode(payload(frame, kind)?).into(),
             MessageKind::Emergency => Emergency::decode(node()?, payload(frame, kind)?)?.into(),
-            MessageKind::AxisReading => AxisReading::decode(node()?, payload(frame, kind)?)?.into(),
-            MessageKind::AxisCommand => AxisCommand::decode(node()?, payload(frame, kind)?)?.into(),
+            MessageKind::AxisReading => {
+                AxisReading::decode(node()?, axis()?, payload(frame, kind)?)?.into()
+            }
+            MessageKind::AxisCommand => {
+                AxisCommand::decode(node()?, axis()?, payload(frame, kind)?)?.into()
+            }
             MessageKind::PackedReadings => {
                 PackedReadings::decode(node()?, payload(frame, kind)?)?.into()
             }
@@ -355,19 +399,21 @@ mod tests {
         assert_eq!(k(frame(0x100, &[])), ErrorKind::UnknownId);
         assert_eq!(k(frame(0x180, &[0; 8])), ErrorKind::UnknownId);
         assert_eq!(k(frame(0x181, &[0; 7])), ErrorKind::WrongLength);
+        // Statusword bit 15 is reserved.
         assert_eq!(
-            k(frame(0x181, &[6, 0, 0, 0, 0, 0, 0, 0])),
-            ErrorKind::OutOfRange
+            k(frame(0x181, &[0, 0x80, 0, 0, 0, 0, 0, 0])),
+            ErrorKind::Reserved
         );
         // 500.000001 V = 500_000_001 µV = 0x1DCD6501.
         assert_eq!(
-            k(frame(0x201, &[0, 0, 0x01, 0x65, 0xCD, 0x1D])),
+            k(frame(0x201, &[0x01, 0x65, 0xCD, 0x1D, 0, 0x0F, 0])),
             ErrorKind::OutOfRange
         );
+        assert_eq!(k(frame(0x201, &[0; 6])), ErrorKind::WrongLength);
         assert_eq!(k(frame(0x701, &[0x06, 0, 0, 0])), ErrorKind::Reserved);
         assert_eq!(k(frame(0x701, &[0x05, 0, 0x40, 0])), ErrorKind::Reserved);
         assert_eq!(k(frame(0x701, &[0x05, 0, 0, 0x40])), ErrorKind::Reserved);
-        assert_eq!(k(frame(0x401, &[5, 1, 0])), ErrorKind::Reserved);
+        assert_eq!(k(frame(0x541, &[5, 1, 0])), ErrorKind::Reserved);
         // SDO frames are 8 bytes; their contents are the SDO layer's (crate::sdo).
         assert_eq!(
             k(frame(0x601, &[0x40, 0, 0x10, 0, 0, 0, 0])),
@@ -381,11 +427,26 @@ mod tests {
             k(frame(0x081, &[0, 0, 0, 6, 0, 0, 0, 0])),
             ErrorKind::Reserved
         );
+        // A stage node's frames are refused on encode for a node above 63.
+        let m = Message::AxisReading(AxisReading {
+            node: NodeId::new(64).unwrap(),
+            axis: AxisIndex::FIRST,
+            seq: 0,
+            statusword: Statusword::default(),
+            applied_seq: 0,
+            position_m: 0.0,
+        });
+        let e = m.encode().unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::InvalidArgument);
+        assert!(
+            e.to_string().contains("a stage node's id is 1 to 63"),
+            "{e}"
+        );
         assert_eq!(k(frame(0x000, &[0x03, 0])), ErrorKind::Reserved);
         assert_eq!(k(frame(0x000, &[0x01, 0x80])), ErrorKind::OutOfRange);
         // Packed commands in a classical frame, and axis data outside the mask.
-        assert_eq!(k(frame(0x301, &[0; 8])), ErrorKind::WrongFrameFormat);
-        let id = CanId::standard(0x301).unwrap();
+        assert_eq!(k(frame(0x441, &[0; 8])), ErrorKind::WrongFrameFormat);
+        let id = CanId::standard(0x441).unwrap();
         let mut d = [0u8; 32];
         d[1] = 0x01;
         d[8] = 1;

@@ -4,7 +4,7 @@
 
 use crate::errors::Error;
 use crate::frame::Frame;
-use crate::ids::{AxisIndex, AxisMask, CanId, MAX_AXES, MessageKind, NodeId};
+use crate::ids::{AxisMask, CanId, MessageKind, NodeId};
 
 /// Position step: 1 LSB = 1 pm.
 pub const POSITION_LSB_M: f64 = 1e-12;
@@ -113,15 +113,6 @@ pub(super) fn check_reserved(field: &'static str, bytes: &[u8]) -> Result<(), Er
             raw: u64::from(bytes[i]),
         }),
     }
-}
-
-pub(super) fn decode_axis(raw: u8) -> Result<AxisIndex, Error> {
-    AxisIndex::new(raw).ok_or(Error::RawOutOfRange {
-        field: "Axis",
-        raw: i64::from(raw),
-        min: 0,
-        max: MAX_AXES as i64 - 1,
-    })
 }
 
 pub(super) fn decode_mask(field: &'static str, raw: u8) -> Result<AxisMask, Error> {

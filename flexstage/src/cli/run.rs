@@ -78,7 +78,14 @@ pub struct RunArgs {
 /// `--classical`).
 fn runtime_config(args: &RunArgs) -> Result<RuntimeConfig> {
     let node = NodeId::new(args.node)
-        .with_context(|| format!("node id {} is outside 1..=127", args.node))?;
+        .filter(|n| n.get() <= NodeId::MAX_STAGE)
+        .with_context(|| {
+            format!(
+                "--node {} is outside 1..=63: a stage node's fifth and sixth PDOs, packed \
+                 frames and CONTROL use the ids of node id + 64",
+                args.node
+            )
+        })?;
     let mut config = RuntimeConfig {
         rate_hz: args.rate,
         bitrate_bps: args.bitrate,

@@ -840,6 +840,7 @@ impl<T: Transport> Controller<T> {
                         axis: index,
                         seq,
                         voltage_v: last_command_v,
+                        controlword: AxisCommand::ENABLE_OPERATION,
                     }))?;
                 }
                 Ok(())

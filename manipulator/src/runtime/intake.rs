@@ -123,7 +123,7 @@ impl Intake {
             return Some(Verdict::Late);
         }
         let cycle = cycle_of(stream, r.seq, now.cycle, self.window, &mut self.resyncs);
-        Some(self.take(i, cycle, now, r.status, r.position_m, at))
+        Some(self.take(i, cycle, now, r.status(), r.position_m, at))
     }
 
     /// One PACKED_READINGS: a verdict per axis it carries, or one [`Verdict::Late`] for the
@@ -215,7 +215,7 @@ fn accepted(r: Result<SeqStatus, can_driver::Error>) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use can_driver::protocol::AxisSample;
+    use can_driver::protocol::{AxisSample, Statusword};
     use can_driver::{AxisIndex, MAX_AXES, NodeId};
 
     use super::*;
@@ -228,7 +228,7 @@ mod tests {
             node: NodeId::DEFAULT,
             axis: AxisIndex::new(axis).unwrap(),
             seq,
-            status: AxisStatus::from_bits(status),
+            statusword: Statusword::from_status(AxisStatus::from_bits(status)),
             applied_seq: 0,
             position_m,
         }

@@ -20,7 +20,7 @@ use can_driver::dictionary::Dictionary;
 use can_driver::dictionary::store::ObjectStore;
 use can_driver::protocol::{
     AxisReading, AxisSample, AxisStatus, ControlRequest, Emergency, ErrorRegister, FaultCode,
-    Heartbeat, NmtCommand, NodeState, PackedReadings, SdoFrame,
+    Heartbeat, NmtCommand, NodeState, PackedReadings, SdoFrame, Statusword,
 };
 use can_driver::sdo::{AbortCode, ObjectAccess, ObjectAddress, SdoServer};
 use can_driver::{
@@ -399,7 +399,7 @@ impl TestStage {
                 node: self.node,
                 axis: AxisIndex::new(i as u8).unwrap(),
                 seq,
-                status,
+                statusword: Statusword::from_status(status),
                 applied_seq: seq.wrapping_sub(1),
                 position_m: pos[i] + offset,
             });
@@ -413,7 +413,7 @@ impl TestStage {
 }
 
 /// A short plan: 5 µm quintic along x in 20 ms, dwell 100 ms, back in 20 ms.
-/// 1 kHz on classical CAN (three axes fit up to ~1.2 kHz at 1 Mbit/s), with the observer
+/// 1 kHz on classical CAN (three axes fit up to ~1.14 kHz at 1 Mbit/s), with the observer
 /// density and target the law needs at that rate (the 2 kHz defaults are unstable at 1 kHz;
 /// 1 V²/s³ with a 250 Hz target is stable).
 pub fn classical_1khz() -> RuntimeConfig {

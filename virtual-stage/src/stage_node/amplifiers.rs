@@ -19,7 +19,7 @@ use std::time::Duration;
 use axis_control::drive_state::{
     Controlword, DriveCommand, DriveState, DriveStateMachine, StatusFlags, Transition,
 };
-use can_driver::protocol::{AxisStatus, Parameter};
+use can_driver::protocol::{Parameter, Statusword};
 use can_driver::{AxisIndex, AxisMask, SequenceTracker};
 
 use crate::NodeError;
@@ -43,6 +43,18 @@ struct PendingCommand {
     voltage_v: f64,
     clamped: bool,
     packed: bool,
+}
+
+/// Which frame a command came in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum CommandFrame {
+    /// The axis's RPDO, with its controlword (`0x6040`).
+    Axis {
+        /// The controlword the RPDO carries.
+        controlword: u16,
+    },
+    /// The packed CAN FD frame (no controlword).
+    Packed,
 }
 
 /// What became of a received command.
@@ -91,6 +103,8 @@ pub(crate) struct Amplifier {
     target_v: f64,
     rate_v_per_s: f64,
     pending: Option<PendingCommand>,
+    /// The controlword of the last RPDO, taking effect at the next SYNC.
+    pending_controlword: Option<u16>,
     applied_seq: u8,
     clamped: bool,
     /// Receive time of the last command taken (arms the watchdog).
@@ -150,6 +164,7 @@ impl Amplifier {
             target_v: d.rest_voltage_v,
             rate_v_per_s: f64::INFINITY,
             pending: None,
+            pending_controlword: None,
             applied_seq: 0,
             clamped: false,
             last_command: None,
@@ -240,7 +255,10 @@ impl Amplifier {
 
     /// The statusword (`0x6041`): the drive state with voltage enabled (the output is
     /// driven), remote (the controlword is processed, always), target reached (the output
-    /// is at its target) and internal limit active (the last command was clamped).
+    /// is at its target), internal limit active (the command in effect was clamped), and
+    /// flexstage's bit 12 slew limit (taking commands, the output still ramping to one) and
+    /// bit 14 watchdog expired ([`Statusword`]). Bits 8 and 13 (sensor valid, over-range)
+    /// are the sample's: a reading sets them ([`super::readings`]).
     fn statusword(&self) -> u16 {
         let flags = StatusFlags {
             voltage_enabled: self.output_enabled(),
@@ -249,7 +267,14 @@ impl Amplifier {
             internal_limit_active: self.clamped && self.accepting(),
             ..StatusFlags::default()
         };
-        self.drive.statusword(flags).0
+        let mut word = self.drive.statusword(flags).0;
+        if self.accepting() && self.output_v != self.target_v {
+            word |= Statusword::SLEW_LIMIT;
+        }
+        if self.watchdog_expired {
+            word |= Statusword::WATCHDOG_EXPIRED;
+        }
+        word
     }
 
     /// Moves the output toward `target` at `rate` (∞ = at once).
@@ -275,33 +300,6 @@ impl Amplifier {
         } else {
             self.output_v + step.copysign(d)
         }
-    }
-
-    /// The amplifier's status bits ([`AxisStatus`]) after this SYNC's switch.
-    fn status_bits(&self) -> u8 {
-        let mut status = 0u8;
-        if self.output_enabled() {
-            status |= AxisStatus::OUTPUT_ENABLED;
-        }
-        if self.clamped && self.accepting() {
-            status |= AxisStatus::VOLTAGE_LIMIT;
-        }
-        if self.accepting() && self.output_v != self.target_v {
-            status |= AxisStatus::SLEW_LIMIT;
-        }
-        if matches!(
-            self.drive.state(),
-            DriveState::QuickStopActive | DriveState::FaultReactionActive
-        ) {
-            status |= AxisStatus::SAFE_STOP;
-        }
-        if self.faulted() {
-            status |= AxisStatus::AXIS_FAULT;
-        }
-        if self.watchdog_expired {
-            status |= AxisStatus::WATCHDOG_EXPIRED;
-        }
-        status
     }
 
     /// The walk to Operation enabled of a CONTROL enable: none when already there (the output
@@ -398,7 +396,8 @@ impl Amplifier {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct AmplifierStatus {
     pub(crate) axis: AxisIndex,
-    pub(crate) bits: u8,
+    /// The statusword ([`Amplifier::statusword`]), without the sample's bits.
+    pub(crate) statusword: u16,
     pub(crate) applied_seq: u8,
 }
 
@@ -506,25 +505,33 @@ impl Amplifiers {
         let _ = self.packed_commands.observe(seq);
     }
 
-    /// A command for `axis` received at `t`, stored for the next SYNC when the node is
-    /// `operational` and the axis takes commands; clamped to the voltage range.
+    /// A command for `axis` received at `t` in `frame`, stored for the next SYNC when the
+    /// node is `operational`: an RPDO's controlword always, its voltage (clamped to the
+    /// voltage range) when the axis takes commands.
     pub(crate) fn command(
         &mut self,
         axis: AxisIndex,
         seq: u8,
         voltage_v: f64,
         t: Duration,
-        packed: bool,
+        frame: CommandFrame,
         operational: bool,
     ) -> CommandOutcome {
         let Some(a) = self.axes.get_mut(usize::from(axis.get())) else {
             return CommandOutcome::Ignored;
         };
+        let packed = frame == CommandFrame::Packed;
         if !packed {
             // Gaps, duplicates and stale numbers are counted by the tracker (see `seq_missed`).
             let _ = a.commands.observe(seq);
         }
-        if !operational || !a.accepting() {
+        if !operational {
+            return CommandOutcome::Ignored;
+        }
+        if let CommandFrame::Axis { controlword } = frame {
+            a.pending_controlword = Some(controlword);
+        }
+        if !a.accepting() {
             return CommandOutcome::Ignored;
         }
         let v = voltage_v.clamp(a.v_min, a.v_max);
@@ -539,10 +546,15 @@ impl Amplifiers {
         CommandOutcome::Accepted { clamped }
     }
 
-    /// Makes the stored commands take effect (at a SYNC); returns how many did.
+    /// Makes the stored commands take effect (at a SYNC): each axis's controlword first (the
+    /// transition it asks for, with the output following), then its voltage if the axis
+    /// takes commands; returns how many voltages did.
     pub(crate) fn apply_pending(&mut self) -> u64 {
         let mut applied = 0;
         for a in &mut self.axes {
+            if let Some(cw) = a.pending_controlword.take() {
+                a.on_controlword(cw);
+            }
             if let Some(p) = a.pending.take()
                 && a.accepting()
             {
@@ -570,7 +582,7 @@ impl Amplifiers {
             .iter()
             .map(|a| AmplifierStatus {
                 axis: a.index,
-                bits: a.status_bits(),
+                statusword: a.statusword(),
                 applied_seq: a.applied_seq,
             })
             .collect()
@@ -700,11 +712,17 @@ impl Amplifiers {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use can_driver::protocol::AxisStatus;
 
     const DRIVE: AxisDrive = AxisDrive {
         hardware_min_v: 0.0,
         hardware_max_v: 100.0,
         rest_voltage_v: 25.0,
+    };
+
+    /// An RPDO's frame with Enable operation, as a running master sends.
+    const ENABLE: CommandFrame = CommandFrame::Axis {
+        controlword: 0x000F,
     };
 
     fn axis(i: u8) -> AxisIndex {
@@ -735,20 +753,20 @@ mod tests {
         let mut amps = amplifiers(&NodeConfig::default());
         let t = Duration::from_millis(1);
         assert_eq!(
-            amps.command(axis(0), 1, 40.0, t, false, true),
+            amps.command(axis(0), 1, 40.0, t, ENABLE, true),
             CommandOutcome::Ignored
         );
         amps.enable(AxisMask::single(axis(0)));
         assert_eq!(
-            amps.command(axis(0), 2, 40.0, t, false, false),
+            amps.command(axis(0), 2, 40.0, t, ENABLE, false),
             CommandOutcome::Ignored
         );
         assert_eq!(
-            amps.command(axis(0), 3, 140.0, t, false, true),
+            amps.command(axis(0), 3, 140.0, t, ENABLE, true),
             CommandOutcome::Accepted { clamped: true }
         );
         assert_eq!(
-            amps.command(axis(5), 4, 40.0, t, false, true),
+            amps.command(axis(5), 4, 40.0, t, ENABLE, true),
             CommandOutcome::Ignored
         );
         assert_eq!(amps.oldest_command(), Some(t));
@@ -764,8 +782,10 @@ mod tests {
         assert_eq!(amps.drive_states()[0], DriveState::OperationEnabled);
         let status = amps.statuses()[0];
         assert_eq!(status.applied_seq, 3);
+        // Operation enabled at its target (0x0637) with internal limit active (bit 11).
+        assert_eq!(status.statusword, 0x0E37);
         assert_eq!(
-            status.bits,
+            Statusword(status.statusword).status().bits(),
             AxisStatus::OUTPUT_ENABLED | AxisStatus::VOLTAGE_LIMIT
         );
     }
@@ -778,7 +798,7 @@ mod tests {
         };
         let mut amps = amplifiers(&config);
         amps.enable(AxisMask::single(axis(0)));
-        let _ = amps.command(axis(0), 1, 35.0, Duration::ZERO, false, true);
+        let _ = amps.command(axis(0), 1, 35.0, Duration::ZERO, ENABLE, true);
         amps.apply_pending();
         assert!(amps.ramping());
         // 1000 V/s for 4 ms: 25 → 29 V, mean 27 V; then 6 ms more reach 35 V (mean 32 V
@@ -793,7 +813,7 @@ mod tests {
     fn a_latched_fault_stops_commands_and_a_fault_reset_clears_it() {
         let mut amps = amplifiers(&NodeConfig::default());
         amps.enable(AxisMask::ALL);
-        let _ = amps.command(axis(1), 1, 30.0, Duration::from_millis(2), false, true);
+        let _ = amps.command(axis(1), 1, 30.0, Duration::from_millis(2), ENABLE, true);
         let silent = amps.silent_since(Duration::from_millis(7), Duration::from_millis(5));
         assert_eq!(silent, vec![(axis(1), Duration::from_millis(5))]);
         amps.latch(AxisMask::single(axis(1)), AxisMask::single(axis(1)), 0xFF01);
@@ -806,7 +826,8 @@ mod tests {
             amps.drive_states(),
             vec![DriveState::QuickStopActive, DriveState::FaultReactionActive]
         );
-        let bits = amps.statuses()[1].bits;
+        let flags = |amps: &Amplifiers| Statusword(amps.statuses()[1].statusword).status().bits();
+        let bits = flags(&amps);
         assert_eq!(
             bits,
             AxisStatus::OUTPUT_ENABLED
@@ -824,12 +845,12 @@ mod tests {
             vec![DriveState::SwitchOnDisabled, DriveState::Fault]
         );
         assert_eq!(
-            amps.statuses()[1].bits,
+            flags(&amps),
             AxisStatus::AXIS_FAULT | AxisStatus::WATCHDOG_EXPIRED
         );
         assert_eq!(amps.enabled(), AxisMask::NONE);
         assert!(!amps.fault_reset(AxisMask::single(axis(1))));
-        assert_eq!(amps.statuses()[1].bits, 0, "the watchdog latch cleared too");
+        assert_eq!(flags(&amps), 0, "the watchdog latch cleared too");
         assert_eq!(amps.drive_states()[1], DriveState::SwitchOnDisabled);
     }
 

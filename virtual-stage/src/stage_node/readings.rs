@@ -2,7 +2,7 @@
 //! frames' sequence numbers and status bits, and the drop injection's seeded draws. It turns
 //! positions and amplifier statuses into the messages of one SYNC.
 
-use can_driver::protocol::{AxisReading, AxisSample, AxisStatus, POSITION_LSB_M, PackedReadings};
+use can_driver::protocol::{AxisReading, AxisSample, POSITION_LSB_M, PackedReadings, Statusword};
 use can_driver::{MAX_AXES, Message, NodeId};
 use models::sensor::Sensor;
 
@@ -104,7 +104,7 @@ impl Readings {
                     node: self.node,
                     axis: amp.axis,
                     seq: *seq,
-                    status: AxisStatus::from_bits(sensor_bits | amp.bits),
+                    statusword: Statusword(amp.statusword | sensor_bits),
                     applied_seq: amp.applied_seq,
                     position_m,
                 };
@@ -118,7 +118,7 @@ impl Readings {
         let mut samples = [None; MAX_AXES];
         for r in &readings {
             samples[usize::from(r.axis.get())] = Some(AxisSample {
-                status: r.status,
+                status: r.status(),
                 position_m: r.position_m,
             });
         }
@@ -138,18 +138,19 @@ impl Readings {
     }
 }
 
-/// A sample as the wire carries it: the sensor's status bits and the position, m (0 when not
-/// finite, clamped to ±[`POSITION_MAX_M`] with `SENSOR_OVERRANGE`).
-fn wire_position(y_m: f64) -> (u8, f64) {
+/// A sample as the wire carries it: the sensor's statusword bits (8 sensor valid, 13
+/// over-range) and the position, m (0 when not finite, clamped to ±[`POSITION_MAX_M`] with
+/// over-range).
+fn wire_position(y_m: f64) -> (u16, f64) {
     if !y_m.is_finite() {
         (0, 0.0)
     } else if y_m.abs() > POSITION_MAX_M {
         (
-            AxisStatus::SENSOR_VALID | AxisStatus::SENSOR_OVERRANGE,
+            Statusword::SENSOR_VALID | Statusword::SENSOR_OVERRANGE,
             POSITION_MAX_M.copysign(y_m),
         )
     } else {
-        (AxisStatus::SENSOR_VALID, y_m)
+        (Statusword::SENSOR_VALID, y_m)
     }
 }
 
@@ -157,6 +158,7 @@ fn wire_position(y_m: f64) -> (u8, f64) {
 mod tests {
     use super::*;
     use can_driver::AxisIndex;
+    use can_driver::protocol::AxisStatus;
     use models::sensor::SensorSpec;
 
     #[test]
@@ -193,7 +195,8 @@ mod tests {
         (0..2)
             .map(|i| AmplifierStatus {
                 axis: AxisIndex::new(i).expect("axis"),
-                bits: AxisStatus::OUTPUT_ENABLED,
+                // Operation enabled, at its target.
+                statusword: 0x0637,
                 applied_seq: 7,
             })
             .collect()
@@ -201,12 +204,10 @@ mod tests {
 
     #[test]
     fn a_position_beyond_the_wire_range_is_clamped_and_flagged() {
-        assert_eq!(wire_position(1e-6), (AxisStatus::SENSOR_VALID, 1e-6));
+        // Bit 8 sensor valid, bit 13 over-range.
+        assert_eq!(wire_position(1e-6), (0x0100, 1e-6));
         let (bits, x) = wire_position(-1.0);
-        assert_eq!(
-            bits,
-            AxisStatus::SENSOR_VALID | AxisStatus::SENSOR_OVERRANGE
-        );
+        assert_eq!(bits, 0x2100);
         assert_eq!(x, -(i32::MAX as f64) * 1e-12);
         assert_eq!(wire_position(f64::NAN), (0, 0.0));
     }
@@ -236,8 +237,9 @@ mod tests {
             panic!("{second:?}");
         };
         assert_eq!((r.seq, r.applied_seq, r.position_m), (1, 7, 2e-6));
+        assert_eq!(r.statusword, Statusword(0x0737));
         assert_eq!(
-            r.status.bits(),
+            r.status().bits(),
             AxisStatus::SENSOR_VALID | AxisStatus::OUTPUT_ENABLED
         );
         let mut packed = readings(true, &FaultConfig::default());

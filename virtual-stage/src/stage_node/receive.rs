@@ -1,6 +1,7 @@
 //! Receiving: each event from the transport decoded (what is not a message for this node is
-//! counted) and handed to its service: NMT, SYNC (sample, apply the stored commands, send the
-//! readings), the commands, CONTROL, SDO and the controller's heartbeat.
+//! counted) and handed to its service: NMT, SYNC (sample, apply the stored commands and
+//! controlwords, send the readings), the commands (RPDOs), CONTROL, SDO and the controller's
+//! heartbeat.
 
 use std::time::Duration;
 
@@ -9,7 +10,7 @@ use can_driver::sdo::FRAME_LEN;
 use can_driver::{AxisIndex, ErrorKind, MAX_AXES, Message, NodeId, Received, RxEvent, Transport};
 
 use super::StageNode;
-use super::amplifiers::CommandOutcome;
+use super::amplifiers::{CommandFrame, CommandOutcome};
 use super::objects::NodeObjects;
 use super::services::NmtOutcome;
 use crate::NodeError;
@@ -59,13 +60,16 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             Message::Nmt(n) => self.on_nmt(n, t),
             Message::Sync(_) => self.on_sync(t),
             Message::AxisCommand(c) if c.node == self.node => {
-                self.on_command(c.axis, c.seq, c.voltage_v, t, false)
+                let frame = CommandFrame::Axis {
+                    controlword: c.controlword,
+                };
+                self.on_command(c.axis, c.seq, c.voltage_v, t, frame)
             }
             Message::PackedCommands(p) if p.node == self.node => {
                 self.amplifiers.observe_packed(p.seq);
                 for (axis, v) in AxisIndex::all().zip(p.voltages_v) {
                     if let Some(v) = v {
-                        self.on_command(axis, p.seq, v, t, true);
+                        self.on_command(axis, p.seq, v, t, CommandFrame::Packed);
                     }
                 }
             }
@@ -148,11 +152,18 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         }
     }
 
-    fn on_command(&mut self, axis: AxisIndex, seq: u8, voltage_v: f64, t: Duration, packed: bool) {
+    fn on_command(
+        &mut self,
+        axis: AxisIndex,
+        seq: u8,
+        voltage_v: f64,
+        t: Duration,
+        frame: CommandFrame,
+    ) {
         let operational = self.services.operational();
         match self
             .amplifiers
-            .command(axis, seq, voltage_v, t, packed, operational)
+            .command(axis, seq, voltage_v, t, frame, operational)
         {
             CommandOutcome::Ignored => self.stats.commands_ignored += 1,
             CommandOutcome::Accepted { clamped } => {

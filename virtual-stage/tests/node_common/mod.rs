@@ -162,6 +162,7 @@ impl<P: StagePhysics> Harness<P> {
             axis: AxisIndex::new(axis).expect("axis"),
             seq: self.cmd_seq[a],
             voltage_v,
+            controlword: AxisCommand::ENABLE_OPERATION,
         }));
         self.cmd_seq[a] = self.cmd_seq[a].wrapping_add(1);
     }
