@@ -90,6 +90,10 @@ pub fn format_message(m: &Message) -> String {
             n.target.map_or_else(|| "all".to_owned(), |n| n.to_string())
         ),
         Message::Sync(x) => format!("SYNC cycle {}", x.cycle),
+        Message::CiaSync(x) => match x.counter {
+            Some(c) => format!("SYNC (CiA 301) counter {c}"),
+            None => "SYNC (CiA 301)".to_owned(),
+        },
         Message::Emergency(e) => format!(
             "EMCY node {} {} code {} register {:#04x} data {:#010x}",
             e.node,

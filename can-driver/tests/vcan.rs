@@ -285,10 +285,12 @@ fn node_filter_drops_other_nodes() {
         })
     };
     // Other nodes' frames first, then ours: on a FIFO bus the first frame received must
-    // be ours if the kernel filter works.
-    for n in [4u8, 6, 7, 127] {
+    // be ours if the kernel filter works. Node 127 is no stage node: its heartbeat.
+    for n in [4u8, 6, 7, 63] {
         tx.send_message(&cmd(n, 1)).unwrap();
     }
+    tx.send(&Frame::new(can_driver::CanId::standard(0x77F).unwrap(), &[5, 0, 0, 0]).unwrap())
+        .unwrap();
     tx.send(&Frame::new(can_driver::CanId::extended(0x205).unwrap(), &[0]).unwrap())
         .unwrap();
     tx.send_message(&cmd(5, 2)).unwrap();
@@ -451,10 +453,10 @@ fn cansend_frame_is_decoded_by_the_driver() {
         return;
     };
     let rx = open(IFACE, FdMode::Off, node_filters(&[node(1)]));
-    // Documented layout: AXIS_COMMAND node 1 = id 0x201; axis 2, seq 7,
-    // 12.345678 V = 12_345_678 µV = 0x00BC614E little-endian.
+    // Documented layout: axis 2's AXIS_COMMAND is RPDO3, node 1 = id 0x401; 12.345678 V =
+    // 12_345_678 µV = 0x00BC614E little-endian, seq 7, controlword 0x000F.
     let status = Command::new(&cansend)
-        .args([IFACE, "201#02074E61BC00"])
+        .args([IFACE, "401#4E61BC00070F00"])
         .status()
         .expect("run cansend");
     assert!(status.success());
@@ -463,14 +465,15 @@ fn cansend_frame_is_decoded_by_the_driver() {
         panic!("{f}")
     };
     assert_eq!((c.node.get(), c.axis.get(), c.seq), (1, 2, 7));
+    assert_eq!(c.controlword, 0x000F);
     assert!((c.voltage_v - 12.345_678).abs() < 1e-9);
     if let Some(fd_if) = fd_iface() {
         let rx = open(fd_if, FdMode::Require, node_filters(&[node(1)]));
-        // PACKED_COMMANDS node 1 (0x301): seq 3, mask axis 0, axis 0 = 1 µV; 32 bytes.
+        // PACKED_COMMANDS node 1 (0x441): seq 3, mask axis 0, axis 0 = 1 µV; 32 bytes.
         let mut hex = String::from("0301000001000000");
         hex.push_str(&"00".repeat(24));
         let status = Command::new(&cansend)
-            .args([fd_if, &format!("301##1{hex}")])
+            .args([fd_if, &format!("441##1{hex}")])
             .status()
             .expect("run cansend");
         assert!(status.success());
@@ -515,22 +518,23 @@ fn driver_frame_shows_in_candump_with_documented_bytes() {
         return;
     }
     let tx = open(IFACE, FdMode::Off, vec![ReceiveFilter::accept_all()]);
-    // AXIS_READING node 1 (0x181): axis 5, seq 16, status 0x03, applied 15,
-    // 1.5 µm = 1_500_000 pm = 0x0016E360 little-endian.
+    // Axis 5's AXIS_READING is TPDO6, node 1 = id 0x2C1: statusword 0x0737 (Operation
+    // enabled, sensor valid), 1.5 µm = 1_500_000 pm = 0x0016E360 little-endian, seq 16,
+    // applied 15.
     let m = Message::AxisReading(AxisReading {
         node: node(1),
         axis: axis(5),
         seq: 16,
-        statusword: Statusword::from_status(AxisStatus::from_bits(0x03)),
+        statusword: Statusword(0x0737),
         applied_seq: 15,
         position_m: 1.5e-6,
     });
-    let out = candump_once(IFACE, "181:7FF", &|| tx.send_message(&m).unwrap());
+    let out = candump_once(IFACE, "2C1:7FF", &|| tx.send_message(&m).unwrap());
     println!("candump: {}", out.trim());
-    // candump -L: "(seconds.micros) vcan0 181#0510030F60E31600"
+    // candump -L: "(seconds.micros) vcan0 2C1#370760E31600100F"
     let fields: Vec<&str> = out.split_whitespace().collect();
     assert_eq!(fields.get(1), Some(&IFACE), "{out}");
-    assert_eq!(fields.get(2), Some(&"181#0510030F60E31600"), "{out}");
+    assert_eq!(fields.get(2), Some(&"2C1#370760E31600100F"), "{out}");
     if let Some(fd_if) = fd_iface() {
         let tx = open(fd_if, FdMode::Require, vec![ReceiveFilter::accept_all()]);
         let m = Message::PackedCommands(PackedCommands {
@@ -538,13 +542,13 @@ fn driver_frame_shows_in_candump_with_documented_bytes() {
             seq: 3,
             voltages_v: [Some(1e-6), None, None, None, None, None],
         });
-        let out = candump_once(fd_if, "301:7FF", &|| tx.send_message(&m).unwrap());
+        let out = candump_once(fd_if, "441:7FF", &|| tx.send_message(&m).unwrap());
         println!("candump: {}", out.trim());
         // candump prints CAN FD as ID##<flags nibble><data>; the flags nibble has BRS
         // (bit 0) set, and FDF (bit 2) too on kernels that mark CAN FD frames.
         let field = out.split_whitespace().nth(2).unwrap_or_default().to_owned();
         let (id, rest) = field.split_once("##").unwrap_or_else(|| panic!("{out}"));
-        assert_eq!(id, "301", "{out}");
+        assert_eq!(id, "441", "{out}");
         let flags = u8::from_str_radix(&rest[..1], 16).unwrap();
         assert_eq!(flags & 1, 1, "BRS: {out}");
         let want = format!("{}{}", "0301000001000000", "00".repeat(24));

@@ -23,10 +23,14 @@ reads and writes the node's object dictionary by SDO, as the EDS describes it.
    pre-operational; in operational 0x6060 = -1 on every axis, every axis to Operation enabled,
    one quick-stopped, the others disabled, a fault reset outside Fault.
 
-A later step (PDOs on SYNC) goes in as a function of the same shape, once the node has them.
+7. the cyclic voltage mode on the PDOs: the default TPDOs and RPDOs read with the pdo API;
+   in operational every axis walked to Operation enabled by its RPDO's controlword, then
+   300 SYNCs (CiA 301's, without counter) moving every axis by +10 V, each TPDO checked
+   (statusword, sequences) and the positions moved and settled; then a quick stop and a
+   disable by RPDO (`check_voltage_mode_on_pdos`).
 
 Prints "python-canopen: N SDO transfers, M objects read, K checked, F failed; S SDO frames
-from the node". N is counted on the bus, from the node's answers: every initiate response
+from the node; R RPDOs sent, T TPDOs checked". N is counted on the bus, from the node's answers: every initiate response
 (upload or download) and every abort the node sent; S is every frame of its SDO channel
 (0x580 + node), which `flexstage sim` counts too (its "heartbeats / EMCY / SDO" line). Exit 0 when every check passed, 1 on any mismatch (each printed as FAIL).
 """
@@ -128,6 +132,8 @@ class Tally:
         self.read = 0
         self.checked = 0
         self.failed = 0
+        self.rpdos = 0
+        self.tpdos = 0
 
     def on_server_frame(self, can_id, data, timestamp):
         """A frame of the node's SDO server (0x580 + node): an initiate response of an
@@ -487,6 +493,142 @@ def check_drive_states(node, tally):
     print(f"  CiA 402: {tally.transfers - first} SDO transfers")
 
 
+# The cyclic voltage mode on the PDOs (step 7). Each axis's default TPDO a+1 maps statusword,
+# position actual value (1 pm), reading sequence, applied command sequence; its RPDO a+1 target
+# voltage (1 uV), command sequence, controlword (can-driver/src/dictionary/communication.rs).
+# The statusword in a TPDO has the sample's bit 8, sensor valid, on top of the SDO's word.
+SW_SENSOR_VALID = 0x0100
+# The rest voltage of every axis (NOT_DEFAULT above), and the step the run moves them by.
+REST_UV = 25_000_000
+STEP_UV = 10_000_000
+MOTION_SYNCS = 300
+RAMP_SYNCS = 100
+# The command watchdog while python drives (0x5001, us): python's pace under emulation is far
+# from the node's 2 kHz, and the run judges behaviour, not timing.
+WATCHDOG_US = 2_000_000
+
+
+class Cyclic:
+    """python-canopen's PDO maps of the node's axes, with the TPDOs python-canopen decoded
+    queued as they arrive (one SYNC's worth at a time)."""
+
+    def __init__(self, network, node, tally):
+        import queue
+        self.network, self.node, self.tally = network, node, tally
+        self.received = queue.Queue()
+        self.rpdos, self.tpdos = 0, 0
+        self.seq = 0
+        node.tpdo.read()
+        node.rpdo.read()
+        for axis in range(AXES):
+            tpdo, rpdo = node.tpdo[axis + 1], node.rpdo[axis + 1]
+            want_t = [(axis_index(i, axis), 0, b) for i, b in ((0x6041, 16), (0x6064, 32), (0x2003, 8), (0x2004, 8))]
+            want_r = [(axis_index(i, axis), 0, b) for i, b in ((0x2000, 32), (0x2005, 8), (0x6040, 16))]
+            got_t = [(v.index, v.subindex, v.length) for v in tpdo.map]
+            got_r = [(v.index, v.subindex, v.length) for v in rpdo.map]
+            tally.check(got_t == want_t, f"TPDO{axis + 1} mapping {got_t}, expected {want_t}")
+            tally.check(got_r == want_r, f"RPDO{axis + 1} mapping {got_r}, expected {want_r}")
+            cob_t, cob_r = 0x180 + 0x100 * axis + node.id, 0x200 + 0x100 * axis + node.id
+            tally.check(tpdo.cob_id == cob_t and tpdo.enabled and tpdo.trans_type == 1,
+                        f"TPDO{axis + 1}: COB-ID 0x{tpdo.cob_id:X} type {tpdo.trans_type}, expected 0x{cob_t:X} type 1")
+            tally.check(rpdo.cob_id == cob_r and rpdo.enabled and rpdo.trans_type == 1,
+                        f"RPDO{axis + 1}: COB-ID 0x{rpdo.cob_id:X} type {rpdo.trans_type}, expected 0x{cob_r:X} type 1")
+            tpdo.add_callback(lambda m, a=axis: self.received.put((a, [v.raw for v in m.map])))
+
+    def cycle(self, targets_uv, controlwords):
+        """One cycle: each axis's RPDO (target voltage, sequence, controlword), then a SYNC
+        without counter (CiA 301's, python-canopen's `sync.transmit()`), then every axis's
+        TPDO of that SYNC: {axis: (statusword, position m, reading seq, applied seq)}."""
+        import queue
+        self.seq = (self.seq + 1) & 0xFF
+        for axis in range(AXES):
+            rpdo = self.node.rpdo[axis + 1]
+            rpdo.map[0].raw = targets_uv[axis]
+            rpdo.map[1].raw = self.seq
+            rpdo.map[2].raw = controlwords[axis]
+            rpdo.transmit()
+            self.rpdos += 1
+        self.network.sync.transmit()
+        got = {}
+        while len(got) < AXES:
+            try:
+                axis, (word, pos_pm, seq, applied) = self.received.get(timeout=5)
+            except queue.Empty:
+                what = f"SYNC {self.seq}: TPDOs of axes {sorted(got)} only within 5 s"
+                self.tally.check(False, what)
+                raise TimeoutError(what) from None
+            self.tpdos += 1
+            got[axis] = (word, pos_pm * 1e-12, seq, applied)
+        return got
+
+
+def check_voltage_mode_on_pdos(network, node, tally):
+    """CiA 402 and the cyclic voltage mode on the PDOs, as a CANopen master drives a drive: in
+    pre-operational the command watchdog set to 2 s (0x5001) and the PDOs read with
+    python-canopen's pdo API (the defaults: one TPDO and one RPDO per axis, synchronous);
+    in operational each axis walked to Operation enabled by its RPDO's controlword, one
+    transition per SYNC, every TPDO's statusword checked as a word and by p402; then
+    `MOTION_SYNCS` SYNCs with every axis's target voltage ramped from its rest 25 V up by 10
+    V over `RAMP_SYNCS`: each TPDO in Operation enabled with sensor valid, its reading
+    sequence +1 per SYNC and its applied sequence the one the RPDO before that SYNC carried,
+    and every axis moved (the node's position actual value) and settled; then axis 0
+    quick-stopped by RPDO (Quick stop active, then Switch on disabled when its ramp is over)
+    and axes 1 and 2 disabled (Disable voltage: Switch on disabled at the SYNC)."""
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    node.sdo.download(0x5001, 0, struct.pack("<I", WATCHDOG_US))
+    cyc = Cyclic(network, node, tally)
+    enter(node, tally, 0x01, "OPERATIONAL")
+    rest = [REST_UV] * AXES
+    for cw, word, before, state in WALK:
+        got = cyc.cycle(rest, [cw] * AXES)
+        for axis, (w, _, _, _) in sorted(got.items()):
+            tally.check(w == word | SW_SENSOR_VALID,
+                        f"axis {axis} after RPDO controlword 0x{cw:04X}: TPDO statusword 0x{w:04X}, expected 0x{word | SW_SENSOR_VALID:04X}")
+            tally.check(p402_state(w) == state, f"axis {axis}: p402 names TPDO 0x{w:04X} {p402_state(w)}, expected {state}")
+    print(f"  every axis walked to Operation enabled by RPDO controlwords 0x0006, 0x0007, 0x000F")
+    start, last_seq, positions = None, {}, {a: [] for a in range(AXES)}
+    for k in range(MOTION_SYNCS):
+        target = REST_UV + STEP_UV * min(k + 1, RAMP_SYNCS) // RAMP_SYNCS
+        got = cyc.cycle([target] * AXES, [CW_ENABLE_OPERATION] * AXES)
+        for axis, (w, pos_m, seq, applied) in sorted(got.items()):
+            tally.check(w & 0x6F == 0x27 and w & SW_SENSOR_VALID and p402_state(w) == "OPERATION ENABLED",
+                        f"SYNC {k} axis {axis}: TPDO statusword 0x{w:04X} not Operation enabled with sensor valid")
+            tally.check(applied == cyc.seq, f"SYNC {k} axis {axis}: applied sequence {applied}, the RPDO carried {cyc.seq}")
+            if axis in last_seq:
+                tally.check(seq == (last_seq[axis] + 1) & 0xFF,
+                            f"SYNC {k} axis {axis}: reading sequence {seq} after {last_seq[axis]}")
+            last_seq[axis] = seq
+            positions[axis].append(pos_m)
+    for axis in range(AXES):
+        p = positions[axis]
+        moved, spread = sum(p[-20:]) / 20 - p[0], max(p[-20:]) - min(p[-20:])
+        tally.check(2e-6 < moved < 40e-6, f"axis {axis}: moved {moved * 1e6:.3f} um for +10 V, expected 2 to 40 um")
+        tally.check(spread < 0.5e-6, f"axis {axis}: the last 20 positions spread {spread * 1e9:.1f} nm, not settled")
+        print(f"  axis {axis}: +10 V over {RAMP_SYNCS} SYNCs moved it {moved * 1e6:.3f} um "
+              f"(last 20 of {MOTION_SYNCS} within {spread * 1e9:.1f} nm)")
+    top = REST_UV + STEP_UV
+    got = cyc.cycle([top] * AXES, [CW_QUICK_STOP, CW_DISABLE_VOLTAGE, CW_DISABLE_VOLTAGE])
+    w0 = got.get(0, (0,))[0]
+    tally.check(p402_state(w0) in ("QUICK STOP ACTIVE", "SWITCH ON DISABLED"),
+                f"axis 0 after RPDO 0x0002: TPDO 0x{w0:04X} ({p402_state(w0)})")
+    for axis in (1, 2):
+        w = got.get(axis, (0,))[0]
+        tally.check(w == SW_SWITCH_ON_DISABLED | SW_SENSOR_VALID,
+                    f"axis {axis} after RPDO 0x0000: TPDO 0x{w:04X}, expected 0x{SW_SWITCH_ON_DISABLED | SW_SENSOR_VALID:04X}")
+    ramping = 0
+    while p402_state(w0) == "QUICK STOP ACTIVE" and ramping < 200:
+        w0 = cyc.cycle([top] * AXES, [CW_QUICK_STOP, CW_DISABLE_VOLTAGE, CW_DISABLE_VOLTAGE]).get(0, (0,))[0]
+        ramping += 1
+    tally.check(w0 == SW_SWITCH_ON_DISABLED | SW_SENSOR_VALID,
+                f"axis 0 after its quick stop ramp: TPDO 0x{w0:04X}, expected Switch on disabled")
+    print(f"  axis 0 quick-stopped by RPDO (Quick stop active for {ramping} more SYNCs, then "
+          f"SWITCH ON DISABLED); axes 1 and 2 disabled by RPDO at once")
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    tally.rpdos += cyc.rpdos
+    tally.tpdos += cyc.tpdos
+    print(f"  PDOs: {cyc.rpdos} RPDOs sent, {cyc.tpdos} TPDOs checked")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--iface", required=True)
@@ -507,10 +649,13 @@ def main():
         check_operational_refusal(node, tally)
         print("python-canopen: CiA 402 drive states by SDO")
         check_drive_states(node, tally)
+        print("python-canopen: the cyclic voltage mode on the PDOs")
+        check_voltage_mode_on_pdos(network, node, tally)
     finally:
         network.disconnect()
     print(f"python-canopen: {tally.transfers} SDO transfers, {tally.read} objects read, "
-          f"{tally.checked} checked, {tally.failed} failed; {tally.frames} SDO frames from the node")
+          f"{tally.checked} checked, {tally.failed} failed; {tally.frames} SDO frames from the node; "
+          f"{tally.rpdos} RPDOs sent, {tally.tpdos} TPDOs checked")
     return 1 if tally.failed else 0
 
 

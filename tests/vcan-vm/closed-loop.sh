@@ -41,6 +41,9 @@ LAT_ATTEMPTS=${FLEXSTAGE_CL_LATENCY_ATTEMPTS:-3}
 # coupled rapier does not keep real time there at all.
 PHYSICS=${FLEXSTAGE_CL_PHYSICS:-uncoupled}
 SIM_ARGS=${FLEXSTAGE_CL_SIM_ARGS:---rk4-substep 2e-5}
+# The sim's readings: one packed CAN FD frame per SYNC (the layout flexstage run uses here);
+# the python-canopen master sets it empty, for each axis's TPDO.
+READINGS=--packed-readings
 MOVE=$HERE/move_1s.toml
 # Bounds of the closed-loop check, m: absolute, and against the same plan, rate, law and
 # physics run in one process in simulated time (`flexstage demo`): at most 1.25 times its
@@ -126,7 +129,8 @@ start_sim() {
     shift
     : >"$OUT/$name.sim"
     # shellcheck disable=SC2086 # SIM_ARGS is a list of options
-    flexstage sim --iface "$IFACE" --physics "$PHYSICS" $SIM_ARGS --packed-readings "$@" >"$OUT/$name.sim" 2>&1 &
+    # shellcheck disable=SC2086 # READINGS is an option or nothing
+    flexstage sim --iface "$IFACE" --physics "$PHYSICS" $SIM_ARGS $READINGS "$@" >"$OUT/$name.sim" 2>&1 &
     SIM=$!
     i=0
     while ! grep -q 'Ctrl-C stops' "$OUT/$name.sim"; do
@@ -516,8 +520,10 @@ sim_sdo_frames() { sed -n 's#^heartbeats / EMCY / SDO [0-9]* / [0-9]* / \([0-9]*
 cmd_canopen_master() {
     fd_iface
     say "python-canopen's RemoteNode of $(basename "$EDS") as the master of flexstage sim (node 1, $IFACE)"
+    # the readings as each axis's TPDO (a CANopen master knows no packed frame)
+    READINGS=""
     start_sim canopen-master
-    python3 "$CANOPEN/master_vs_sim.py" --iface "$IFACE" --node 1 --eds "$EDS" >"$OUT/canopen-master.out" 2>&1
+    python3 -u "$CANOPEN/master_vs_sim.py" --iface "$IFACE" --node 1 --eds "$EDS" >"$OUT/canopen-master.out" 2>&1
     rc=$?
     stop_sim canopen-master
     sed 's/^/  py| /' "$OUT/canopen-master.out"
@@ -525,7 +531,7 @@ cmd_canopen_master() {
     line=$(grep '^python-canopen: [0-9]* SDO transfers' "$OUT/canopen-master.out")
     [ -n "$line" ] || fail "master_vs_sim.py printed no counts"
     # every SDO frame the node sent (its own count) reached python-canopen, and no other
-    py_frames=$(echo "$line" | sed -n 's/.*; \([0-9]*\) SDO frames from the node/\1/p')
+    py_frames=$(echo "$line" | sed -n 's/.*; \([0-9]*\) SDO frames from the node.*/\1/p')
     [ -n "$py_frames" ] && [ "$py_frames" = "$(sim_sdo_frames canopen-master)" ] ||
         fail "the sim sent $(sim_sdo_frames canopen-master) SDO frames, python-canopen saw $py_frames"
     say "PASS: $line; the sim counted the same SDO frames"

@@ -649,3 +649,25 @@ fn pdo_parameters_are_written_only_when_not_operational_nor_in_fault() {
     assert_eq!(h.node.state(), NodeState::Fault);
     assert_eq!(sdo(&mut h, write), refused, "fault");
 }
+
+/// A third-party master's SYNC (CiA 301 §7.2.5: no data, or a 1-byte counter) samples and
+/// answers as flexstage's own does: one reading per axis, the RPDOs before it applied.
+#[test]
+fn a_cia_301_sync_without_or_with_its_counter_is_a_sync() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.start_and_enable();
+    h.cycle(None);
+    for (k, counter) in [None, Some(1), Some(240)].into_iter().enumerate() {
+        h.command(0, 30.0 + k as f64);
+        h.poll();
+        h.clock.set(h.now());
+        h.send(Message::CiaSync(can_driver::protocol::CiaSync { counter }));
+        let r = readings(&h.poll());
+        assert_eq!(r.len(), 3, "{counter:?}");
+        assert_eq!(
+            h.node.output_voltages_v()[0],
+            30.0 + k as f64,
+            "{counter:?}"
+        );
+    }
+}

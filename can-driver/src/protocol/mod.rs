@@ -40,6 +40,8 @@
 //! | 0–3  | Cycle | u32 LE | cycle counter, +1 per SYNC, wraps at 2³²                |
 //!
 //! Nodes sample their sensors at SYNC; commands received in cycle *k* apply at SYNC *k+1*.
+//! A node takes CiA 301's SYNC too (§7.2.5: no data, or a 1-byte counter 1–240,
+//! [`CiaSync`]), as a third-party master sends it; flexstage's controller sends the 4 bytes.
 //!
 //! # EMCY (`0x080 + node`, 8 bytes, node → controller)
 //!
@@ -155,7 +157,7 @@ pub use emergency::{Emergency, ErrorRegister, FaultCode};
 pub use nmt::{Heartbeat, Nmt, NmtCommand, NodeState};
 pub use readings::{AxisReading, AxisSample, AxisStatus, PackedReadings, Statusword};
 pub use sdo::SdoFrame;
-pub use sync::Sync;
+pub use sync::{CiaSync, Sync};
 pub use wire::{POSITION_LSB_M, RATE_LSB_V_PER_S, VOLTAGE_LIMIT_V, VOLTAGE_LSB_V};
 
 use crate::errors::Error;
@@ -180,8 +182,10 @@ pub struct StreamId {
 pub enum Message {
     /// NMT node control.
     Nmt(Nmt),
-    /// SYNC.
+    /// SYNC (flexstage's, with the 32-bit cycle).
     Sync(Sync),
+    /// SYNC as CiA 301 has it: no data or a 1-byte counter (a third-party master's).
+    CiaSync(CiaSync),
     /// Fault / emergency.
     Emergency(Emergency),
     /// Per-axis reading.
@@ -214,6 +218,7 @@ macro_rules! impl_from {
 impl_from!(
     Nmt,
     Sync,
+    CiaSync,
     Emergency,
     AxisReading,
     AxisCommand,
@@ -228,7 +233,7 @@ impl Message {
     pub const fn kind(&self) -> MessageKind {
         match self {
             Message::Nmt(_) => MessageKind::Nmt,
-            Message::Sync(_) => MessageKind::Sync,
+            Message::Sync(_) | Message::CiaSync(_) => MessageKind::Sync,
             Message::Emergency(_) => MessageKind::Emergency,
             Message::AxisReading(_) => MessageKind::AxisReading,
             Message::AxisCommand(_) => MessageKind::AxisCommand,
@@ -244,7 +249,7 @@ impl Message {
     /// The node the CAN id names; `None` for NMT and SYNC.
     pub const fn node(&self) -> Option<NodeId> {
         Some(match self {
-            Message::Nmt(_) | Message::Sync(_) => return None,
+            Message::Nmt(_) | Message::Sync(_) | Message::CiaSync(_) => return None,
             Message::Emergency(m) => m.node,
             Message::AxisReading(m) => m.node,
             Message::AxisCommand(m) => m.node,
@@ -321,6 +326,7 @@ impl Message {
         match self {
             Message::Nmt(m) => m.encode(id),
             Message::Sync(m) => m.encode(id),
+            Message::CiaSync(m) => m.encode(id),
             Message::Emergency(m) => m.encode(id),
             Message::AxisReading(m) => m.encode(id),
             Message::AxisCommand(m) => m.encode(id),
@@ -354,6 +360,9 @@ impl Message {
         let axis = || axis.ok_or(Error::UnknownId { id });
         Ok(match kind {
             MessageKind::Nmt => Nmt::decode(payload(frame, kind)?)?.into(),
+            MessageKind::Sync if !frame.is_fd() && frame.len() <= 1 => {
+                CiaSync::decode(frame.data())?.into()
+            }
             MessageKind::Sync => Sync::decode(payload(frame, kind)?).into(),
             MessageKind::Emergency => Emergency::decode(node()?, payload(frame, kind)?)?.into(),
             MessageKind::AxisReading => {

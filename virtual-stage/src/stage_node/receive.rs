@@ -58,7 +58,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     fn dispatch(&mut self, message: Message, t: Duration) {
         match message {
             Message::Nmt(n) => self.on_nmt(n, t),
-            Message::Sync(_) => self.on_sync(t),
+            Message::Sync(_) | Message::CiaSync(_) => self.on_sync(t),
             Message::AxisCommand(c) if c.node == self.node => {
                 let frame = CommandFrame::Axis {
                     controlword: c.controlword,
