@@ -103,6 +103,9 @@ MODULES=(
     # The protocol, one file per message family (protocol/mod.rs: the dispatch).
     "cd-protocol|can-driver|$(echo can-driver/src/protocol/*.rs)|FaultCode::name|--lib --test=dbc_agreement --test=decode_fuzz --test=codec_checks"
     "cd-sequence|can-driver|can-driver/src/sequence.rs||--lib --test=sequence_rules --test=dbc_agreement"
+    # The CAN-ID allocation (which kind, node and axis an id is: a wrong answer misroutes a
+    # command or a reading) and the receive filters that pass a node's ids.
+    "cd-ids|can-driver|can-driver/src/ids.rs can-driver/src/frame.rs||--lib --test=codec_checks --test=dbc_agreement --test=decode_fuzz --test=pdo_defaults"
     # CANopen: the SDO codec, server and client (abort codes, toggles, lengths), and the
     # object store's write rules (access, lengths, limits, the PDO mapping procedure).
     "cd-sdo|can-driver|$(echo can-driver/src/sdo/*.rs)||--lib --test=sdo_frames --test=sdo_transfers --test=sdo_fuzz --test=object_store"
