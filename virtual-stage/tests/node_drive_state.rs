@@ -361,3 +361,25 @@ fn an_rpdos_controlword_takes_effect_at_the_next_sync_with_its_voltage() {
     cycle_others(&mut h);
     assert_eq!(h.node.output_voltages_v()[1], 40.0);
 }
+
+#[test]
+fn an_rpdos_controlword_does_not_outlive_leaving_nmt_operational() {
+    let mut c = quiet_config();
+    c.safe_stop_ramp_v_per_s = 1000.0;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    cycle_others(&mut h);
+    // Axis 1's Shutdown arrives, then the node leaves operational before any SYNC: every
+    // axis quick-stops (abort connection option 3) and the Shutdown is dropped with the
+    // connection.
+    rpdo(&mut h, 1, 25.0, 0x0006);
+    nmt(&mut h, NmtCommand::EnterPreOperational);
+    for _ in 0..3 {
+        h.cycle(None);
+    }
+    assert_eq!(read16(&mut h, 0x6041, 1), 0x0660);
+    nmt(&mut h, NmtCommand::Start);
+    h.cycle(None);
+    // Not 0x0621 (Ready to switch on): the stale Shutdown took no effect at this SYNC.
+    assert_eq!(read16(&mut h, 0x6041, 1), 0x0660);
+}

@@ -176,7 +176,8 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
-/// The echo servers: node (request id 0x200 + node, reply 0x180 + node) and kind.
+/// The echo servers: node (request id 0x200 + node, axis 0's RPDO1; reply 0x180 + node, its TPDO1)
+/// and kind.
 const SERVERS: [(u8, &str); 3] = [
     (1, "driver (recv, decode, encode, send)"),
     (2, "raw socket (read, write)"),

@@ -1,4 +1,4 @@
-//! CONTROL (`0x400 + node`): the controller's enable, disable, safe-stop and
+//! CONTROL (`0x540 + node`, node + 64's RPDO4 id): the controller's enable, disable, safe-stop and
 //! fault-reset requests for a set of axes. Byte layout in the [module docs](super).
 
 use super::wire::{byte_enum, decode_mask};
@@ -20,7 +20,7 @@ byte_enum! {
     }
 }
 
-/// Enable / disable / safe-stop / fault-reset request (`0x400 + node`).
+/// Enable / disable / safe-stop / fault-reset request (`0x540 + node`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Control {
     /// The node.

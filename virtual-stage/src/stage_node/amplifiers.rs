@@ -675,6 +675,7 @@ impl Amplifiers {
     /// running stays).
     pub(crate) fn disable_all(&mut self) {
         for a in &mut self.axes {
+            a.pending_controlword = None;
             a.request(DriveCommand::QuickStop.word());
         }
     }
@@ -686,6 +687,7 @@ impl Amplifiers {
         for a in &mut self.axes {
             a.drive = DriveStateMachine::new();
             a.controlword = 0;
+            a.pending_controlword = None;
             a.watchdog_expired = false;
             a.last_command = None;
         }
