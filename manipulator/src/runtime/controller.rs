@@ -598,10 +598,12 @@ impl<T: Transport> Controller<T> {
                 "axis `{}` is in safe stop (watchdog expired: {watchdog_expired})",
                 axis()
             )),
-            Verdict::OutputDisabled => Some(format!(
+            Verdict::OutputDisabled { statusword } => Some(format!(
                 "axis `{}` output disabled at the node, not by this controller: its CiA 402 \
-                 drive left Operation enabled (a controlword by SDO, or an NMT state change)",
-                axis()
+                 drive left Operation enabled{} (a controlword of another master, or an NMT \
+                 state change)",
+                axis(),
+                statusword.map_or_else(String::new, drive_state_named)
             )),
         };
         if let Some(detail) = fault {
@@ -906,9 +908,33 @@ impl<T: Transport> Controller<T> {
     }
 }
 
+/// `" for Switch on disabled (statusword 0x0660)"`: the drive state a statusword names (CiA
+/// 402 Table 30), or that it names none.
+fn drive_state_named(statusword: u16) -> String {
+    match axis_control::Statusword(statusword).state() {
+        Some(state) => format!(" for {state} (statusword 0x{statusword:04X})"),
+        None => format!(" (statusword 0x{statusword:04X}, no CiA 402 state)"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// CiA 402 Table 30: 0x0760 is Switch on disabled (with bit 8), 0x4628 Fault (with bit
+    /// 14); bits 0-3 = 0001 with bit 6 clear are no state.
+    #[test]
+    fn a_statusword_is_named_by_its_drive_state() {
+        assert_eq!(
+            drive_state_named(0x0760),
+            " for Switch on disabled (statusword 0x0760)"
+        );
+        assert_eq!(drive_state_named(0x4628), " for Fault (statusword 0x4628)");
+        assert_eq!(
+            drive_state_named(0x0001),
+            " (statusword 0x0001, no CiA 402 state)"
+        );
+    }
 
     #[test]
     fn the_heartbeat_is_due_once_per_period_and_its_counter_wraps() {

@@ -31,8 +31,12 @@ pub(crate) enum Verdict {
     },
     /// While running, the node says the axis's output is not driven, with no fault and no
     /// safe stop: its CiA 402 drive left Operation enabled (a controlword of another master,
-    /// an NMT state change), not by this controller's request.
-    OutputDisabled,
+    /// an NMT state change), not by this controller's request. An AXIS_READING names the
+    /// drive state in its statusword (`0x6041`); a packed reading carries only the flags.
+    OutputDisabled {
+        /// The statusword the reading carried.
+        statusword: Option<u16>,
+    },
 }
 
 /// One reading stream: its sequence tracker and the offset between its `seq` and the cycle
@@ -123,7 +127,14 @@ impl Intake {
             return Some(Verdict::Late);
         }
         let cycle = cycle_of(stream, r.seq, now.cycle, self.window, &mut self.resyncs);
-        Some(self.take(i, cycle, now, r.status(), r.position_m, at))
+        Some(
+            match self.take(i, cycle, now, r.status(), r.position_m, at) {
+                Verdict::OutputDisabled { .. } => Verdict::OutputDisabled {
+                    statusword: Some(r.statusword.0),
+                },
+                v => v,
+            },
+        )
     }
 
     /// One PACKED_READINGS: a verdict per axis it carries, or one [`Verdict::Late`] for the
@@ -165,7 +176,7 @@ impl Intake {
             return Verdict::SafeStop { watchdog_expired };
         }
         if now.running && !status.contains(AxisStatus::OUTPUT_ENABLED) {
-            return Verdict::OutputDisabled;
+            return Verdict::OutputDisabled { statusword: None };
         }
         if cycle.is_none() || cycle != now.cycle {
             return Verdict::Late;
@@ -352,9 +363,12 @@ mod tests {
         // A valid reading of an axis whose output is not driven, while running: the drive
         // left Operation enabled. Before the run it is where the axis rests: taken.
         let off = AxisStatus::SENSOR_VALID;
+        // Statusword::from_status: Switch on disabled 0x0240 with sensor valid 0x0100.
         assert_eq!(
             intake.axis_reading(&reading(1, 1, off, 0.0), running(1), T),
-            Some(Verdict::OutputDisabled)
+            Some(Verdict::OutputDisabled {
+                statusword: Some(0x0340)
+            })
         );
         let mut fresh = Intake::new(3, 5);
         assert_eq!(
