@@ -437,13 +437,10 @@ impl MessageKind {
         }
         let region = raw & 0x780;
         let low = (raw & 0x07F) as u8;
-        // In the eight PDO ranges, low 65–127 is node low − 64's second frame and 64 is no
-        // stage node's (module docs).
+        // In the eight PDO ranges, low 65–127 is node low − 64's second frame, and 64 is no
+        // stage node's: node 0, no node (module docs).
         let in_pdo_range = region >= 0x180 && region <= 0x500;
-        if in_pdo_range && low == 64 {
-            return None;
-        }
-        let upper = in_pdo_range && low > 64;
+        let upper = in_pdo_range && low >= 64;
         let Some(node) = NodeId::new(if upper { low - 64 } else { low }) else {
             return None;
         };
@@ -588,5 +585,10 @@ mod tests {
         let m = AxisMask::new(0b10_0101).unwrap();
         assert_eq!(m.iter().map(AxisIndex::get).collect::<Vec<_>>(), [0, 2, 5]);
         assert_eq!(m.to_string(), "0,2,5");
+        // Bit i is axis i; adding an axis already in the set keeps it.
+        let a3 = AxisIndex::new(3).unwrap();
+        assert_eq!(AxisMask::single(a3).bits(), 0b1000);
+        assert_eq!(AxisMask::single(a3).with(a3).bits(), 0b1000);
+        assert_eq!(m.with(a3).bits(), 0b10_1101);
     }
 }
