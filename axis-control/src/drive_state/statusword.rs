@@ -52,8 +52,8 @@ impl Statusword {
     pub const INTERNAL_LIMIT_ACTIVE: u16 = 1 << 11;
     /// Bits 12–13, operation mode specific.
     pub const MODE_SPECIFIC: u16 = 0x3000;
-    /// Bits 14–15, manufacturer specific (bit 8 is manufacturer specific too; flexstage leaves
-    /// it 0).
+    /// Bits 14–15, manufacturer specific (bit 8 is manufacturer specific too: flexstage's node
+    /// sets it in a TPDO whose position sample is valid, `can_driver::protocol::Statusword`).
     pub const MANUFACTURER: u16 = 0xC000;
 
     /// The (mask, value) by which `state` is read from a statusword: `word & mask == value`

@@ -19,7 +19,7 @@ use std::time::Duration;
 use axis_control::drive_state::{
     Controlword, DriveCommand, DriveState, DriveStateMachine, StatusFlags, Transition,
 };
-use can_driver::protocol::{Parameter, Statusword};
+use can_driver::protocol::Parameter;
 use can_driver::{AxisIndex, AxisMask, SequenceTracker};
 
 use crate::NodeError;
@@ -257,24 +257,21 @@ impl Amplifier {
     /// driven), remote (the controlword is processed, always), target reached (the output
     /// is at its target), internal limit active (the command in effect was clamped), and
     /// flexstage's bit 12 slew limit (taking commands, the output still ramping to one) and
-    /// bit 14 watchdog expired ([`Statusword`]). Bits 8 and 13 (sensor valid, over-range)
+    /// bit 14 watchdog expired ([`can_driver::protocol::Statusword`]). Bits 8 and 13 (sensor valid, over-range)
     /// are the sample's: a reading sets them ([`super::readings`]).
     fn statusword(&self) -> u16 {
+        let slewing = self.accepting() && self.output_v != self.target_v;
         let flags = StatusFlags {
             voltage_enabled: self.output_enabled(),
             remote: true,
             target_reached: self.output_v == self.target_v,
             internal_limit_active: self.clamped && self.accepting(),
+            // Bits 12 and 14: Statusword::SLEW_LIMIT and WATCHDOG_EXPIRED.
+            mode_specific: u8::from(slewing),
+            manufacturer: u8::from(self.watchdog_expired),
             ..StatusFlags::default()
         };
-        let mut word = self.drive.statusword(flags).0;
-        if self.accepting() && self.output_v != self.target_v {
-            word |= Statusword::SLEW_LIMIT;
-        }
-        if self.watchdog_expired {
-            word |= Statusword::WATCHDOG_EXPIRED;
-        }
-        word
+        self.drive.statusword(flags).0
     }
 
     /// Moves the output toward `target` at `rate` (∞ = at once).
@@ -714,7 +711,7 @@ impl Amplifiers {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use can_driver::protocol::AxisStatus;
+    use can_driver::protocol::{AxisStatus, Statusword};
 
     const DRIVE: AxisDrive = AxisDrive {
         hardware_min_v: 0.0,
