@@ -152,18 +152,23 @@ fn quick_stop_ramps_to_rest_then_disables_and_a_fault_reset_needs_the_fault_stat
     assert_eq!(read16(&mut h, 0x6041, 0), 0x0660);
 }
 
-#[test]
-fn a_fault_reset_by_controlword_of_every_axis_ends_the_node_fault() {
+/// A node whose command watchdog (2 periods, 1 ms) ran out with every output at rest, so the
+/// fault reaction ended at once: every axis in Fault (13, 14).
+fn faulted_by_the_watchdog() -> Harness<UncoupledStage> {
     let mut c = quiet_config();
     c.command_watchdog_periods = 2;
     let mut h = Harness::uncoupled(c);
     h.start_and_enable();
     h.cycle(Some([V_REST; 3]));
-    // The watchdog (1 ms) runs out; the outputs are at rest, so the fault reaction ends at
-    // once: every axis in Fault (13, 14).
     for _ in 0..4 {
         h.cycle(None);
     }
+    h
+}
+
+#[test]
+fn a_fault_reset_by_controlword_of_every_axis_ends_the_node_fault() {
+    let mut h = faulted_by_the_watchdog();
     assert_eq!(h.node.state(), NodeState::Fault);
     // Fault 0x0628 with flexstage's bit 14, watchdog expired: 0x4628.
     for axis in 0..3 {
@@ -382,4 +387,17 @@ fn an_rpdos_controlword_does_not_outlive_leaving_nmt_operational() {
     h.cycle(None);
     // Not 0x0621 (Ready to switch on): the stale Shutdown took no effect at this SYNC.
     assert_eq!(read16(&mut h, 0x6041, 1), 0x0660);
+}
+
+#[test]
+fn an_nmt_reset_clears_a_watchdog_fault_back_to_switch_on_disabled() {
+    let mut h = faulted_by_the_watchdog();
+    assert_eq!(read16(&mut h, 0x6041, 0), 0x4628, "Fault, watchdog expired");
+    // Reset node: every drive back to power-up and on to Switch on disabled (0, 1), the
+    // watchdog latch and the last controlword cleared.
+    nmt(&mut h, NmtCommand::ResetNode);
+    h.cycle(None);
+    assert_eq!(h.node.state(), NodeState::PreOperational);
+    assert_eq!(read16(&mut h, 0x6041, 0), 0x0660);
+    assert_eq!(read16(&mut h, 0x6040, 0), 0x0000);
 }

@@ -45,11 +45,10 @@ impl CiaSync {
         }
     }
 
-    /// The SYNC of `data`, 0 or 1 byte long.
+    /// The SYNC of `data`, 0 or 1 byte long (the dispatch sends no other length here).
     pub(super) fn decode(data: &[u8]) -> Result<Self, Error> {
         Ok(Self {
             counter: match data {
-                [] => None,
                 [c] => Some(Self::check(*c)?),
                 _ => None,
             },

@@ -803,9 +803,27 @@ mod tests {
         // 1000 V/s for 4 ms: 25 → 29 V, mean 27 V; then 6 ms more reach 35 V (mean 32 V
         // over that step), and the ramp stops there.
         assert_eq!(amps.step(0.004)[0], 27.0);
+        // Ramping: Operation enabled 0x0237 (target not reached) with bit 12, slew limit.
+        assert_eq!(amps.statuses()[0].statusword, 0x1237);
         assert_eq!(amps.step(0.008)[0], 0.5 * (29.0 + 35.0));
         assert_eq!(amps.outputs_v()[0], 35.0);
         assert!(!amps.ramping());
+        assert_eq!(amps.statuses()[0].statusword, 0x0637, "at its target");
+    }
+
+    #[test]
+    fn only_the_axis_commands_go_through_the_axis_sequence_trackers() {
+        let mut amps = amplifiers(&NodeConfig::default());
+        amps.enable(AxisMask::ALL);
+        let t = Duration::ZERO;
+        // Axis 0's RPDOs 1 then 4: 2 missing (2 and 3).
+        let _ = amps.command(axis(0), 1, 30.0, t, ENABLE, true);
+        let _ = amps.command(axis(0), 4, 30.0, t, ENABLE, true);
+        assert_eq!(amps.seq_missed(), 2);
+        // Packed frames are counted by the packed tracker (observe_packed), not by the
+        // axis's: a packed 9 after the RPDO's 4 is no gap of axis 0's.
+        let _ = amps.command(axis(0), 9, 30.0, t, CommandFrame::Packed, true);
+        assert_eq!(amps.seq_missed(), 2);
     }
 
     #[test]
