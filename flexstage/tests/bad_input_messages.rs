@@ -259,7 +259,7 @@ fn negative_numbers_are_refused_by_name() {
         ),
         (
             &["run", "--iface", "vcan0", PLAN, "--node", "-1", "--out", o],
-            "--node -1 must be a whole number from 1 to 127",
+            "--node -1 must be a whole number from 1 to 63",
         ),
         (
             &[
@@ -296,8 +296,8 @@ fn negative_numbers_are_refused_by_name() {
             "--drop-rate -0.1 must be a finite number ≥ 0",
         ),
         (
-            &["sim", "--iface", "vcan0", "--node-id", "200"],
-            "--node-id 200 must be a whole number from 1 to 127",
+            &["sim", "--iface", "vcan0", "--node-id", "64"],
+            "--node-id 64 must be a whole number from 1 to 63",
         ),
         (
             &["bus-load", "--axes", "3", "--rate", "-1000"],

@@ -179,7 +179,8 @@ impl Default for FaultConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NodeConfig {
-    /// CANopen node id, 1..=127. Default 1.
+    /// CANopen node id, 1..=63 (the fifth and sixth PDOs, packed frames and CONTROL use the
+    /// ids of node id + 64). Default 1.
     pub node_id: u8,
     /// Expected SYNC rate, Hz (1 ..= 100 000); the watchdog counts periods of it. Default 2000.
     pub loop_rate_hz: f64,

@@ -7,8 +7,8 @@
 //! All multi-byte fields are **little-endian** (Intel byte order, as in CANopen). Bytes
 //! marked *reserved* are sent as zero; a frame with a non-zero reserved byte or bit is
 //! refused with [`ErrorKind::Reserved`](crate::ErrorKind::Reserved). Every message has
-//! exactly one data length; any other length is refused with
-//! [`ErrorKind::WrongLength`](crate::ErrorKind::WrongLength).
+//! exactly one data length (but SYNC, which may also be CiA 301's 0 or 1 byte); any other
+//! length is refused with [`ErrorKind::WrongLength`](crate::ErrorKind::WrongLength).
 //!
 //! Encoding takes SI values (m, V, s, Hz, V/s) as `f64`, rounds to the nearest wire
 //! step, and refuses a value outside the field's range with

@@ -55,8 +55,9 @@ pub struct RunArgs {
     /// Law tuning.
     #[command(flatten)]
     pub law: super::law::LawArgs,
-    /// Node id of the stage.
-    #[arg(long, default_value_t = 1, value_parser = super::whole::<u8>(1, 127), allow_hyphen_values = true)]
+    /// Node id of the stage, 1..=63 (its fifth and sixth PDOs, packed frames and CONTROL use
+    /// the ids of node id + 64).
+    #[arg(long, default_value_t = 1, value_parser = super::whole::<u8>(1, 63), allow_hyphen_values = true)]
     pub node: u8,
     /// Consecutive missed readings of an axis ridden through (command held); one more stops.
     /// At most 126: a reading's 8-bit cycle number tells apart 127 cycles ahead.
@@ -78,14 +79,7 @@ pub struct RunArgs {
 /// `--classical`).
 fn runtime_config(args: &RunArgs) -> Result<RuntimeConfig> {
     let node = NodeId::new(args.node)
-        .filter(|n| n.get() <= NodeId::MAX_STAGE)
-        .with_context(|| {
-            format!(
-                "--node {} is outside 1..=63: a stage node's fifth and sixth PDOs, packed \
-                 frames and CONTROL use the ids of node id + 64",
-                args.node
-            )
-        })?;
+        .with_context(|| format!("node id {} is outside 1..=63", args.node))?;
     let mut config = RuntimeConfig {
         rate_hz: args.rate,
         bitrate_bps: args.bitrate,
