@@ -1,5 +1,5 @@
 //! The startup handshake: discovery, the identity check and the configuration by SDO
-//! (reads of the identity, writes, then read-backs), NMT start, the walk of the CiA 402
+//! (reads of the identity, writes, then read-backs), the PDO mapping, NMT start, the walk of the CiA 402
 //! drives to Operation enabled by SDO — and its errors.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -49,9 +49,10 @@ fn handshake_configures_by_sdo_starts_and_enables_in_order() {
     let first_nmt = kinds.iter().position(|k| *k == "NMT").unwrap();
     // Before NMT start: the identity (0x1000, 0x1018:01–03), then loop rate, watchdog, and
     // v_min, v_max, safe-stop ramp and rest voltage of three axes: 4 reads, 14 writes, 14
-    // read-backs. After it: per axis the mode and three controlwords, each controlword's
-    // statusword read: 3 × 7 = 21.
-    assert_eq!(first_nmt, 32);
+    // read-backs; then the PDO mapping of three axes: per axis TPDO 9 writes + 7 reads and
+    // RPDO 8 + 6, 90 in all. After it: per axis the mode and three controlwords, each
+    // controlword's statusword read: 3 × 7 = 21.
+    assert_eq!(first_nmt, 32 + 90);
     assert!(kinds[..first_nmt].iter().all(|k| *k == "SDO_REQUEST"));
     assert_eq!(
         kinds[first_nmt + 1..]
@@ -74,17 +75,31 @@ fn handshake_configures_by_sdo_starts_and_enables_in_order() {
     );
     // One transfer at a time; the double answered every read of 4 bytes with `43`, every
     // write with `60`, and (the walk) the mode written with 1 byte (`2F`), each controlword
-    // with 2 (`2B`) and each statusword read with `4B` (2 bytes).
+    // with 2 (`2B`) and each statusword read with `4B` (2 bytes). The PDO mapping writes
+    // 4-byte COB-IDs and words (`23`) and 1-byte types and counts (`2F`), and reads them
+    // back (`43`, `4F`).
     let requests = one_at_a_time(&r.stage.sdo_seen);
-    assert_eq!(requests.len(), 53);
-    assert_eq!(r.stage.sdo_seen.len(), 106);
+    assert_eq!(requests.len(), 53 + 90);
+    assert_eq!(r.stage.sdo_seen.len(), 2 * (53 + 90));
     let walk = |k: usize| [[0x2F, 0x60], [0x2B, 0x60], [0x40, 0x4B]][[0, 1, 2, 1, 2, 1, 2][k % 7]];
     for (k, s) in r.stage.sdo_seen.iter().enumerate() {
         let t = k / 2;
-        let [q, a] = match t {
-            0..4 | 18..32 => [0x40, 0x43],
-            4..18 => [0x23, 0x60],
-            _ => walk(t - 32),
+        let pdo_byte = |r: &[u8; 8]| {
+            let (sub, high) = (r[3], r[2]);
+            let one_byte = sub == 2 && matches!(high, 0x14 | 0x18) || sub == 0;
+            match (t < 32 + 51, one_byte) {
+                (true, true) => [0x2F, 0x60],
+                (true, false) => [0x23, 0x60],
+                (false, true) => [0x40, 0x4F],
+                (false, false) => [0x40, 0x43],
+            }
+        };
+        let [q, a] = match (t, s) {
+            (0..4 | 18..32, _) => [0x40, 0x43],
+            (4..18, _) => [0x23, 0x60],
+            (32..122, SdoSeen::Request(r)) => pdo_byte(r),
+            (32..122, SdoSeen::Response(_)) => pdo_byte(&requests[t]),
+            _ => walk(t - 122),
         };
         let (byte0, want) = match s {
             SdoSeen::Request(r) => (r[0], q),
@@ -109,6 +124,12 @@ fn handshake_configures_by_sdo_starts_and_enables_in_order() {
             "0x{index:04X}:05"
         );
     }
+    // And each axis's default PDOs: TPDO1 on 0x181 mapping the position second
+    // (0x60640020), RPDO3 on 0x401 mapping axis 2's controlword third (0x70400010).
+    assert_eq!(store.integer(0x1800, 1), Some(0x181));
+    assert_eq!(store.integer(0x1A00, 2), Some(0x6064_0020));
+    assert_eq!(store.integer(0x1402, 1), Some(0x401));
+    assert_eq!(store.integer(0x1602, 3), Some(0x7040_0010));
     // Every SDO answer was the controller's: none ignored.
     assert_eq!(r.ctl.counters().ignored_frames, 0);
     assert_eq!(r.stage.enabled.bits(), 0b111);

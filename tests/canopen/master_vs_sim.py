@@ -27,7 +27,11 @@ reads and writes the node's object dictionary by SDO, as the EDS describes it.
    in operational every axis walked to Operation enabled by its RPDO's controlword, then
    300 SYNCs (CiA 301's, without counter) moving every axis by +10 V, each TPDO checked
    (statusword, sequences) and the positions moved and settled; then a quick stop and a
-   disable by RPDO (`check_voltage_mode_on_pdos`).
+   disable by RPDO (`check_voltage_mode_on_pdos`);
+8. a remapped TPDO1 (position, statusword: 6 bytes) and RPDO1 (the target voltage alone: 4
+   bytes) saved in pre-operational are the ones on the wire in operational: axis 0 driven
+   by them for 100 SYNCs, every TPDO1 decoded with the new map; then both restored
+   (`check_remapped_pdos_on_the_wire`).
 
 Prints "python-canopen: N SDO transfers, M objects read, K checked, F failed; S SDO frames
 from the node; R RPDOs sent, T TPDOs checked". N is counted on the bus, from the node's answers: every initiate response
@@ -266,15 +270,21 @@ def enter(node, tally, command, state):
     print(f"  NMT 0x{command:02X}: heartbeat {got}")
 
 
-def save_tpdo1(node, variables):
-    """TPDO1 mapped to `variables` ((index, sub, bits)...) and saved by python-canopen."""
-    node.tpdo.read()
-    tpdo = node.tpdo[1]
-    tpdo.clear()
+def save_pdo1(pdos, variables):
+    """PDO 1 of `pdos` (a node's `tpdo` or `rpdo`) mapped to `variables` ((index, sub,
+    bits)...) and saved by python-canopen."""
+    pdos.read()
+    pdo = pdos[1]
+    pdo.clear()
     for index, sub, bits in variables:
-        tpdo.add_variable(index, sub, bits)
-    tpdo.enabled = True
-    tpdo.save()
+        pdo.add_variable(index, sub, bits)
+    pdo.enabled = True
+    pdo.save()
+
+
+def save_tpdo1(node, variables):
+    """TPDO1 mapped to `variables` and saved."""
+    save_pdo1(node.tpdo, variables)
 
 
 def check_tpdo_remap(node, tally):
@@ -629,6 +639,71 @@ def check_voltage_mode_on_pdos(network, node, tally):
     print(f"  PDOs: {cyc.rpdos} RPDOs sent, {cyc.tpdos} TPDOs checked")
 
 
+# The remap of step 8: TPDO1 position actual value then statusword (6 bytes), RPDO1 the
+# target voltage alone (4 bytes).
+TPDO1_WIRE = [(0x6064, 0, 32), (0x6041, 0, 16)]
+RPDO1_DEFAULT = [(0x2000, 0, 32), (0x2005, 0, 8), (0x6040, 0, 16)]
+RPDO1_WIRE = [(0x2000, 0, 32)]
+WIRE_SYNCS = 100
+
+
+def check_remapped_pdos_on_the_wire(network, node, tally):
+    """A mapping saved in pre-operational is the one the node sends and takes in operational:
+    TPDO1 remapped to position then statusword and RPDO1 to the target voltage alone (both
+    read back by raw SDO); in operational axis 0 walked to Operation enabled by SDO, then
+    `WIRE_SYNCS` cycles of a 4-byte RPDO1 at rest + 10 V and a SYNC, each TPDO1 6 bytes long,
+    decoded by python-canopen with the new map, in Operation enabled with sensor valid, and
+    axis 0 moved; then axis 0 disabled by SDO and both PDOs restored to the EDS's mapping."""
+    import queue
+    save_tpdo1(node, TPDO1_WIRE)
+    save_pdo1(node.rpdo, RPDO1_WIRE)
+    words_t = mapping_words(node, tally, 0x1A00)
+    words_r = mapping_words(node, tally, 0x1600)
+    tally.check(words_t == [0x60640020, 0x60410010], f"0x1A00 after save: {[hex(w) for w in words_t]}")
+    tally.check(words_r == [0x20000020], f"0x1600 after save: {[hex(w) for w in words_r]}")
+    received = queue.Queue()
+    node.tpdo[1].add_callback(lambda m: received.put((len(m.data), [v.raw for v in m.map])))
+    enter(node, tally, 0x01, "OPERATIONAL")
+    for cw in (CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE_OPERATION):
+        node.sdo.download(0x6040, 0, struct.pack("<H", cw))
+    rpdo, positions, sent, checked = node.rpdo[1], [], 0, 0
+    while not received.empty():
+        received.get()
+    for k in range(WIRE_SYNCS):
+        rpdo.map[0].raw = REST_UV + STEP_UV
+        rpdo.transmit()
+        sent += 1
+        network.sync.transmit()
+        try:
+            length, (pos_pm, word) = received.get(timeout=5)
+        except queue.Empty:
+            tally.check(False, f"cycle {k}: no TPDO1 within 5 s")
+            break
+        checked += 1
+        tally.check(length == 6, f"cycle {k}: TPDO1 of {length} bytes, the new mapping has 6")
+        tally.check(w_enabled(word), f"cycle {k}: TPDO1 statusword 0x{word:04X} not Operation enabled with sensor valid")
+        positions.append(pos_pm * 1e-12)
+    if positions:
+        moved = positions[-1] - positions[0]
+        tally.check(2e-6 < moved < 40e-6, f"axis 0 on the remapped PDOs: moved {moved * 1e6:.3f} um for +10 V, expected 2 to 40 um")
+        print(f"  TPDO1 remapped to position + statusword (6 bytes), RPDO1 to the target voltage "
+              f"(4 bytes): {sent} RPDOs, {checked} TPDOs; axis 0 moved {moved * 1e6:.3f} um for +10 V")
+    node.sdo.download(0x6040, 0, struct.pack("<H", CW_DISABLE_VOLTAGE))
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    save_tpdo1(node, [(w >> 16, (w >> 8) & 0xFF, w & 0xFF) for w in TPDO1_DEFAULT])
+    save_pdo1(node.rpdo, RPDO1_DEFAULT)
+    tally.check(mapping_words(node, tally, 0x1600) == [0x20000020, 0x20050008, 0x60400010], "0x1600 restored")
+    tally.check(mapping_words(node, tally, 0x1A00) == TPDO1_DEFAULT, "0x1A00 restored")
+    tally.rpdos += sent
+    tally.tpdos += checked
+
+
+def w_enabled(word):
+    """A statusword of Operation enabled (CiA 402 Table 30: xxxx xxxx x01x 0111) with
+    flexstage's sensor-valid bit 8."""
+    return word & 0x6F == 0x27 and word & SW_SENSOR_VALID != 0
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--iface", required=True)
@@ -651,6 +726,8 @@ def main():
         check_drive_states(node, tally)
         print("python-canopen: the cyclic voltage mode on the PDOs")
         check_voltage_mode_on_pdos(network, node, tally)
+        print("python-canopen: a remapped TPDO1 and RPDO1 on the wire")
+        check_remapped_pdos_on_the_wire(network, node, tally)
     finally:
         network.disconnect()
     print(f"python-canopen: {tally.transfers} SDO transfers, {tally.read} objects read, "

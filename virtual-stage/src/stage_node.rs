@@ -4,10 +4,27 @@
 //! and the collaborators the node wires to the bus (`services.rs`, `amplifiers.rs`,
 //! `faults.rs`, `timers.rs`, `readings.rs`, `objects.rs`).
 
+/// The node's objects at time `$t` ([`objects::NodeObjects`]) from the node `$node`'s store,
+/// timers and amplifiers: a macro, so that the borrow of those three fields leaves the
+/// node's others free.
+macro_rules! node_objects {
+    ($node:expr, $t:expr) => {
+        $crate::stage_node::objects::NodeObjects {
+            store: &mut $node.store,
+            timers: &mut $node.timers,
+            amps: &mut $node.amplifiers,
+            state: $node.services.state(),
+            now: $t,
+            fault_reset: false,
+        }
+    };
+}
+
 mod amplifiers;
 mod build;
 mod faults;
 mod objects;
+mod pdos;
 mod readings;
 mod receive;
 mod services;
@@ -23,7 +40,7 @@ use can_driver::dictionary::store::ObjectStore;
 use can_driver::frame::node_filters;
 use can_driver::protocol::{Heartbeat, NodeState, SdoFrame};
 use can_driver::sdo::{FRAME_LEN, SdoServer};
-use can_driver::{AxisMask, Frame, Message, MessageKind, NodeId, ReceiveFilter, Transport};
+use can_driver::{AxisMask, CanId, Frame, Message, MessageKind, NodeId, ReceiveFilter, Transport};
 
 use super::NodeError;
 use super::config::NodeConfig;
@@ -35,6 +52,7 @@ pub use amplifiers::AxisDrive;
 use build::{amplifiers_and_sensors, check_axes};
 pub use build::{drives_for_stage, physics_for_stage};
 use faults::{FaultAction, Faults};
+use pdos::{NodePdos, SampleObjects};
 use readings::Readings;
 use services::Services;
 pub use stats::NodeStats;
@@ -110,6 +128,10 @@ pub struct StageNode<T: Transport, P: StagePhysics> {
     /// The object dictionary's values behind it (the parameters in effect are in `timers`
     /// and `amplifiers`; `objects.rs`).
     store: ObjectStore,
+    /// The PDOs in force, read from `store` when built and at each NMT start (`pdos.rs`).
+    pdos: NodePdos,
+    /// The receive filters of the node's own ids (the PDOs may add to them).
+    filters: Vec<ReceiveFilter>,
     /// Time the physics has reached.
     phys_t: Duration,
     sync_count: u64,
@@ -170,13 +192,12 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         filters.push(ReceiveFilter::exact(
             MessageKind::Heartbeat.can_id(NodeId::CONTROLLER),
         ));
-        transport.set_filters(&filters)?;
         let now = transport.now();
         let timers = Timers::new(&config, now);
         let mut store = ObjectStore::new(Dictionary::node(amplifiers.len())?, node.get());
         objects::sync_store(&mut store, &timers, &amplifiers)
             .map_err(|(addr, code)| NodeError::ObjectRefused { addr, code })?;
-        Ok(Self {
+        let mut node = Self {
             physics,
             node,
             services: Services::new(node, config.start_operational),
@@ -185,6 +206,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             readings: Readings::new(node, sensors, config.packed_readings, &config.faults),
             sdo: SdoServer::new(SDO_TIMEOUT_S)?,
             store,
+            pdos: NodePdos::default(),
+            filters,
             amplifiers,
             phys_t: now,
             sync_count: 0,
@@ -194,7 +217,22 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             stop_requested: false,
             config,
             transport,
-        })
+        };
+        node.read_pdos()?;
+        Ok(node)
+    }
+
+    /// Reads the PDOs in force from the dictionary (at build and at each NMT start) and sets
+    /// the receive filters for them. A PDO left out for a refused parameter is counted in
+    /// [`NodeStats::pdo_errors`]; the store's write rules keep it from happening.
+    fn read_pdos(&mut self) -> Result<(), NodeError> {
+        let mut objects = node_objects!(self, self.phys_t);
+        self.pdos = NodePdos::read(&mut objects);
+        self.stats.pdo_errors += self.pdos.rejected().len() as u64;
+        let mut filters = self.filters.clone();
+        filters.extend(self.pdos.extra_filters(self.node));
+        self.transport.set_filters(&filters)?;
+        Ok(())
     }
 
     /// Handles every frame the transport has available now, then does what is due at `now`
@@ -365,16 +403,39 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         }
     }
 
-    /// A reading of the SYNC at `t`: dropped, held back or sent, as the fault injection says.
-    fn emit_reading(&mut self, reading: Message, t: Duration) {
+    /// The readings of the SYNC at `t`: the packed frame, or the TPDOs due, each dropped,
+    /// held back or sent as the fault injection says.
+    fn send_readings(&mut self, readings: &[can_driver::protocol::AxisReading], t: Duration) {
+        if self.readings.packed() {
+            let packed = self
+                .readings
+                .packed_message(readings, self.amplifiers.packed_applied_seq());
+            match packed.encode() {
+                Ok(frame) => self.emit_reading(frame, t),
+                Err(_) => self.stats.send_errors += 1,
+            }
+            return;
+        }
+        let mut objects = SampleObjects {
+            readings,
+            inner: node_objects!(self, t),
+        };
+        let (tpdos, errors) = self.pdos.at_sync(&mut objects);
+        self.stats.pdo_errors += errors.len() as u64;
+        for (cob_id, data) in tpdos {
+            match CanId::standard(cob_id).map(|id| Frame::new(id, &data)) {
+                Some(Ok(frame)) => self.emit_reading(frame, t),
+                _ => self.stats.send_errors += 1,
+            }
+        }
+    }
+
+    /// A reading frame of the SYNC at `t`: dropped, held back or sent.
+    fn emit_reading(&mut self, frame: Frame, t: Duration) {
         if self.readings.dropped() {
             self.stats.readings_dropped += 1;
             return;
         }
-        let Ok(frame) = reading.encode() else {
-            self.stats.send_errors += 1;
-            return;
-        };
         let delay_s = self.config.faults.reading_delay_s;
         if delay_s > 0.0 {
             self.stats.readings_delayed += 1;

@@ -546,9 +546,7 @@ fn malformed_frames_are_ignored_and_counted() {
     h.start_and_enable();
     let id = |raw| CanId::standard(raw).expect("id");
     let bad = [
-        Frame::new(id(0x201), &[0, 0, 1]).expect("frame"), // command of wrong length
-        Frame::new(id(0x201), &[9, 0, 0, 0, 0, 0]).expect("frame"), // axis 9
-        Frame::new(id(0x401), &[9, 1, 0]).expect("frame"), // unknown request
+        Frame::new(id(0x541), &[9, 1, 0]).expect("frame"), // unknown CONTROL request
         Frame::new(id(0x601), &[0x40, 0x00, 0x10, 0, 0, 0, 0]).expect("frame"), // SDO of 7 bytes
         Frame::new(id(0x080), &[1, 2]).expect("frame"),    // SYNC of wrong length
         Frame::new(id(0x000), &[0x03, 0]).expect("frame"), // unknown NMT command

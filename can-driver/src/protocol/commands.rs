@@ -50,12 +50,18 @@ impl AxisCommand {
         Frame::new(id, &d)
     }
 
+    /// The voltage a target voltage (`0x2000`) of `raw` µV stands for, V; refused beyond
+    /// ±500 V.
+    pub fn voltage_of_raw(raw: i32) -> Result<f64, Error> {
+        VOLTAGE.decode(i64::from(raw))
+    }
+
     pub(super) fn decode(node: NodeId, axis: AxisIndex, d: &[u8; 7]) -> Result<Self, Error> {
         Ok(Self {
             node,
             axis,
             seq: d[4],
-            voltage_v: VOLTAGE.decode(i64::from(le_i32(d, 0)))?,
+            voltage_v: Self::voltage_of_raw(le_i32(d, 0))?,
             controlword: le_u16(d, 5),
         })
     }

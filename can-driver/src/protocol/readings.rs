@@ -219,8 +219,14 @@ impl AxisReading {
         self.statusword.status()
     }
 
+    /// The position actual value as `0x6064` holds it, 1 pm steps; refused beyond
+    /// ±2.147483647 mm.
+    pub fn position_raw(&self) -> Result<i32, Error> {
+        Ok(POSITION.encode(self.position_m)? as i32)
+    }
+
     pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
-        let raw = POSITION.encode(self.position_m)? as i32;
+        let raw = self.position_raw()?;
         let mut d = [0u8; 8];
         d[0..2].copy_from_slice(&self.statusword.0.to_le_bytes());
         d[2..6].copy_from_slice(&raw.to_le_bytes());

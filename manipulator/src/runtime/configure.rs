@@ -2,7 +2,9 @@
 //! v4.2 §7.2.4, expedited transfers): the **identity check** (device type `0x1000`, vendor
 //! id and product code `0x1018:01/02` and the major version of the revision `0x1018:03`
 //! read and compared with the EDS), then the **configuration** (each [`Parameter`] written
-//! to its object, then read back and compared with what was sent), and, once the node is
+//! to its object, then read back and compared with what was sent), the **PDO mapping**
+//! (each axis's TPDO and RPDO given the default COB-ID, transmission type and mapping by
+//! CiA 301 §7.3.3's procedure, [`Configurator::pdo_mapping`], then read back), and, once the node is
 //! operational, the **walk of every axis's CiA 402 drive to Operation enabled** (the mode
 //! of operation `0x6060 = -1`, then Shutdown, Switch on and Enable operation written to the
 //! controlword `0x6040`, the statusword `0x6041` read after each and its state checked).
@@ -13,7 +15,8 @@
 //!
 //! An SDO server runs one transfer at a time, so the next request goes out only once the
 //! answer to the last one is in: for the configuration, read 1…4 (identity), write 1, …,
-//! write n, read-back 1, …, read-back n; for the walk, per axis the mode, then each
+//! write n, read-back 1, …, read-back n; for the PDO mapping, every write of every PDO, then
+//! every read-back; for the walk, per axis the mode, then each
 //! controlword and its statusword. Every object has 1 to 4 bytes, so every transfer is
 //! expedited. Bytes `ii ii` are the object's index (little-endian), `ss` its subindex, `vv`
 //! the value as [`Parameter::object_bytes`] gives it, `cc` the abort code
@@ -21,7 +24,7 @@
 //!
 //! | Transfer  | Request (`0x600 + node`)   | Answer (`0x580 + node`)      |
 //! |-----------|----------------------------|------------------------------|
-//! | write     | `23 ii ii ss vv vv vv vv` (`2B` for 2 bytes, `2F` for 1: the mode) | `60 ii ii ss 00 00 00 00` |
+//! | write     | `23 ii ii ss vv vv vv vv` (`2B` for 2 bytes, `2F` for 1: the mode, a transmission type, a mapping count) | `60 ii ii ss 00 00 00 00` |
 //! | read      | `40 ii ii ss 00 00 00 00`  | `43 ii ii ss vv vv vv vv` (`4B` for 2 bytes: the statusword) |
 //! | refused   |                            | `80 ii ii ss cc cc cc cc`    |
 //! | timed out | `80 ii ii ss 00 00 04 05` (abort `0x05040000`) |              |
@@ -50,11 +53,14 @@ use can_driver::dictionary::communication::{DEVICE_TYPE_MULTIPLE, DEVICE_TYPE_SE
 use can_driver::dictionary::drive::{
     CONTROLWORD, MODE_CYCLIC_VOLTAGE, MODES_OF_OPERATION, STATUSWORD,
 };
+use can_driver::dictionary::drive::{receive_mapping, transmit_mapping};
+use can_driver::pdo::PdoId;
+use can_driver::pdo::communication::COB_ID_INVALID;
 use can_driver::protocol::{Parameter, SdoFrame};
 use can_driver::sdo::{
     AbortCode, ClientStep, FRAME_LEN, ObjectAddress, SdoClient, SdoError, SdoResponse,
 };
-use can_driver::{Message, NodeId};
+use can_driver::{AxisIndex, Message, MessageKind, NodeId};
 
 use super::stop::RuntimeError;
 
@@ -107,10 +113,17 @@ enum Transfer {
     Write(Planned),
     /// Read a configuration parameter back: it must be the bytes sent.
     ReadBack(Planned),
-    /// Write an axis's mode of operation or controlword.
-    Drive {
+    /// Write an object of the bring-up: a PDO parameter, an axis's mode of operation or
+    /// controlword.
+    Object {
         addr: ObjectAddress,
         bytes: Vec<u8>,
+        what: String,
+    },
+    /// Read an object: it must hold `want` (a PDO parameter read back).
+    Check {
+        addr: ObjectAddress,
+        want: u32,
         what: String,
     },
     /// Read an axis's statusword: it must code `want`.
@@ -127,7 +140,8 @@ impl Transfer {
         match self {
             Transfer::Write(p) | Transfer::ReadBack(p) => p.parameter.address(),
             Transfer::Identity { addr, .. }
-            | Transfer::Drive { addr, .. }
+            | Transfer::Object { addr, .. }
+            | Transfer::Check { addr, .. }
             | Transfer::State { addr, .. } => *addr,
         }
     }
@@ -136,7 +150,7 @@ impl Transfer {
     fn written(&self) -> Option<&[u8]> {
         match self {
             Transfer::Write(p) => Some(&p.bytes),
-            Transfer::Drive { bytes, .. } => Some(bytes),
+            Transfer::Object { bytes, .. } => Some(bytes),
             _ => None,
         }
     }
@@ -148,7 +162,8 @@ impl Transfer {
             Transfer::Identity { name, .. } => format!("reading the {name} at {addr}"),
             Transfer::Write(p) => format!("writing {} at {addr}", p.parameter.name()),
             Transfer::ReadBack(p) => format!("reading back {} at {addr}", p.parameter.name()),
-            Transfer::Drive { what, .. } => format!("writing {what} at {addr}"),
+            Transfer::Object { what, .. } => format!("writing {what} at {addr}"),
+            Transfer::Check { what, .. } => format!("reading back {what} at {addr}"),
             Transfer::State { axis, after, .. } => {
                 format!("reading the statusword of axis {axis} at {addr} after {after}")
             }
@@ -223,13 +238,13 @@ impl Configurator {
         let mut transfers = Vec::new();
         for axis in 0..axes {
             let a = u8::try_from(axis).unwrap_or(u8::MAX);
-            transfers.push(Transfer::Drive {
+            transfers.push(Transfer::Object {
                 addr: axis_addr(MODES_OF_OPERATION, axis),
                 bytes: MODE_CYCLIC_VOLTAGE.to_le_bytes().to_vec(),
                 what: format!("the mode of operation -1 (cyclic voltage) of axis {axis}"),
             });
             for (command, name, want) in WALK {
-                transfers.push(Transfer::Drive {
+                transfers.push(Transfer::Object {
                     addr: axis_addr(CONTROLWORD, axis),
                     bytes: command.word().0.to_le_bytes().to_vec(),
                     what: format!("{name} to axis {axis}"),
@@ -243,6 +258,45 @@ impl Configurator {
             }
         }
         Self::with(node, transfers, step_timeout)
+    }
+
+    /// The PDO mapping of the `axes` axes of `node` (CiA 302's configuration of a slave's
+    /// PDOs, by CiA 301 §7.3.3's procedure): for each axis *a*, TPDO *a+1* and RPDO *a+1*
+    /// get their default COB-ID, transmission type 1 (every SYNC) and mapping
+    /// (`can_driver::dictionary::communication`): COB-ID marked not valid (bit 31), the
+    /// transmission type, sub 0 of the mapping = 0, each mapping word, sub 0 = the count,
+    /// the COB-ID valid; then every value read back. So the node sends and takes the frames
+    /// this controller decodes, whatever mapping another tool left in it.
+    pub(crate) fn pdo_mapping(
+        node: NodeId,
+        axes: usize,
+        step_timeout: Duration,
+    ) -> Result<Self, RuntimeError> {
+        let mut writes = Vec::new();
+        let mut checks = Vec::new();
+        for (axis, a) in AxisIndex::all().take(axes).enumerate() {
+            let number = u16::from(a.get()) + 1;
+            let pdos = [
+                (
+                    PdoId::tpdo(number),
+                    MessageKind::AxisReading,
+                    transmit_mapping(axis),
+                ),
+                (
+                    PdoId::rpdo(number),
+                    MessageKind::AxisCommand,
+                    receive_mapping(axis),
+                ),
+            ];
+            for (pdo, kind, words) in pdos {
+                let cob = kind.axis_can_id(node, a).raw();
+                let (w, c) = pdo_transfers(pdo, cob, &words);
+                writes.extend(w);
+                checks.extend(c);
+            }
+        }
+        writes.extend(checks);
+        Self::with(node, writes, step_timeout)
     }
 
     fn with(
@@ -373,6 +427,18 @@ impl Configurator {
                     compared,
                 })
             }
+            Some(Transfer::Check { addr, want, what }) => {
+                let value = u32_of(read);
+                if value == *want {
+                    return Ok(());
+                }
+                Err(RuntimeError::PdoMismatch {
+                    what: what.clone(),
+                    object: *addr,
+                    expected: *want,
+                    read: value,
+                })
+            }
             Some(&Transfer::State {
                 axis, want, after, ..
             }) => {
@@ -480,6 +546,53 @@ impl Configurator {
             self.transfers.len()
         )
     }
+}
+
+/// The writes and the read-backs that give `pdo` the COB-ID `cob` (11 bits), transmission
+/// type 1 and the mapping `words` (see [`Configurator::pdo_mapping`]).
+fn pdo_transfers(pdo: PdoId, cob: u32, words: &[u32]) -> (Vec<Transfer>, Vec<Transfer>) {
+    let comm = |sub| ObjectAddress::new(pdo.communication_index(), sub);
+    let map = |sub| ObjectAddress::new(pdo.mapping_index(), sub);
+    let count = u8::try_from(words.len()).unwrap_or(u8::MAX);
+    let write = |addr, bytes: &[u8], what: String| Transfer::Object {
+        addr,
+        bytes: bytes.to_vec(),
+        what: format!("{pdo}'s {what}"),
+    };
+    let check = |addr, want, what: &str| Transfer::Check {
+        addr,
+        want,
+        what: format!("{pdo}'s {what}"),
+    };
+    let mut writes = vec![
+        write(
+            comm(1),
+            &(cob | COB_ID_INVALID).to_le_bytes(),
+            format!("COB-ID 0x{cob:03X} marked not valid"),
+        ),
+        write(comm(2), &[1], "transmission type 1".into()),
+        write(map(0), &[0], "mapping count 0".into()),
+    ];
+    let mut checks = vec![
+        check(comm(1), cob, "COB-ID"),
+        check(comm(2), 1, "transmission type"),
+        check(map(0), u32::from(count), "mapping count"),
+    ];
+    for (sub, &word) in (1u8..).zip(words) {
+        writes.push(write(
+            map(sub),
+            &word.to_le_bytes(),
+            format!("mapping word {sub} 0x{word:08X}"),
+        ));
+        checks.push(check(map(sub), word, "mapping word"));
+    }
+    writes.push(write(map(0), &[count], format!("mapping count {count}")));
+    writes.push(write(
+        comm(1),
+        &cob.to_le_bytes(),
+        format!("COB-ID 0x{cob:03X} valid"),
+    ));
+    (writes, checks)
 }
 
 /// The identity objects the bring-up compares with the EDS, for a node of `axes` axes.

@@ -4,10 +4,12 @@
 //! controller, which sends them and owns the transport.
 //!
 //! Steps, as CiA 302's boot-up of a slave orders them: wait for the node's heartbeat
-//! (`discover_timeout`); check its identity (device type, vendor, product code, major
+//! (`discover_timeout`); a node not in pre-operational is sent NMT enter pre-operational and
+//! its pre-operational heartbeat awaited; check its identity (device type, vendor, product code, major
 //! revision) against the EDS, then write the loop rate, the command watchdog and each axis's
 //! voltage range, safe-stop ramp and rest voltage to their objects by SDO, one transfer at a
-//! time, and read each one back ([`super::configure`]); wait for the outputs to settle at
+//! time, and read each one back ([`super::configure`]); write each axis's TPDO and RPDO
+//! (COB-ID, transmission type, mapping) and read them back; wait for the outputs to settle at
 //! their rest voltages; NMT start and wait for an operational heartbeat; walk every axis's
 //! CiA 402 drive to Operation enabled by SDO (mode -1, then Shutdown, Switch on, Enable
 //! operation, each statusword read back and checked). Each step within `step_timeout`, the
@@ -26,7 +28,9 @@ use super::stop::RuntimeError;
 #[derive(Debug, Clone)]
 enum Step {
     Discover { since: Duration },
+    PreOperational { since: Duration },
     Configure { since: Duration },
+    Pdos { since: Duration },
     Settle { until: Duration },
     Start { since: Duration },
     Enable { since: Duration },
@@ -39,6 +43,7 @@ pub(crate) struct Startup {
     step: Step,
     node: NodeId,
     configure: Configurator,
+    pdos: Configurator,
     enable: Configurator,
     settle: Duration,
     discover_timeout: Duration,
@@ -57,6 +62,7 @@ impl Startup {
             step: Step::Discover { since: now },
             node,
             configure: Configurator::new(node, axes, &configuration(prep), timeout)?,
+            pdos: Configurator::pdo_mapping(node, axes, timeout)?,
             enable: Configurator::drive_walk(node, axes, timeout)?,
             settle: rest_settle_time(prep),
             discover_timeout: prep.config.discover_timeout,
@@ -78,6 +84,7 @@ impl Startup {
     pub(crate) fn sdo_response(&mut self, data: &[u8; FRAME_LEN], now: Duration) -> bool {
         let sequence = match self.step {
             Step::Configure { .. } => &mut self.configure,
+            Step::Pdos { .. } => &mut self.pdos,
             Step::Enable { .. } => &mut self.enable,
             _ => return false,
         };
@@ -106,13 +113,28 @@ impl Startup {
     ) -> Result<bool, RuntimeError> {
         if let Some(e) = self.error.take() {
             self.configure.drain(out);
+            self.pdos.drain(out);
             self.enable.drain(out);
             return Err(e);
         }
         let waited = |since: Duration| now.saturating_sub(since);
         match self.step.clone() {
             Step::Discover { since } => self.discover(now, since, out)?,
+            Step::PreOperational { since } => {
+                if self
+                    .last_heartbeat
+                    .is_some_and(|h| h.state == NodeState::PreOperational)
+                {
+                    self.step = Step::Configure { since: now };
+                    self.configure_step(now, now, out)?;
+                } else if waited(since) > self.step_timeout {
+                    return Err(
+                        self.timeout("a pre-operational heartbeat after NMT enter pre-operational")
+                    );
+                }
+            }
             Step::Configure { since } => self.configure_step(now, since, out)?,
+            Step::Pdos { since } => self.pdo_step(now, since, out)?,
             Step::Settle { until } => {
                 if now >= until {
                     out.push(Message::Nmt(Nmt {
@@ -142,7 +164,9 @@ impl Startup {
 
     /// Discovery: the node's first heartbeat (refused in state fault) begins the
     /// configuration, whose first write goes out at once; none within the discover timeout
-    /// is an error.
+    /// is an error. A node found operational or stopped is first sent NMT enter
+    /// pre-operational (CiA 301 lets PDO parameters change only there), and the
+    /// configuration begins with its first pre-operational heartbeat.
     fn discover(
         &mut self,
         now: Duration,
@@ -165,13 +189,22 @@ impl Startup {
                 h.error_register.bits()
             )));
         }
+        // A boot-up message (state boot) means pre-operational next (CiA 301 §7.3.2).
+        if matches!(h.state, NodeState::Operational | NodeState::Stopped) {
+            out.push(Message::Nmt(Nmt {
+                command: NmtCommand::EnterPreOperational,
+                target: Some(self.node),
+            }));
+            self.step = Step::PreOperational { since: now };
+            return Ok(());
+        }
         self.step = Step::Configure { since: now };
         self.configure_step(now, now, out)
     }
 
     /// The configuration: the next SDO transfer, the SDO timeout, the step's timeout over
     /// all of it (which aborts the transfer in progress); when every parameter is written
-    /// and read back, the settling begins.
+    /// and read back, the PDO mapping begins, its first write at once.
     fn configure_step(
         &mut self,
         now: Duration,
@@ -184,6 +217,22 @@ impl Startup {
             .configure
             .run(now, within, "the configuration by SDO", out)?
         {
+            return Ok(());
+        }
+        self.step = Step::Pdos { since: now };
+        self.pdo_step(now, now, out)
+    }
+
+    /// The PDO mapping ([`Configurator::pdo_mapping`]), with the step's timeout over all of
+    /// it; when every PDO parameter is written and read back, the settling begins.
+    fn pdo_step(
+        &mut self,
+        now: Duration,
+        since: Duration,
+        out: &mut Vec<Message>,
+    ) -> Result<(), RuntimeError> {
+        let within = (now.saturating_sub(since), self.step_timeout);
+        if !self.pdos.run(now, within, "the PDO mapping by SDO", out)? {
             return Ok(());
         }
         self.step = Step::Settle {
@@ -455,6 +504,51 @@ mod tests {
         w
     }
 
+    /// The PDO mapping of axis 0 of node 1, by hand (CiA 301 §7.3.3; the mappings of
+    /// `dictionary/communication.rs`'s table). TPDO1: COB-ID 0x181 with bit 31 (not valid)
+    /// at 0x1800:01, transmission type 1 at 0x1800:02, 0x1A00:00 = 0, the words 0x60410010
+    /// (statusword, 16 bits), 0x60640020 (position, 32), 0x20030008 and 0x20040008 (the
+    /// sequences, 8 each), 0x1A00:00 = 4, the COB-ID 0x181 valid. RPDO1 likewise at
+    /// 0x1400/0x1600: COB-ID 0x201, the words 0x20000020 (target voltage), 0x20050008
+    /// (command sequence), 0x60400010 (controlword), count 3.
+    fn pdo1_writes_by_hand() -> Vec<[u8; 8]> {
+        vec![
+            [0x23, 0x00, 0x18, 0x01, 0x81, 0x01, 0x00, 0x80],
+            [0x2F, 0x00, 0x18, 0x02, 0x01, 0x00, 0x00, 0x00],
+            [0x2F, 0x00, 0x1A, 0x00, 0x00, 0x00, 0x00, 0x00],
+            [0x23, 0x00, 0x1A, 0x01, 0x10, 0x00, 0x41, 0x60],
+            [0x23, 0x00, 0x1A, 0x02, 0x20, 0x00, 0x64, 0x60],
+            [0x23, 0x00, 0x1A, 0x03, 0x08, 0x00, 0x03, 0x20],
+            [0x23, 0x00, 0x1A, 0x04, 0x08, 0x00, 0x04, 0x20],
+            [0x2F, 0x00, 0x1A, 0x00, 0x04, 0x00, 0x00, 0x00],
+            [0x23, 0x00, 0x18, 0x01, 0x81, 0x01, 0x00, 0x00],
+            [0x23, 0x00, 0x14, 0x01, 0x01, 0x02, 0x00, 0x80],
+            [0x2F, 0x00, 0x14, 0x02, 0x01, 0x00, 0x00, 0x00],
+            [0x2F, 0x00, 0x16, 0x00, 0x00, 0x00, 0x00, 0x00],
+            [0x23, 0x00, 0x16, 0x01, 0x20, 0x00, 0x00, 0x20],
+            [0x23, 0x00, 0x16, 0x02, 0x08, 0x00, 0x05, 0x20],
+            [0x23, 0x00, 0x16, 0x03, 0x10, 0x00, 0x40, 0x60],
+            [0x2F, 0x00, 0x16, 0x00, 0x03, 0x00, 0x00, 0x00],
+            [0x23, 0x00, 0x14, 0x01, 0x01, 0x02, 0x00, 0x00],
+        ]
+    }
+
+    /// TPDO1's read-backs: 0x1800:01, 0x1800:02, 0x1A00:00, 0x1A00:01–04.
+    fn tpdo1_reads_by_hand() -> Vec<[u8; 8]> {
+        [
+            (0x18, 1),
+            (0x18, 2),
+            (0x1A, 0),
+            (0x1A, 1),
+            (0x1A, 2),
+            (0x1A, 3),
+            (0x1A, 4),
+        ]
+        .iter()
+        .map(|&(hi, sub)| [0x40, 0x00, hi, sub, 0, 0, 0, 0])
+        .collect()
+    }
+
     /// Heartbeat at 1 ms; each request answered by [`answer`] 1 ms after it went out.
     /// Returns when the last read-back is answered and stepped (the settling begins then),
     /// and every request in order.
@@ -520,12 +614,16 @@ mod tests {
             .iter()
             .map(|w| [0x40, w[1], w[2], w[3], 0, 0, 0, 0])
             .collect();
-        assert_eq!(requests.len(), 32);
         assert_eq!(requests[..4], identity_reads()[..]);
         assert_eq!(requests[4..18], writes[..]);
-        assert_eq!(requests[18..], reads[..]);
-        // 32 transfers, each answered 1 ms after its request at 1 ms, 2 ms, …
-        assert_eq!(configured, 33 * MS);
+        assert_eq!(requests[18..32], reads[..]);
+        // Then the PDO mapping: 17 writes per axis (TPDO 9, RPDO 8), then 13 read-backs.
+        assert_eq!(requests.len(), 32 + 3 * 30);
+        assert_eq!(requests[32..49], pdo1_writes_by_hand()[..]);
+        let pdo_reads = &requests[32 + 3 * 17..];
+        assert_eq!(pdo_reads[..7], tpdo1_reads_by_hand()[..]);
+        // 122 transfers, each answered 1 ms after its request at 1 ms, 2 ms, …
+        assert_eq!(configured, 123 * MS);
         // The outputs settle: the widest range (-20..120 V) at the ramp rate, plus 10 ms.
         assert_eq!(prep.laws[0].limits.v_min, -20.0);
         assert_eq!(prep.laws[0].limits.v_max, 120.0);
@@ -778,6 +876,61 @@ mod tests {
             read_back_with([0, 0, 0, 0]),
             "stage node: LoopRate read back from 0x5000:00 as [00, 00, 00, 00]: LoopRate: raw \
              value 0 is outside its range [1, 100000]"
+        );
+    }
+
+    #[test]
+    fn a_node_found_operational_is_sent_to_pre_operational_before_it_is_configured() {
+        let (mut s, _) = startup();
+        s.heartbeat(heartbeat(NodeState::Operational, 0));
+        let pre_operational = Message::Nmt(Nmt {
+            command: NmtCommand::EnterPreOperational,
+            target: Some(NodeId::DEFAULT),
+        });
+        assert_eq!(step(&mut s, MS), (false, vec![pre_operational]));
+        // A heartbeat that crossed the command still says operational: not yet.
+        s.heartbeat(heartbeat(NodeState::Operational, 0));
+        assert_eq!(step(&mut s, 2 * MS), (false, vec![]));
+        s.heartbeat(heartbeat(NodeState::PreOperational, 0));
+        let (_, out) = step(&mut s, 3 * MS);
+        assert_eq!(out, vec![sdo(identity_reads()[0])]);
+        // No pre-operational heartbeat within the step timeout (1 s) is an error.
+        let (mut s, _) = startup();
+        s.heartbeat(heartbeat(NodeState::Stopped, 0));
+        assert_eq!(step(&mut s, MS).1.len(), 1);
+        assert_eq!(step(&mut s, MS + Duration::from_secs(1)), (false, vec![]));
+        let (e, _) = failed(&mut s, MS + Duration::from_secs(1) + MS);
+        assert_eq!(
+            e,
+            "startup: a pre-operational heartbeat after NMT enter pre-operational did not \
+             happen within 1 s (no heartbeat since the request)"
+        );
+    }
+
+    #[test]
+    fn a_pdo_parameter_read_back_that_is_not_the_one_written_names_it() {
+        // A node that keeps its own TPDO1 mapping: 0x1A00:02 reads 0x20010020 (voltage
+        // actual value, 32 bits) where the bring-up wrote 0x60640020.
+        let (mut s, _) = startup();
+        let mut objects = node_objects();
+        let mut out = begin(&mut s);
+        loop {
+            let req = request(&out);
+            let mut answer = answer(req, &mut objects);
+            if req[..4] == [0x40, 0x00, 0x1A, 0x02] {
+                answer[4..].copy_from_slice(&0x2001_0020u32.to_le_bytes());
+                assert!(s.sdo_response(&answer, MS));
+                break;
+            }
+            assert!(s.sdo_response(&answer, MS));
+            out = step(&mut s, MS).1;
+        }
+        let (e, out) = failed(&mut s, MS);
+        assert_eq!(out, vec![]);
+        assert_eq!(
+            e,
+            "stage node: TPDO1's mapping word at 0x1A00:02 reads 0x20010020, the bring-up \
+             wrote 0x60640020"
         );
     }
 

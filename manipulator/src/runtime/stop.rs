@@ -199,6 +199,20 @@ pub enum RuntimeError {
         /// Which bits were compared, when not all (e.g. " (major version, bits 16–31)").
         compared: &'static str,
     },
+    /// A PDO parameter read back after the bring-up wrote it holds another value.
+    #[error(
+        "stage node: {what} at {object} reads 0x{read:08X}, the bring-up wrote 0x{expected:08X}"
+    )]
+    PdoMismatch {
+        /// The parameter, e.g. "TPDO1's mapping word".
+        what: String,
+        /// Its object.
+        object: can_driver::sdo::ObjectAddress,
+        /// The value written.
+        expected: u32,
+        /// The value read back.
+        read: u32,
+    },
     /// An axis's CiA 402 drive did not reach the state a controlword of the bring-up asks
     /// for.
     #[error(

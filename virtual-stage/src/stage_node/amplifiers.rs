@@ -48,10 +48,10 @@ struct PendingCommand {
 /// Which frame a command came in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum CommandFrame {
-    /// The axis's RPDO, with its controlword (`0x6040`).
+    /// The axis's RPDO, with its controlword (`0x6040`) when its mapping carries one.
     Axis {
         /// The controlword the RPDO carries.
-        controlword: u16,
+        controlword: Option<u16>,
     },
     /// The packed CAN FD frame (no controlword).
     Packed,
@@ -403,8 +403,11 @@ impl Amplifiers {
         if !operational {
             return CommandOutcome::Ignored;
         }
-        if let CommandFrame::Axis { controlword } = frame {
-            a.pending_controlword = Some(controlword);
+        if let CommandFrame::Axis {
+            controlword: Some(cw),
+        } = frame
+        {
+            a.pending_controlword = Some(cw);
         }
         if !a.accepting() {
             return CommandOutcome::Ignored;
@@ -419,6 +422,27 @@ impl Amplifiers {
         });
         a.last_command = Some(t);
         CommandOutcome::Accepted { clamped }
+    }
+
+    /// The command sequence after the newest `axis` received (0 before any): the sequence of
+    /// an RPDO whose mapping carries none.
+    pub(crate) fn next_seq(&self, axis: AxisIndex) -> u8 {
+        self.axes
+            .get(usize::from(axis.get()))
+            .and_then(|a| a.commands.newest())
+            .map_or(0, |n| n.wrapping_add(1))
+    }
+
+    /// A controlword from an RPDO that carries no voltage for `axis`: stored for the next
+    /// SYNC when the node is `operational`, as a command's is; whether it was.
+    pub(crate) fn rpdo_controlword(&mut self, axis: AxisIndex, cw: u16, operational: bool) -> bool {
+        match self.axes.get_mut(usize::from(axis.get())) {
+            Some(a) if operational => {
+                a.pending_controlword = Some(cw);
+                true
+            }
+            _ => false,
+        }
     }
 
     /// Makes the stored commands take effect (at a SYNC): each axis's controlword first (the
@@ -599,7 +623,7 @@ mod tests {
 
     /// An RPDO's frame with Enable operation, as a running master sends.
     const ENABLE: CommandFrame = CommandFrame::Axis {
-        controlword: 0x000F,
+        controlword: Some(0x000F),
     };
 
     fn axis(i: u8) -> AxisIndex {

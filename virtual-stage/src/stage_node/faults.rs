@@ -56,6 +56,12 @@ impl Faults {
         })
     }
 
+    /// The EMCY of an RPDO of the wrong length: `code` (`0x8210` not processed, `0x8220`
+    /// length exceeded), data the bytes received. The node's state does not change.
+    pub(crate) fn pdo_length(&self, code: FaultCode, len: usize) -> Message {
+        self.emergency(code, None, len as u32)
+    }
+
     fn communication_fault(&mut self) {
         self.error_register |= ErrorRegister::GENERIC | ErrorRegister::COMMUNICATION;
     }

@@ -1,6 +1,7 @@
 //! The node's readings: each axis's sensor (with the stuck-sensor injection), the reading
 //! frames' sequence numbers and status bits, and the drop injection's seeded draws. It turns
-//! positions and amplifier statuses into the messages of one SYNC.
+//! positions and amplifier statuses into the readings of one SYNC (sent as the TPDOs,
+//! `pdos.rs`, or as one packed CAN FD frame).
 
 use can_driver::protocol::{AxisReading, AxisSample, POSITION_LSB_M, PackedReadings, Statusword};
 use can_driver::{MAX_AXES, Message, NodeId};
@@ -86,15 +87,19 @@ impl Readings {
         samples
     }
 
-    /// The reading messages of one SYNC: the samples `samples_m` (m) with each axis's
-    /// amplifier status; `packed_applied_seq` for a packed frame.
-    pub(crate) fn messages(
+    /// Whether the readings go out as one `PACKED_READINGS` per SYNC (else as the TPDOs).
+    pub(crate) fn packed(&self) -> bool {
+        self.packed
+    }
+
+    /// Each axis's reading of one SYNC: the samples `samples_m` (m) with each axis's
+    /// amplifier status, axis *i* at index *i*; every axis's sequence advances.
+    pub(crate) fn take(
         &mut self,
         samples_m: &[f64; MAX_AXES],
         amplifiers: &[AmplifierStatus],
-        packed_applied_seq: u8,
-    ) -> Vec<Message> {
-        let readings: Vec<AxisReading> = amplifiers
+    ) -> Vec<AxisReading> {
+        amplifiers
             .iter()
             .zip(samples_m)
             .zip(self.axis_seq.iter_mut())
@@ -111,12 +116,14 @@ impl Readings {
                 *seq = seq.wrapping_add(1);
                 reading
             })
-            .collect();
-        if !self.packed {
-            return readings.into_iter().map(Message::AxisReading).collect();
-        }
+            .collect()
+    }
+
+    /// The `PACKED_READINGS` of one SYNC's `readings`, with `applied_seq`; the packed
+    /// stream's sequence advances.
+    pub(crate) fn packed_message(&mut self, readings: &[AxisReading], applied_seq: u8) -> Message {
         let mut samples = [None; MAX_AXES];
-        for r in &readings {
+        for r in readings {
             samples[usize::from(r.axis.get())] = Some(AxisSample {
                 status: r.status(),
                 position_m: r.position_m,
@@ -125,11 +132,11 @@ impl Readings {
         let packed = Message::PackedReadings(PackedReadings {
             node: self.node,
             seq: self.packed_seq,
-            applied_seq: packed_applied_seq,
+            applied_seq,
             samples,
         });
         self.packed_seq = self.packed_seq.wrapping_add(1);
-        vec![packed]
+        packed
     }
 
     /// Whether the drop injection drops the next reading (one seeded draw when it is on).
@@ -231,11 +238,9 @@ mod tests {
     fn each_axis_reading_has_its_own_seq_and_a_packed_frame_one_for_all() {
         let mut single = readings(false, &FaultConfig::default());
         let samples = [1e-6, 2e-6, 0.0, 0.0, 0.0, 0.0];
-        let _ = single.messages(&samples, &statuses(), 0);
-        let second = single.messages(&samples, &statuses(), 0);
-        let Message::AxisReading(r) = second[1] else {
-            panic!("{second:?}");
-        };
+        let _ = single.take(&samples, &statuses());
+        let second = single.take(&samples, &statuses());
+        let r = second[1];
         assert_eq!((r.seq, r.applied_seq, r.position_m), (1, 7, 2e-6));
         assert_eq!(r.statusword, Statusword(0x0737));
         assert_eq!(
@@ -243,8 +248,9 @@ mod tests {
             AxisStatus::SENSOR_VALID | AxisStatus::OUTPUT_ENABLED
         );
         let mut packed = readings(true, &FaultConfig::default());
-        let m = packed.messages(&samples, &statuses(), 9);
-        let [Message::PackedReadings(p)] = m.as_slice() else {
+        let taken = packed.take(&samples, &statuses());
+        let m = packed.packed_message(&taken, 9);
+        let Message::PackedReadings(p) = m else {
             panic!("{m:?}");
         };
         assert_eq!((p.seq, p.applied_seq), (0, 9));

@@ -1,20 +1,31 @@
 //! Receiving: each event from the transport decoded (what is not a message for this node is
 //! counted) and handed to its service: NMT, SYNC (sample, apply the stored commands and
-//! controlwords, send the readings), the commands (RPDOs), CONTROL, SDO and the controller's
-//! heartbeat.
+//! controlwords, send the readings), the RPDOs through the PDO engine (`pdos.rs`), the
+//! packed commands, CONTROL, SDO and the controller's heartbeat.
 
 use std::time::Duration;
 
-use can_driver::protocol::Nmt;
+use can_driver::pdo::PdoError;
+use can_driver::protocol::{AxisCommand, Nmt};
 use can_driver::sdo::FRAME_LEN;
-use can_driver::{AxisIndex, ErrorKind, MAX_AXES, Message, NodeId, Received, RxEvent, Transport};
+use can_driver::{
+    AxisIndex, ErrorKind, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, Transport,
+};
 
 use super::StageNode;
 use super::amplifiers::{CommandFrame, CommandOutcome};
-use super::objects::NodeObjects;
+use super::pdos::{CommandObjects, StagedCommand};
 use super::services::NmtOutcome;
 use crate::NodeError;
 use crate::physics::StagePhysics;
+
+/// A received frame the node acts on.
+enum Incoming {
+    /// A message of the codec.
+    Message(Message),
+    /// A frame on the COB-ID of one of the node's valid RPDOs.
+    Rpdo(Frame),
+}
 
 impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     /// An event received: the node first does what is due up to its receive time (clamped to
@@ -22,14 +33,17 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     pub(crate) fn handle_received(&mut self, rx: Received, now: Duration) -> Result<(), NodeError> {
         let t = rx.timestamp.min(now).max(self.phys_t);
         self.advance_to(t);
-        if let Some(message) = self.decode(rx.event) {
-            self.dispatch(message, t);
+        match self.decode(rx.event) {
+            Some(Incoming::Message(message)) => self.dispatch(message, t)?,
+            Some(Incoming::Rpdo(frame)) => self.on_rpdo(&frame, t),
+            None => {}
         }
         Ok(())
     }
 
-    /// The message of a received event; counts what is not one.
-    fn decode(&mut self, event: RxEvent) -> Option<Message> {
+    /// What a received event is: a frame on a valid RPDO's COB-ID, or a message; counts
+    /// what is neither.
+    fn decode(&mut self, event: RxEvent) -> Option<Incoming> {
         let frame = match event {
             RxEvent::Frame(f) => f,
             RxEvent::BusError(_) => {
@@ -41,8 +55,12 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
                 return None;
             }
         };
+        let id = frame.id();
+        if !id.is_extended() && self.pdos.rpdo(id.raw() as u16).is_some() {
+            return Some(Incoming::Rpdo(frame));
+        }
         match Message::decode(&frame) {
-            Ok(m) => Some(m),
+            Ok(m) => Some(Incoming::Message(m)),
             Err(e) if e.kind() == ErrorKind::UnknownId => {
                 self.stats.foreign_frames += 1;
                 None
@@ -55,16 +73,10 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     }
 
     /// Hands a message received at `t` to its service.
-    fn dispatch(&mut self, message: Message, t: Duration) {
+    fn dispatch(&mut self, message: Message, t: Duration) -> Result<(), NodeError> {
         match message {
-            Message::Nmt(n) => self.on_nmt(n, t),
+            Message::Nmt(n) => self.on_nmt(n, t)?,
             Message::Sync(_) | Message::CiaSync(_) => self.on_sync(t),
-            Message::AxisCommand(c) if c.node == self.node => {
-                let frame = CommandFrame::Axis {
-                    controlword: c.controlword,
-                };
-                self.on_command(c.axis, c.seq, c.voltage_v, t, frame)
-            }
             Message::PackedCommands(p) if p.node == self.node => {
                 self.amplifiers.observe_packed(p.seq);
                 for (axis, v) in AxisIndex::all().zip(p.voltages_v) {
@@ -87,6 +99,64 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             }
             _ => self.stats.foreign_frames += 1,
         }
+        Ok(())
+    }
+
+    /// A frame on a valid RPDO's COB-ID at `t`: unpacked into the command objects (`pdos.rs`),
+    /// each axis's staged command handed to its amplifier. A length error is counted and
+    /// reported by EMCY (`0x8210`: nothing done; `0x8220`: done, the excess ignored).
+    fn on_rpdo(&mut self, frame: &Frame, t: Duration) {
+        let Some(pdo) = self.pdos.rpdo(frame.id().raw() as u16).cloned() else {
+            return;
+        };
+        let mut objects = CommandObjects {
+            staged: [StagedCommand::default(); MAX_AXES],
+            axes: self.amplifiers.len(),
+            inner: node_objects!(self, t),
+        };
+        let unpacked = pdo.unpack(frame.data(), &mut objects);
+        let staged = objects.staged;
+        let emcy = match unpacked {
+            Ok(received) => received.emcy(),
+            Err(PdoError::TooShort { emcy, .. }) => Some(emcy),
+            // An object refused its value: what was mapped before it stays written.
+            Err(_) => {
+                self.stats.pdo_errors += 1;
+                None
+            }
+        };
+        if let Some(code) = emcy {
+            self.stats.pdo_errors += 1;
+            let emergency = self.faults.pdo_length(code, frame.len());
+            self.send_emergency(&emergency);
+        }
+        for (axis, command) in AxisIndex::all().zip(staged) {
+            self.on_staged(axis, command, t);
+        }
+    }
+
+    /// What an RPDO staged for `axis` at `t`: a voltage (with its sequence, else the one
+    /// after the newest received, and its controlword) is a command; a controlword alone is stored for
+    /// the next SYNC.
+    fn on_staged(&mut self, axis: AxisIndex, staged: StagedCommand, t: Duration) {
+        let operational = self.services.operational();
+        let Some(raw) = staged.voltage_raw else {
+            if let Some(cw) = staged.controlword
+                && !self.amplifiers.rpdo_controlword(axis, cw, operational)
+            {
+                self.stats.commands_ignored += 1;
+            }
+            return;
+        };
+        let Ok(voltage_v) = AxisCommand::voltage_of_raw(raw) else {
+            self.stats.malformed_frames += 1;
+            return;
+        };
+        let seq = staged.seq.unwrap_or_else(|| self.amplifiers.next_seq(axis));
+        let frame = CommandFrame::Axis {
+            controlword: staged.controlword,
+        };
+        self.on_command(axis, seq, voltage_v, t, frame);
     }
 
     /// SYNC at `t`: every sensor is sampled, the stored commands take effect, the readings go
@@ -115,14 +185,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         if !self.services.sends_readings() {
             return;
         }
-        let messages = self.readings.messages(
-            &samples_m,
-            &self.amplifiers.statuses(),
-            self.amplifiers.packed_applied_seq(),
-        );
-        for m in messages {
-            self.emit_reading(m, t);
-        }
+        let readings = self.readings.take(&samples_m, &self.amplifiers.statuses());
+        self.send_readings(&readings, t);
     }
 
     /// An SDO request received at `t`: the server answers it from the node's objects. The
@@ -130,14 +194,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     /// written), so it is always that of the request.
     fn on_sdo(&mut self, data: &[u8; FRAME_LEN], t: Duration) {
         self.store.set_operational(self.services.sends_readings());
-        let mut objects = NodeObjects {
-            store: &mut self.store,
-            timers: &mut self.timers,
-            amps: &mut self.amplifiers,
-            state: self.services.state(),
-            now: t,
-            fault_reset: false,
-        };
+        let mut objects = node_objects!(self, t);
         let answer = self.sdo.on_request(data, t.as_secs_f64(), &mut objects);
         let fault_reset = objects.fault_reset;
         if let Some(answer) = answer {
@@ -175,10 +232,15 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         }
     }
 
-    fn on_nmt(&mut self, n: Nmt, t: Duration) {
+    fn on_nmt(&mut self, n: Nmt, t: Duration) -> Result<(), NodeError> {
+        let was_operational = self.services.operational();
         match self.services.nmt(n) {
             NmtOutcome::Foreign => self.stats.foreign_frames += 1,
-            NmtOutcome::Done => {}
+            NmtOutcome::Done => {
+                if !was_operational && self.services.operational() {
+                    self.read_pdos()?;
+                }
+            }
             NmtOutcome::Stopped => {
                 self.amplifiers.disable_all();
                 if self.exit_on_nmt_stop {
@@ -194,5 +256,6 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
                 self.boot(t);
             }
         }
+        Ok(())
     }
 }

@@ -26,6 +26,9 @@ pub struct NodeStats {
     pub command_seq_missed: u64,
     /// Frames that failed to decode (wrong length, reserved bits, out-of-range values).
     pub malformed_frames: u64,
+    /// PDOs not processed: an RPDO of a length other than its mapping's (EMCY `0x8210` /
+    /// `0x8220`) or one whose object refused its value, a TPDO an object refused to pack.
+    pub pdo_errors: u64,
     /// Frames not for this node (other nodes, unknown ids, remote frames).
     pub foreign_frames: u64,
     /// Bus error events received.
@@ -67,8 +70,9 @@ impl fmt::Display for NodeStats {
         )?;
         writeln!(
             f,
-            "frames                 {} malformed, {} foreign, {} bus errors, {} send errors, {} suppressed",
+            "frames                 {} malformed, {} PDO errors, {} foreign, {} bus errors, {} send errors, {} suppressed",
             self.malformed_frames,
+            self.pdo_errors,
             self.foreign_frames,
             self.bus_errors,
             self.send_errors,

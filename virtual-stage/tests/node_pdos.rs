@@ -1,0 +1,142 @@
+//! The node's PDOs as its dictionary maps them (CiA 301 §7.2.2, §7.4.8): a mapping written
+//! by SDO in pre-operational is the one on the wire after the NMT start, and an RPDO of the
+//! wrong length is answered by EMCY. Every frame is written out by hand: the SDO requests
+//! from CiA 301 §7.2.4.3 (0x23 / 0x2F expedited download of 4 / 1 bytes, 0x60 the
+//! response), the EMCY from §7.2.7 (code LE, error register, then flexstage's axis byte and
+//! data LE), the PDO data from the mapping in each test.
+
+mod node_common;
+
+use can_driver::protocol::{SdoFrame, Sync};
+use can_driver::{CanId, Clock, Frame, Message, Transport};
+use node_common::*;
+use virtual_stage::{StagePhysics, UncoupledStage};
+
+/// Every raw frame the node sent that is due now: (CAN id, data).
+fn raw(h: &mut Harness<UncoupledStage>) -> Vec<(u32, Vec<u8>)> {
+    let now = h.clock.now();
+    h.node.poll(now).expect("poll");
+    let mut out = Vec::new();
+    while let Some(rx) = h.ctl.try_recv().expect("recv") {
+        if let Some(f) = rx.frame() {
+            out.push((f.id().raw(), f.data().to_vec()));
+        }
+    }
+    out
+}
+
+fn send_raw(h: &Harness<UncoupledStage>, id: u16, data: &[u8]) {
+    let frame = Frame::new(CanId::standard(id).expect("id"), data).expect("frame");
+    h.ctl.send(&frame).expect("send");
+}
+
+/// An expedited SDO download to node 1, answered with 0x60.
+fn download(h: &mut Harness<UncoupledStage>, request: [u8; 8]) {
+    h.send(Message::SdoRequest(SdoFrame {
+        node: h.node_id,
+        data: request,
+    }));
+    let answers = raw(h);
+    let want = vec![0x60, request[1], request[2], request[3], 0, 0, 0, 0];
+    assert_eq!(answers, vec![(0x581, want)], "{request:02X?}");
+}
+
+/// SYNC at the next cycle; the node's frames.
+fn sync(h: &mut Harness<UncoupledStage>) -> Vec<(u32, Vec<u8>)> {
+    h.cycle += 1;
+    h.clock.set(h.now());
+    h.send(Message::Sync(Sync { cycle: h.cycle }));
+    raw(h)
+}
+
+/// Node 1 booted and in pre-operational (its boot-up heartbeat drained).
+fn booted() -> Harness<UncoupledStage> {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.clock.set(h.now());
+    let boot = raw(&mut h);
+    assert_eq!(boot, vec![(0x701, vec![0x00, 0, 0, 0])], "boot-up");
+    h
+}
+
+/// NMT start and CONTROL enable of all three axes (the harness's), frames drained.
+fn start(h: &mut Harness<UncoupledStage>) {
+    h.start_and_enable();
+    let _ = raw(h);
+}
+
+#[test]
+fn a_mapping_written_in_pre_operational_is_the_one_on_the_wire() {
+    let mut h = booted();
+    // TPDO1: invalid, unmapped, position actual value (0x6064, 32 bits) then statusword
+    // (0x6041, 16), every 2nd SYNC, valid again.
+    download(&mut h, [0x23, 0x00, 0x18, 0x01, 0x81, 0x01, 0x00, 0x80]);
+    download(&mut h, [0x2F, 0x00, 0x1A, 0x00, 0, 0, 0, 0]);
+    download(&mut h, [0x23, 0x00, 0x1A, 0x01, 0x20, 0x00, 0x64, 0x60]);
+    download(&mut h, [0x23, 0x00, 0x1A, 0x02, 0x10, 0x00, 0x41, 0x60]);
+    download(&mut h, [0x2F, 0x00, 0x1A, 0x00, 2, 0, 0, 0]);
+    download(&mut h, [0x2F, 0x00, 0x18, 0x02, 2, 0, 0, 0]);
+    download(&mut h, [0x23, 0x00, 0x18, 0x01, 0x81, 0x01, 0x00, 0x00]);
+    // RPDO1: invalid, target voltage (0x2000, 32) alone, on COB-ID 0x211 (not one of node
+    // 1's pre-defined ids).
+    download(&mut h, [0x23, 0x00, 0x14, 0x01, 0x01, 0x02, 0x00, 0x80]);
+    download(&mut h, [0x2F, 0x00, 0x16, 0x00, 0, 0, 0, 0]);
+    download(&mut h, [0x23, 0x00, 0x16, 0x01, 0x20, 0x00, 0x00, 0x20]);
+    download(&mut h, [0x2F, 0x00, 0x16, 0x00, 1, 0, 0, 0]);
+    download(&mut h, [0x23, 0x00, 0x14, 0x01, 0x11, 0x02, 0x00, 0x00]);
+    start(&mut h);
+
+    // SYNC 1: TPDO1 is not due (type 2); axes 1 and 2 send their default TPDOs.
+    let first = sync(&mut h);
+    let ids: Vec<u32> = first.iter().map(|(id, _)| *id).collect();
+    assert_eq!(ids, [0x281, 0x381]);
+    // SYNC 2: TPDO1 is 6 bytes, the position first. Noiseless sensor, no delay: the sample
+    // is the physics' position at the SYNC, the time the node has reached.
+    let second = sync(&mut h);
+    let x_pm = (h.node.physics().position_m(0) / 1e-12).round() as i32;
+    let mut want = x_pm.to_le_bytes().to_vec();
+    // Operation enabled, target reached, sensor valid.
+    want.extend_from_slice(&[0x37, 0x07]);
+    assert_eq!(second[0], (0x181, want));
+    assert_eq!(second.len(), 3);
+
+    // 30 V = 30_000_000 µV = 0x01C9C380 on the new COB-ID: applied at the next SYNC.
+    send_raw(&h, 0x211, &[0x80, 0xC3, 0xC9, 0x01]);
+    let _ = sync(&mut h);
+    assert_eq!(h.node.output_voltages_v()[0], 30.0);
+    // The old id is no RPDO now: a command there is not taken.
+    send_raw(&h, 0x201, &[0x00, 0x5A, 0x62, 0x02, 9, 0x0F, 0x00]);
+    let foreign = h.node.stats().foreign_frames;
+    let _ = sync(&mut h);
+    assert_eq!(h.node.output_voltages_v()[0], 30.0);
+    assert_eq!(h.node.stats().foreign_frames, foreign + 1);
+}
+
+#[test]
+fn an_rpdo_of_the_wrong_length_is_answered_by_emcy() {
+    let mut h = booted();
+    start(&mut h);
+    let before = h.node.output_voltages_v()[0];
+    // RPDO1 maps 7 bytes. 3 and 6 bytes: not processed, EMCY 0x8210 with the length;
+    // error register 0, the whole node (axis byte 0xFF).
+    for short in [vec![0, 0, 1], vec![9, 0, 0, 0, 0, 0]] {
+        send_raw(&h, 0x201, &short);
+        let len = short.len() as u8;
+        assert_eq!(
+            raw(&mut h),
+            vec![(0x081, vec![0x10, 0x82, 0x00, 0xFF, len, 0, 0, 0])]
+        );
+    }
+    let _ = sync(&mut h);
+    assert_eq!(h.node.output_voltages_v()[0], before, "nothing applied");
+    // 8 bytes: 35 V (0x02160EC0 µV), seq 0, Enable operation, one byte too many: processed,
+    // EMCY 0x8220 with the length.
+    send_raw(&h, 0x201, &[0xC0, 0x0E, 0x16, 0x02, 0, 0x0F, 0x00, 0xEE]);
+    assert_eq!(
+        raw(&mut h),
+        vec![(0x081, vec![0x20, 0x82, 0x00, 0xFF, 8, 0, 0, 0])]
+    );
+    let _ = sync(&mut h);
+    assert_eq!(h.node.output_voltages_v()[0], 35.0);
+    assert_eq!(h.node.stats().pdo_errors, 3);
+    assert_eq!(h.node.state(), can_driver::protocol::NodeState::Operational);
+}
