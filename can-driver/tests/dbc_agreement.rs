@@ -733,6 +733,66 @@ fn dbc_documents_every_message_and_signal() {
     assert!(DBC_TEXT.contains("describes node id 1"));
 }
 
+/// The ids a message's comment names for node 1: each "id 0xBASE + node" is BASE + 1, each
+/// "TPDOn" / "RPDOn" is the CiA 301 pre-defined id of PDO n (n ≤ 4: 0x180 / 0x200 +
+/// 0x100·(n − 1) + node), each "node + 64's TPDOn id" that id of node 65.
+fn ids_named_in(comment: &str) -> Vec<(String, u32)> {
+    let mut named = Vec::new();
+    let mut rest = comment;
+    while let Some(at) = rest.find("id 0x") {
+        let hex: String = rest[at + 5..]
+            .chars()
+            .take_while(char::is_ascii_hexdigit)
+            .collect();
+        let after = &rest[at + 5 + hex.len()..];
+        if after.starts_with(" + node") {
+            let base = u32::from_str_radix(&hex, 16).expect("hex");
+            named.push((format!("id 0x{hex} + node"), base + 1));
+        }
+        rest = after;
+    }
+    for (kind, base) in [("TPDO", 0x180), ("RPDO", 0x200)] {
+        let mut rest = comment;
+        while let Some(at) = rest.find(kind) {
+            let n = rest[at + 4..].chars().next().and_then(|c| c.to_digit(10));
+            let upper = rest[..at].ends_with("node + 64's ");
+            match n {
+                Some(n @ 1..=4) => {
+                    let node = if upper { 65 } else { 1 };
+                    named.push((format!("{kind}{n}"), base + 0x100 * (n - 1) + node));
+                }
+                Some(n @ 5..=6) => {
+                    named.push((format!("{kind}{n}"), base + 0x40 + 0x100 * (n - 5) + 1))
+                }
+                _ => {}
+            }
+            rest = &rest[at + 4..];
+        }
+    }
+    named
+}
+
+/// Every id a message's comment names is the message's own (a comment copied from another
+/// axis's message is caught here).
+#[test]
+fn each_message_comment_names_its_own_id() {
+    let db = dbc();
+    let mut checked = 0;
+    for m in &db.messages {
+        let MessageId::Standard(id) = m.id else {
+            continue;
+        };
+        let comment = db.message_comment(m.id).unwrap_or_default();
+        // The file's own comment names node 1's ids: every message but the broadcasts and
+        // the controller's heartbeat is node 1's.
+        for (what, want) in ids_named_in(comment) {
+            assert_eq!(u32::from(id), want, "{}: its comment names {what}", m.name);
+            checked += 1;
+        }
+    }
+    assert!(checked >= 24, "only {checked} ids named");
+}
+
 /// `candump -L … | cantools decode flexstage.dbc` works on frames the crate encodes
 /// (classical and CAN FD). Skipped when python3 with cantools is not installed, unless
 /// `FLEXSTAGE_REQUIRE_CANTOOLS=1` (as in CI), where a missing cantools is a failure.
