@@ -116,7 +116,7 @@ MODULES=(
     # manipulator: watchdog, limits and faults of the stage node; the controller's safety
     # checks; statistics; the planner's limit checks; kinematics; the output directory.
     # The node and its collaborators (amplifiers, faults, timers, readings, services).
-    "vs-stage-node|virtual-stage|virtual-stage/src/stage_node.rs $(echo virtual-stage/src/stage_node/*.rs virtual-stage/src/stage_node/amplifiers/*.rs)||--lib --test=node_faults --test=node_drive_state --test=node_protocol --test=node_coupled --test=node_physics"
+    "vs-stage-node|virtual-stage|virtual-stage/src/stage_node.rs $(echo virtual-stage/src/stage_node/*.rs virtual-stage/src/stage_node/amplifiers/*.rs)||--lib --test=node_faults --test=node_drive_state --test=node_protocol --test=node_coupled --test=node_physics --test=node_pdos"
     # flexstage: the output directory (all or nothing).
     "fs-output-dir|flexstage|flexstage/src/output_dir.rs||--lib --test=output_dir"
     "mp-stats|manipulator|manipulator/src/runtime/stats.rs||--lib --test=runtime_record --test=runtime_loop"

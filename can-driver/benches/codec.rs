@@ -19,7 +19,7 @@ fn examples() -> Vec<Message> {
         });
     }
     vec![
-        Message::Sync(Sync { cycle: 123_456 }),
+        Message::Sync(Sync { counter: Some(123) }),
         Message::AxisCommand(AxisCommand {
             node,
             axis,

@@ -28,8 +28,8 @@
 //!
 //! # Cycle layouts
 //!
-//! * **Classical** (no FD data rate given): per cycle one SYNC (4 bytes) and, per axis,
-//!   one AXIS_COMMAND (6 bytes) and one AXIS_READING (8 bytes).
+//! * **Classical** (no FD data rate given): per cycle one SYNC (0 bytes, CiA 301's without counter) and, per axis,
+//!   one AXIS_COMMAND (7 bytes) and one AXIS_READING (8 bytes).
 //! * **CAN FD packed** (FD data rate given): per cycle one SYNC (classical) and, per node
 //!   of up to 6 axes, one PACKED_COMMANDS (32 bytes) and one PACKED_READINGS (48 bytes),
 //!   with bit-rate switching.
@@ -390,9 +390,10 @@ mod tests {
     }
 
     #[test]
-    fn three_axes_classical_top_out_near_1140_hz() {
-        // SYNC 4 B: 32+47+floor(65/4)=95; command 7 B: 56+47+floor(89/4)=125;
-        // reading 8 B: 135. Cycle 95 + 3*(125+135) = 875 bits = 875 us at 1 Mbit/s.
+    fn three_axes_classical_top_out_near_1200_hz() {
+        // SYNC 0 B (CiA 301's, no counter): 0+47+floor(33/4)=55; command 7 B:
+        // 56+47+floor(89/4)=125; reading 8 B: 135. Cycle 55 + 3*(125+135) = 835 bits =
+        // 835 us at 1 Mbit/s.
         let r = bus_load(&BusLoadConfig {
             axes: 3,
             rate_hz: 1000.0,
@@ -400,19 +401,19 @@ mod tests {
             fd_data_bitrate_bps: None,
         })
         .unwrap();
-        assert!((r.cycle_time_s - 875e-6).abs() < 1e-12);
-        assert!((r.load - 0.875).abs() < 1e-9);
+        assert!((r.cycle_time_s - 835e-6).abs() < 1e-12);
+        assert!((r.load - 0.835).abs() < 1e-9);
         assert!(r.fits);
-        // 1 / 875 us = 1142.857 Hz.
+        // 1 / 835 us = 1197.605 Hz.
         assert!(
-            (r.max_rate_hz - 1142.857).abs() < 0.001,
+            (r.max_rate_hz - 1197.605).abs() < 0.001,
             "{}",
             r.max_rate_hz
         );
         let text = r.to_string();
-        assert!(text.contains("load 87.5 % -> fits"), "{text}");
+        assert!(text.contains("load 83.5 % -> fits"), "{text}");
         let r2 = bus_load(&BusLoadConfig {
-            rate_hz: 1150.0,
+            rate_hz: 1200.0,
             ..r.config
         })
         .unwrap();
@@ -422,10 +423,10 @@ mod tests {
 
     #[test]
     fn six_axes_fd_packed() {
-        // SYNC 95 bits at 1 Mbit/s = 95 us. PACKED_COMMANDS 32 B: region 17+5+256 = 278
+        // SYNC 55 bits at 1 Mbit/s = 55 us. PACKED_COMMANDS 32 B: region 17+5+256 = 278
         // → 69 stuff, 65 in data; arb 33 bits; data 5+256+65+4+21+7+1 = 359 bits.
         // PACKED_READINGS 48 B: region 406 → 101, 97 in data; data 5+384+97+4+21+7+1 = 519.
-        // At 1 / 5 Mbit/s: 95 + (33 + 71.8) + (33 + 103.8) = 336.6 us.
+        // At 1 / 5 Mbit/s: 55 + (33 + 71.8) + (33 + 103.8) = 296.6 us.
         let r = bus_load(&BusLoadConfig {
             axes: 6,
             rate_hz: 2000.0,
@@ -434,7 +435,7 @@ mod tests {
         })
         .unwrap();
         assert!(
-            (r.cycle_time_s - 336.6e-6).abs() < 1e-12,
+            (r.cycle_time_s - 296.6e-6).abs() < 1e-12,
             "{}",
             r.cycle_time_s
         );

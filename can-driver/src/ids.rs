@@ -11,7 +11,7 @@
 //! | COB-ID            | Message                        | Direction          | Frame       | Length |
 //! |-------------------|--------------------------------|--------------------|-------------|--------|
 //! | `0x000`           | NMT node control               | controller → nodes | classical   | 2      |
-//! | `0x080`           | SYNC with cycle counter        | controller → nodes | classical   | 4      |
+//! | `0x080`           | SYNC (CiA 301, no counter)     | controller → nodes | classical   | 0 (or 1: a counter) |
 //! | `0x080 + node`    | EMCY fault / emergency         | node → controller  | classical   | 8      |
 //! | `0x180`, `0x280`, `0x380`, `0x480` `+ node` | TPDO1–4: AXIS_READING of axes 0–3 | node → controller | classical | 8 |
 //! | `0x1C0`, `0x2C0` `+ node` | TPDO5–6: AXIS_READING of axes 4 and 5 | node → controller | classical | 8 |
@@ -359,7 +359,7 @@ impl MessageKind {
     pub const fn data_len(self) -> usize {
         match self {
             MessageKind::Nmt => 2,
-            MessageKind::Sync => 4,
+            MessageKind::Sync => 0,
             MessageKind::Emergency => 8,
             MessageKind::AxisReading => 8,
             MessageKind::AxisCommand => 7,

@@ -18,7 +18,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use crate::errors::Error;
-use crate::protocol::{Message, NodeState, PackedCommands, PackedReadings, Parameter, StreamId};
+use crate::protocol::{
+    Message, NodeState, PackedCommands, PackedReadings, Parameter, StreamId, Sync,
+};
 use crate::sdo::{InitiateData, ObjectAddress, SdoRequest, SdoResponse};
 use crate::sequence::SequenceTracker;
 use crate::transport::socket::SocketCanTransport;
@@ -89,10 +91,9 @@ pub fn format_message(m: &Message) -> String {
             n.command,
             n.target.map_or_else(|| "all".to_owned(), |n| n.to_string())
         ),
-        Message::Sync(x) => format!("SYNC cycle {}", x.cycle),
-        Message::CiaSync(x) => match x.counter {
-            Some(c) => format!("SYNC (CiA 301) counter {c}"),
-            None => "SYNC (CiA 301)".to_owned(),
+        Message::Sync(x) => match x.counter {
+            Some(c) => format!("SYNC counter {c}"),
+            None => "SYNC".to_owned(),
         },
         Message::Emergency(e) => format!(
             "EMCY node {} {} code {} register {:#04x} data {:#010x}",
@@ -280,7 +281,8 @@ pub fn format_line(
 #[derive(Debug, Default)]
 pub struct Monitor {
     trackers: HashMap<StreamId, SequenceTracker>,
-    last_cycle: Option<u32>,
+    /// The counter of the last SYNC (`None` after one without).
+    last_counter: Option<u8>,
     summary: MonitorSummary,
 }
 
@@ -318,27 +320,22 @@ impl Monitor {
 
     fn sequence_note(&mut self, m: &Message) -> Option<String> {
         if let Message::Sync(s) = m {
-            let note = match self.last_cycle {
-                Some(last) if s.cycle != last.wrapping_add(1) => {
-                    self.summary.sequence_anomalies += 1;
-                    let expected = last.wrapping_add(1);
-                    let missed = s.cycle.wrapping_sub(expected);
-                    if missed < u32::MAX / 2 {
+            // Only a SYNC with counter (1 ..= 240, then 1 again) shows a gap.
+            let note = match (self.last_counter, s.counter) {
+                (Some(last), Some(c)) => {
+                    let max = Sync::COUNTER_MAX;
+                    let expected = if last >= max { 1 } else { last + 1 };
+                    let missed =
+                        (u16::from(c) + u16::from(max) - u16::from(expected)) % u16::from(max);
+                    (missed != 0).then(|| {
+                        self.summary.sequence_anomalies += 1;
                         self.summary.missed += u64::from(missed);
-                        Some(format!(
-                            "SYNC GAP: expected cycle {expected}, got {} ({missed} missing)",
-                            s.cycle
-                        ))
-                    } else {
-                        Some(format!(
-                            "SYNC cycle went back: expected {expected}, got {}",
-                            s.cycle
-                        ))
-                    }
+                        format!("SYNC GAP: expected counter {expected}, got {c} ({missed} missing)")
+                    })
                 }
                 _ => None,
             };
-            self.last_cycle = Some(s.cycle);
+            self.last_counter = s.counter;
             return note;
         }
         if let Message::Heartbeat(h) = m
@@ -535,14 +532,30 @@ mod tests {
             !m.line(&rx(0x301, &[0, 0, 0, 0, 9, 0x0F, 0], 0))
                 .contains("!!")
         );
-        m.line(&rx(0x080, &[10, 0, 0, 0], 0));
-        let l = m.line(&rx(0x080, &[13, 0, 0, 0], 0));
+        m.line(&rx(0x080, &[10], 0));
+        let l = m.line(&rx(0x080, &[13], 0));
         assert!(
-            l.ends_with("!! SYNC GAP: expected cycle 11, got 13 (2 missing)"),
+            l.ends_with("!! SYNC GAP: expected counter 11, got 13 (2 missing)"),
             "{l}"
         );
         let s = m.summary();
         assert_eq!((s.sequence_anomalies, s.missed), (3, 4));
+        // 240 is followed by 1 (CiA 301 §7.2.5.2); 239, then 2, missed 240 and 1.
+        let mut w = Monitor::new();
+        w.line(&rx(0x080, &[240], 0));
+        assert!(!w.line(&rx(0x080, &[1], 0)).contains("!!"));
+        w.line(&rx(0x080, &[239], 0));
+        let l = w.line(&rx(0x080, &[2], 0));
+        assert!(
+            l.ends_with("expected counter 240, got 2 (2 missing)"),
+            "{l}"
+        );
+        // A SYNC without counter shows none, nor the one with counter after it.
+        assert!(!w.line(&rx(0x080, &[], 0)).contains("!!"));
+        assert!(!w.line(&rx(0x080, &[9], 0)).contains("!!"));
+        let s = w.summary();
+        // 1 -> 239 was a gap too (237 missing).
+        assert_eq!((s.sequence_anomalies, s.missed), (2, 237 + 2));
     }
 
     #[test]
@@ -572,9 +585,11 @@ mod tests {
         use crate::transport::inproc::{BusConfig, InProcessBus};
         let bus = InProcessBus::new(BusConfig::default(), ManualClock::new()).unwrap();
         let (a, b) = (bus.endpoint(), bus.endpoint());
-        for cycle in 0..5u32 {
-            a.send_message(&Message::Sync(crate::protocol::Sync { cycle }))
-                .unwrap();
+        for counter in 1..=5u8 {
+            let sync = crate::protocol::Sync {
+                counter: Some(counter),
+            };
+            a.send_message(&Message::Sync(sync)).unwrap();
         }
         let mut out = Vec::new();
         let s = run(
@@ -589,6 +604,6 @@ mod tests {
         assert_eq!(s.received, 3);
         let text = String::from_utf8(out).unwrap();
         assert_eq!(text.lines().count(), 3);
-        assert!(text.lines().nth(2).unwrap().ends_with("SYNC cycle 2"));
+        assert!(text.lines().nth(2).unwrap().ends_with("SYNC counter 3"));
     }
 }

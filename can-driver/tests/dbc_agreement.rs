@@ -227,7 +227,7 @@ fn rust_signals(m: &Message) -> BTreeMap<String, f64> {
             put("Command", f64::from(n.command as u8));
             put("Node", n.target.map_or(0.0, |n| f64::from(n.get())));
         }
-        Message::Sync(s) => put("Cycle", f64::from(s.cycle)),
+        Message::Sync(_) => {}
         Message::Emergency(e) => {
             put("Code", f64::from(e.code.0));
             for (name, b) in ERR_BITS {
@@ -322,9 +322,7 @@ fn random_message(kind: MessageKind, rng: &mut StdRng) -> Message {
             ][rng.random_range(0..5)],
             target: NodeId::new(rng.random_range(0..=127)),
         }),
-        MessageKind::Sync => Message::Sync(Sync {
-            cycle: rng.random(),
-        }),
+        MessageKind::Sync => Message::Sync(Sync::PLAIN),
         MessageKind::Emergency => Message::Emergency(Emergency {
             node,
             code: FaultCode(rng.random()),

@@ -3,7 +3,8 @@
 //! * `decoder_survives_arbitrary_frames`: a seeded loop over exactly
 //!   [`ARBITRARY_FRAMES`] arbitrary frames (standard and extended ids, classical and
 //!   CAN FD, every length 0..=64, random bytes), half of them aimed at protocol ids so
-//!   the decoder's deep paths run, plus [`MUTATED_FRAMES`] bit-flipped valid frames.
+//!   the decoder's deep paths run, plus [`MUTATED_FRAMES`] draws of bit-flipped valid frames (a draw of a SYNC without
+//!   counter, which has no bit to flip, is skipped).
 //!   Every decode must return (`Ok` or a typed error) without panicking; the count and
 //!   the outcome histogram are printed.
 //! * proptest round trips: encode → decode is the identity within one LSB.
@@ -102,7 +103,9 @@ fn valid_message(rng: &mut StdRng) -> Message {
             Message::SdoRequest(SdoFrame { node, data })
         }
         _ => Message::Sync(Sync {
-            cycle: rng.random(),
+            counter: rng
+                .random_bool(0.5)
+                .then(|| rng.random_range(1..=Sync::COUNTER_MAX)),
         }),
     }
 }
@@ -139,6 +142,10 @@ fn decoder_survives_arbitrary_frames() {
     for _ in 0..MUTATED_FRAMES {
         let f = valid_message(&mut rng).encode().unwrap();
         let mut d = f.data().to_vec();
+        if d.is_empty() {
+            // A SYNC without counter has no bit to flip.
+            continue;
+        }
         for _ in 0..rng.random_range(1..=3) {
             let bit = rng.random_range(0..d.len() * 8);
             d[bit / 8] ^= 1 << (bit % 8);
@@ -265,8 +272,8 @@ proptest! {
     }
 
     #[test]
-    fn sync_and_heartbeat_roundtrip(cycle: u32, node in node(), counter: u8, en in 0u8..64) {
-        let s = Message::Sync(Sync { cycle });
+    fn sync_and_heartbeat_roundtrip(sync in proptest::option::of(1u8..=240), node in node(), counter: u8, en in 0u8..64) {
+        let s = Message::Sync(Sync { counter: sync });
         prop_assert_eq!(roundtrip(&s), s);
         let h = Message::Heartbeat(Heartbeat {
             node, state: NodeState::PreOperational, counter,

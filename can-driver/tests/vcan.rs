@@ -117,7 +117,9 @@ fn classical_examples(n: NodeId) -> Vec<Message> {
             command: NmtCommand::Start,
             target: Some(n),
         }),
-        Message::Sync(Sync { cycle: 0xDEAD_BEEF }),
+        Message::Sync(Sync {
+            counter: Some(0xDE),
+        }),
         Message::Emergency(Emergency {
             node: n,
             code: FaultCode::STROKE_LIMIT,
@@ -294,7 +296,7 @@ fn node_filter_drops_other_nodes() {
     tx.send(&Frame::new(can_driver::CanId::extended(0x205).unwrap(), &[0]).unwrap())
         .unwrap();
     tx.send_message(&cmd(5, 2)).unwrap();
-    tx.send_message(&Message::Sync(Sync { cycle: 1 })).unwrap();
+    tx.send_message(&Message::Sync(Sync::PLAIN)).unwrap();
     let f = next_frame(&rx, RX_TIMEOUT).expect("node 5 frame");
     assert_eq!(f.id().raw(), 0x205);
     assert!(!f.id().is_extended());

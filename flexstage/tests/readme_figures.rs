@@ -219,16 +219,16 @@ fn the_rate_range_of_the_defaults_is_what_the_preflight_does() {
     let classical_max = max_rate(&text);
     // Above the bus's figure demo refuses the load, and a faster bus named with --bitrate /
     // --fd-data-bitrate lets it through to the next check.
-    let (code, text) = flexstage(&["demo", "--rate", "3000", "--out", &out]);
+    let (code, text) = flexstage(&["demo", "--rate", "3500", "--out", &out]);
     assert_eq!(code, 1, "{text}");
     assert!(
-        text.contains("bus load") && text.contains("2970.9 Hz"),
+        text.contains("bus load") && text.contains("3371.5 Hz"),
         "{text}"
     );
     let (code, text) = flexstage(&[
         "demo",
         "--rate",
-        "3000",
+        "3500",
         "--bitrate",
         "2000000",
         "--fd-data-bitrate",

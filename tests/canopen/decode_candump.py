@@ -254,14 +254,9 @@ def decode_nmt(frame, route, report):
 
 def decode_sync(frame, route, report):
     """SYNC, CiA 301 §7.2.5.3.1: no data, or one byte of counter 1..240."""
-    if route.message is None:
-        check_classic(frame, "SYNC", (0, 1))
-        if frame.data and not 1 <= frame.data[0] <= 240:
-            raise Bad(f"SYNC counter {frame.data[0]} outside 1..240")
-    elif len(frame.data) > 1 and not report.sync_note:
-        report.sync_note = True
-        report.notes.append(f"SYNC: {len(frame.data)} bytes as the DBC says; CiA 301 "
-                            "§7.2.5.3.1 allows 0, or 1 (the counter)")
+    check_classic(frame, "SYNC", (0, 1))
+    if frame.data and not 1 <= frame.data[0] <= 240:
+        raise Bad(f"SYNC counter {frame.data[0]} outside 1..240")
     return f"{len(frame.data)} bytes"
 
 
@@ -548,7 +543,6 @@ class Report:
         self.nmt = []
         self.heartbeats = OrderedDict()
         self.notes = []
-        self.sync_note = False
         self.unknown = Counter()
         self.failures = []
 

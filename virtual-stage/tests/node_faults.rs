@@ -116,7 +116,7 @@ fn one_silent_axis_trips_the_watchdog_while_the_others_are_commanded() {
     let mut seen = Vec::new();
     for _ in 0..10 {
         h.clock.set(h.now());
-        h.send(Message::Sync(can_driver::protocol::Sync { cycle: h.cycle }));
+        h.send(Message::Sync(can_driver::protocol::Sync::PLAIN));
         seen.extend(h.poll());
         // Polled at t = cycle · 0.5 ms.
         if h.cycle == 22 {

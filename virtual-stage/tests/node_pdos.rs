@@ -45,7 +45,7 @@ fn download(h: &mut Harness<UncoupledStage>, request: [u8; 8]) {
 fn sync(h: &mut Harness<UncoupledStage>) -> Vec<(u32, Vec<u8>)> {
     h.cycle += 1;
     h.clock.set(h.now());
-    h.send(Message::Sync(Sync { cycle: h.cycle }));
+    h.send(Message::Sync(Sync::PLAIN));
     raw(h)
 }
 

@@ -598,9 +598,7 @@ fn packed_commands_and_packed_readings_over_can_fd() {
     let mut got = Vec::new();
     for k in 0..30u8 {
         h.clock.set(h.now());
-        h.send(Message::Sync(can_driver::protocol::Sync {
-            cycle: u32::from(k),
-        }));
+        h.send(Message::Sync(can_driver::protocol::Sync::PLAIN));
         got.extend(h.poll());
         packed(&h, k, 35.0);
         h.poll();
@@ -659,7 +657,7 @@ fn a_cia_301_sync_without_or_with_its_counter_is_a_sync() {
         h.command(0, 30.0 + k as f64);
         h.poll();
         h.clock.set(h.now());
-        h.send(Message::CiaSync(can_driver::protocol::CiaSync { counter }));
+        h.send(Message::Sync(can_driver::protocol::Sync { counter }));
         let r = readings(&h.poll());
         assert_eq!(r.len(), 3, "{counter:?}");
         assert_eq!(

@@ -58,8 +58,7 @@ fn run_realtime_answers_syncs_and_ends_on_nmt_stop() {
     let mut got = 0;
     let mut last_pos = 0.0;
     for k in 0..cycles {
-        ctl.send_message(&Message::Sync(Sync { cycle: k }))
-            .expect("sync");
+        ctl.send_message(&Message::Sync(Sync::PLAIN)).expect("sync");
         let mut n = 0;
         let deadline = Instant::now() + Duration::from_millis(200);
         while n < 3 && Instant::now() < deadline {

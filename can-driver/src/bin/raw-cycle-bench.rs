@@ -198,8 +198,8 @@ fn respond(a: &Args) -> Result<(), String> {
             }
         }
         s.set_nonblocking(false).map_err(|e| e.to_string())?;
-        let cycle = u32::try_from(k).unwrap_or(u32::MAX);
-        let sync = CanDataFrame::new(sync_id, &cycle.to_le_bytes()).ok_or("SYNC frame")?;
+        // CiA 301's SYNC without counter, as the controller sends it.
+        let sync = CanDataFrame::new(sync_id, &[]).ok_or("SYNC frame")?;
         s.write_frame(&sync)
             .map_err(|e| format!("writing SYNC: {e}"))?;
         let deadline = boundary + deadline_after;

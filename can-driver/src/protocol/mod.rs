@@ -7,7 +7,7 @@
 //! All multi-byte fields are **little-endian** (Intel byte order, as in CANopen). Bytes
 //! marked *reserved* are sent as zero; a frame with a non-zero reserved byte or bit is
 //! refused with [`ErrorKind::Reserved`](crate::ErrorKind::Reserved). Every message has
-//! exactly one data length (but SYNC, which may also be CiA 301's 0 or 1 byte); any other
+//! exactly one data length (but SYNC, which is CiA 301's 0 or 1 byte); any other
 //! length is refused with [`ErrorKind::WrongLength`](crate::ErrorKind::WrongLength).
 //!
 //! Encoding takes SI values (m, V, s, Hz, V/s) as `f64`, rounds to the nearest wire
@@ -33,15 +33,16 @@
 //! | 0    | Command | u8   | 0x01 start (→ operational), 0x02 stop, 0x80 enter pre-operational, 0x81 reset node, 0x82 reset communication |
 //! | 1    | Node    | u8   | target node id 1–127, 0 = all nodes                            |
 //!
-//! # SYNC (`0x080`, 4 bytes, controller → nodes)
+//! # SYNC (`0x080`, 0 or 1 byte, controller → nodes; CiA 301 §7.2.5)
 //!
-//! | Byte | Field | Type   | Meaning                                                 |
-//! |------|-------|--------|---------------------------------------------------------|
-//! | 0–3  | Cycle | u32 LE | cycle counter, +1 per SYNC, wraps at 2³²                |
+//! | Byte | Field   | Type | Meaning                                                 |
+//! |------|---------|------|---------------------------------------------------------|
+//! | (0)  | Counter | u8   | only in a SYNC with counter: 1–240, +1 per SYNC, then 1 again |
 //!
 //! Nodes sample their sensors at SYNC; commands received in cycle *k* apply at SYNC *k+1*.
-//! A node takes CiA 301's SYNC too (§7.2.5: no data, or a 1-byte counter 1–240,
-//! [`CiaSync`]), as a third-party master sends it; flexstage's controller sends the 4 bytes.
+//! flexstage's controller sends the SYNC without counter (no data), which every CiA 301
+//! consumer takes by default (synchronous counter overflow value `0x1019` = 0); a node
+//! takes the 1-byte counter too, as a master with `0x1019` > 1 sends it.
 //!
 //! # EMCY (`0x080 + node`, 8 bytes, node → controller)
 //!
@@ -157,7 +158,7 @@ pub use emergency::{Emergency, ErrorRegister, FaultCode};
 pub use nmt::{Heartbeat, Nmt, NmtCommand, NodeState};
 pub use readings::{AxisReading, AxisSample, AxisStatus, PackedReadings, Statusword};
 pub use sdo::SdoFrame;
-pub use sync::{CiaSync, Sync};
+pub use sync::Sync;
 pub use wire::{POSITION_LSB_M, RATE_LSB_V_PER_S, VOLTAGE_LIMIT_V, VOLTAGE_LSB_V};
 
 use crate::errors::Error;
@@ -182,10 +183,8 @@ pub struct StreamId {
 pub enum Message {
     /// NMT node control.
     Nmt(Nmt),
-    /// SYNC (flexstage's, with the 32-bit cycle).
+    /// SYNC: no data, or a 1-byte counter (CiA 301).
     Sync(Sync),
-    /// SYNC as CiA 301 has it: no data or a 1-byte counter (a third-party master's).
-    CiaSync(CiaSync),
     /// Fault / emergency.
     Emergency(Emergency),
     /// Per-axis reading.
@@ -218,7 +217,6 @@ macro_rules! impl_from {
 impl_from!(
     Nmt,
     Sync,
-    CiaSync,
     Emergency,
     AxisReading,
     AxisCommand,
@@ -233,7 +231,7 @@ impl Message {
     pub const fn kind(&self) -> MessageKind {
         match self {
             Message::Nmt(_) => MessageKind::Nmt,
-            Message::Sync(_) | Message::CiaSync(_) => MessageKind::Sync,
+            Message::Sync(_) => MessageKind::Sync,
             Message::Emergency(_) => MessageKind::Emergency,
             Message::AxisReading(_) => MessageKind::AxisReading,
             Message::AxisCommand(_) => MessageKind::AxisCommand,
@@ -249,7 +247,7 @@ impl Message {
     /// The node the CAN id names; `None` for NMT and SYNC.
     pub const fn node(&self) -> Option<NodeId> {
         Some(match self {
-            Message::Nmt(_) | Message::Sync(_) | Message::CiaSync(_) => return None,
+            Message::Nmt(_) | Message::Sync(_) => return None,
             Message::Emergency(m) => m.node,
             Message::AxisReading(m) => m.node,
             Message::AxisCommand(m) => m.node,
@@ -326,7 +324,6 @@ impl Message {
         match self {
             Message::Nmt(m) => m.encode(id),
             Message::Sync(m) => m.encode(id),
-            Message::CiaSync(m) => m.encode(id),
             Message::Emergency(m) => m.encode(id),
             Message::AxisReading(m) => m.encode(id),
             Message::AxisCommand(m) => m.encode(id),
@@ -361,9 +358,10 @@ impl Message {
         Ok(match kind {
             MessageKind::Nmt => Nmt::decode(payload(frame, kind)?)?.into(),
             MessageKind::Sync if !frame.is_fd() && frame.len() <= 1 => {
-                CiaSync::decode(frame.data())?.into()
+                Sync::decode(frame.data())?.into()
             }
-            MessageKind::Sync => Sync::decode(payload(frame, kind)?).into(),
+            // Any other length, or CAN FD: the error of the 0-byte SYNC.
+            MessageKind::Sync => payload::<0>(frame, kind).map(|_| Message::Sync(Sync::PLAIN))?,
             MessageKind::Emergency => Emergency::decode(node()?, payload(frame, kind)?)?.into(),
             MessageKind::AxisReading => {
                 AxisReading::decode(node()?, axis()?, payload(frame, kind)?)?.into()

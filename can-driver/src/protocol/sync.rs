@@ -1,42 +1,25 @@
-//! SYNC (`0x080`): the controller's start of a control cycle, with its cycle counter
-//! (flexstage's 4 bytes), or CiA 301's SYNC without a counter or with its 1-byte counter,
-//! which a node takes from any CANopen master. Byte layouts in the [module docs](super).
+//! SYNC (`0x080`): the start of a control cycle, as CiA 301 §7.2.5 has it: no data, or one
+//! byte of counter. Byte layout in the [module docs](super).
 
-use super::wire::le_u32;
 use crate::errors::Error;
 use crate::frame::Frame;
 use crate::ids::CanId;
 
-/// SYNC (`0x080`): starts a control cycle.
+/// SYNC (`0x080`): starts a control cycle. No data (what flexstage's controller sends: the
+/// synchronous counter overflow value `0x1019` is 0, the default of every CiA 301
+/// consumer), or one byte of counter 1 ..= 240, as a master with `0x1019` > 1 sends it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Sync {
-    /// Cycle counter, +1 per SYNC, wraps at 2³².
-    pub cycle: u32,
-}
-
-impl Sync {
-    pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
-        Frame::new(id, &self.cycle.to_le_bytes())
-    }
-
-    pub(super) fn decode(d: &[u8; 4]) -> Self {
-        Self {
-            cycle: le_u32(d, 0),
-        }
-    }
-}
-
-/// CiA 301's SYNC (§7.2.5): no data, or one byte of counter 1 ..= 240 (the synchronous
-/// counter overflow value `0x1019` at most), as a third-party master sends it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct CiaSync {
     /// The counter, when the SYNC carries one.
     pub counter: Option<u8>,
 }
 
-impl CiaSync {
+impl Sync {
     /// The largest counter CiA 301 allows (`0x1019` ≤ 240).
     pub const COUNTER_MAX: u8 = 240;
+
+    /// The SYNC without counter.
+    pub const PLAIN: Self = Self { counter: None };
 
     pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
         match self.counter {
@@ -76,29 +59,28 @@ mod tests {
     use crate::errors::ErrorKind;
     use crate::protocol::Message;
 
-    #[test]
-    fn sync_bytes() {
-        let s = Message::Sync(Sync { cycle: 0x01020304 });
-        assert_eq!(s.encode().unwrap().to_string(), "080#04030201");
-    }
-
     /// CiA 301 §7.2.5.3: a SYNC of 0 bytes, or of 1 byte counter 1 ..= 240; any other length
-    /// but flexstage's 4 is refused.
+    /// is refused (flexstage's former 4-byte SYNC among them).
     #[test]
     fn cia_301_syncs_decode_and_others_are_refused() {
         let f = |d: &[u8]| Frame::new(CanId::standard(0x080).unwrap(), d).unwrap();
         let m = |d: &[u8]| Message::decode(&f(d));
-        assert_eq!(m(&[]).unwrap(), Message::CiaSync(CiaSync { counter: None }));
+        assert_eq!(m(&[]).unwrap(), Message::Sync(Sync { counter: None }));
         assert_eq!(
             m(&[240]).unwrap(),
-            Message::CiaSync(CiaSync { counter: Some(240) })
+            Message::Sync(Sync { counter: Some(240) })
         );
         assert_eq!(m(&[0]).unwrap_err().kind(), ErrorKind::OutOfRange);
         assert_eq!(m(&[241]).unwrap_err().kind(), ErrorKind::OutOfRange);
         assert_eq!(m(&[1, 2]).unwrap_err().kind(), ErrorKind::WrongLength);
-        let back = Message::CiaSync(CiaSync { counter: Some(7) });
+        assert_eq!(m(&[4, 3, 2, 1]).unwrap_err().kind(), ErrorKind::WrongLength);
+        let back = Message::Sync(Sync { counter: Some(7) });
         assert_eq!(back.encode().unwrap().to_string(), "080#07");
-        let none = Message::CiaSync(CiaSync { counter: None });
-        assert_eq!(none.encode().unwrap().to_string(), "080#");
+        assert_eq!(
+            Message::Sync(Sync::PLAIN).encode().unwrap().to_string(),
+            "080#"
+        );
+        let bad = Message::Sync(Sync { counter: Some(0) });
+        assert_eq!(bad.encode().unwrap_err().kind(), ErrorKind::OutOfRange);
     }
 }

@@ -4,8 +4,8 @@
 //!
 //! # Cycle protocol (what the stage node must do)
 //!
-//! * Cycle k starts with `SYNC{cycle: k}` (k wraps at 2³²). The node samples its sensors at
-//!   SYNC and answers with one reading per axis (AXIS_READING per axis on classical CAN, one
+//! * Cycle k starts with a SYNC (CiA 301's, without counter). The node samples its sensors
+//!   at SYNC and answers with one reading per axis (AXIS_READING per axis on classical CAN, one
 //!   PACKED_READINGS on CAN FD) whose `seq` advances by one per SYNC. The first reading of
 //!   each stream in the run fixes the offset between its `seq` and `k mod 256` (0 for a node
 //!   that counts from the run's first SYNC; the virtual node counts the SYNCs it answered, so
@@ -669,9 +669,7 @@ impl<T: Transport> Controller<T> {
         }
         self.intake.begin_cycle();
         self.in_cycle = true;
-        let sync = Message::Sync(Sync {
-            cycle: self.cycle as u32,
-        });
+        let sync = Message::Sync(Sync::PLAIN);
         if let Err(e) = self.send(&sync) {
             self.safe_stop(StopReason::Bus {
                 detail: e.to_string(),

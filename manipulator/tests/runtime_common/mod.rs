@@ -164,6 +164,8 @@ pub struct TestStage {
     pub fd: bool,
     delayed: Vec<Message>,
     pub last_sync: Option<u32>,
+    /// SYNCs received (the next one is this cycle).
+    pub syncs: u32,
     /// The SDO server of the double's dictionary (3 axes).
     sdo: SdoServer,
     pub objects: NodeObjects,
@@ -202,6 +204,7 @@ impl TestStage {
             fd,
             delayed: Vec::new(),
             last_sync: None,
+            syncs: 0,
             sdo: SdoServer::new(1.0).unwrap(),
             objects: NodeObjects {
                 store: ObjectStore::new(Dictionary::node(3).unwrap(), NodeId::DEFAULT.get()),
@@ -302,7 +305,11 @@ impl TestStage {
                     }
                 }
             }
-            Message::Sync(s) => self.on_sync(s.cycle),
+            Message::Sync(_) => {
+                let k = self.syncs;
+                self.syncs += 1;
+                self.on_sync(k)
+            }
             _ => {}
         }
     }

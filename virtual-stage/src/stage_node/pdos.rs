@@ -355,6 +355,61 @@ mod tests {
     }
 
     #[test]
+    fn a_pdo_the_engine_refuses_is_left_out_and_listed() {
+        // Transmission type 254 (event-driven), set past the store's write rules.
+        let mut store = ObjectStore::new(Dictionary::node(1).expect("1 axis"), 5);
+        store
+            .set_integer(0x1800, 2, 254)
+            .expect("in the type's range");
+        let p = NodePdos::read(&mut store);
+        assert_eq!(p.rejected().len(), 1, "{:?}", p.rejected());
+        assert!(sync(&mut NodePdos::read(&mut store), 0.0).is_empty());
+        assert!(p.rpdo(0x205).is_some());
+    }
+
+    #[test]
+    fn an_rpdo_off_the_nodes_own_ids_gets_a_filter_of_its_own() {
+        let mut store = ObjectStore::new(Dictionary::node(1).expect("1 axis"), 5);
+        let node = NodeId::new(5).expect("node");
+        // The defaults: 0x205 (low bits 5) passes the node's own filters.
+        assert_eq!(NodePdos::read(&mut store).extra_filters(node), vec![]);
+        // RPDO1 on 0x245 (node + 64's id, low bits 69) needs none either; on 0x211 it does.
+        for (cob, extra) in [(0x245u32, false), (0x211, true)] {
+            store.set_integer(0x1400, 1, i64::from(cob)).expect("cob");
+            let want: Vec<ReceiveFilter> = extra
+                .then(|| ReceiveFilter::exact(can_driver::CanId::standard(cob as u16).expect("id")))
+                .into_iter()
+                .collect();
+            assert_eq!(
+                NodePdos::read(&mut store).extra_filters(node),
+                want,
+                "0x{cob:X}"
+            );
+        }
+    }
+
+    #[test]
+    fn what_the_staged_and_sampled_objects_do_not_hold_goes_to_the_node() {
+        let readings = [reading(0.0)];
+        let mut sampled = SampleObjects {
+            readings: &readings,
+            inner: Nothing,
+        };
+        let other = ObjectAddress::new(0x2001, 0);
+        assert_eq!(sampled.read(other), Err(AbortCode::NO_OBJECT));
+        assert_eq!(sampled.write(other, &[0; 4]), Err(AbortCode::NO_OBJECT));
+        assert_eq!(sampled.size_of(other), Err(AbortCode::NO_OBJECT));
+        let mut staged = CommandObjects {
+            staged: [StagedCommand::default(); MAX_AXES],
+            axes: 1,
+            inner: Nothing,
+        };
+        let voltage = ObjectAddress::new(0x2000, 0);
+        assert_eq!(staged.read(voltage), Err(AbortCode::NO_OBJECT));
+        assert_eq!(staged.size_of(voltage), Err(AbortCode::NO_OBJECT));
+    }
+
+    #[test]
     fn an_rpdo_stages_the_command_objects_and_passes_the_rest_on() {
         let mut objects = CommandObjects {
             staged: [StagedCommand::default(); MAX_AXES],

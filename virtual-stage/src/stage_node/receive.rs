@@ -76,7 +76,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     fn dispatch(&mut self, message: Message, t: Duration) -> Result<(), NodeError> {
         match message {
             Message::Nmt(n) => self.on_nmt(n, t)?,
-            Message::Sync(_) | Message::CiaSync(_) => self.on_sync(t),
+            Message::Sync(_) => self.on_sync(t),
             Message::PackedCommands(p) if p.node == self.node => {
                 self.amplifiers.observe_packed(p.seq);
                 for (axis, v) in AxisIndex::all().zip(p.voltages_v) {

@@ -171,7 +171,7 @@ impl<P: StagePhysics> Harness<P> {
     /// poll again. Returns what the node sent in the cycle.
     pub fn cycle(&mut self, commands: Option<[f64; 3]>) -> Vec<Seen> {
         self.clock.set(self.now());
-        self.send(Message::Sync(Sync { cycle: self.cycle }));
+        self.send(Message::Sync(Sync::PLAIN));
         let mut out = self.poll();
         if let Some(v) = commands {
             for (i, v) in v.iter().enumerate() {
