@@ -5,7 +5,7 @@
 use std::hint::black_box;
 
 use can_driver::protocol::*;
-use can_driver::{AxisIndex, AxisMask, MAX_AXES, Message, NodeId};
+use can_driver::{AxisIndex, MAX_AXES, Message, NodeId};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn examples() -> Vec<Message> {
@@ -56,9 +56,6 @@ fn examples() -> Vec<Message> {
         Message::Heartbeat(Heartbeat {
             node,
             state: NodeState::Operational,
-            counter: 1,
-            enabled: AxisMask::ALL,
-            error_register: ErrorRegister::default(),
         }),
         Message::Emergency(Emergency {
             node,

@@ -368,7 +368,7 @@ impl MessageKind {
             MessageKind::Control => 3,
             MessageKind::SdoResponse => 8,
             MessageKind::SdoRequest => 8,
-            MessageKind::Heartbeat => 4,
+            MessageKind::Heartbeat => 1,
         }
     }
 

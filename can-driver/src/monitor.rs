@@ -143,14 +143,7 @@ pub fn format_message(m: &Message) -> String {
                 format_sdo_response(&f.data)
             )
         }
-        Message::Heartbeat(h) => format!(
-            "HEARTBEAT node {} {} counter {} enabled {} register {:#04x}",
-            h.node,
-            h.state.name(),
-            h.counter,
-            h.enabled,
-            h.error_register.bits()
-        ),
+        Message::Heartbeat(h) => format!("HEARTBEAT node {} {}", h.node, h.state.name()),
     }
 }
 
@@ -472,13 +465,8 @@ mod tests {
         );
         let l = m.line(&rx(0x601, &[0x40, 0x08, 0x10, 0, 0, 0, 0, 0], 0));
         assert!(l.ends_with("SDO_REQUEST node 1 read 0x1008:00"), "{l}");
-        let l = m.line(&rx(0x722, &[5, 9, 0x3F, 0], 0));
-        assert!(
-            l.ends_with(
-                "HEARTBEAT node 34 operational counter 9 enabled 0,1,2,3,4,5 register 0x00"
-            ),
-            "{l}"
-        );
+        let l = m.line(&rx(0x722, &[5], 0));
+        assert!(l.ends_with("HEARTBEAT node 34 operational"), "{l}");
         let l = m.line(&rx(0x081, &[0x01, 0xFF, 0x81, 0xFF, 0xE8, 3, 0, 0], 0));
         assert!(l.ends_with("EMCY node 1 node-wide code 0xFF01 (command watchdog expired) register 0x81 data 0x000003e8"), "{l}");
     }

@@ -54,9 +54,9 @@ fn the_axis_of_a_pdo_is_its_cob_id_and_an_unused_pdo_id_is_refused() {
 #[test]
 fn the_sequence_streams_are_per_node_and_axis_for_axis_frames_and_per_node_for_packed() {
     use can_driver::protocol::{
-        AxisReading, ErrorRegister, Heartbeat, NodeState, PackedCommands, PackedReadings, StreamId,
+        AxisReading, Heartbeat, NodeState, PackedCommands, PackedReadings, StreamId,
     };
-    use can_driver::{AxisMask, MAX_AXES, MessageKind};
+    use can_driver::{MAX_AXES, MessageKind};
     let node = NodeId::new(7).unwrap();
     let axis = AxisIndex::new(4).unwrap();
     let cases = [
@@ -99,14 +99,12 @@ fn the_sequence_streams_are_per_node_and_axis_for_axis_frames_and_per_node_for_p
             Some((MessageKind::PackedCommands, None, 14)),
         ),
         (
+            // CiA 301's heartbeat has no counter: no stream.
             Message::Heartbeat(Heartbeat {
                 node,
                 state: NodeState::Operational,
-                counter: 15,
-                enabled: AxisMask::NONE,
-                error_register: ErrorRegister::default(),
             }),
-            Some((MessageKind::Heartbeat, None, 15)),
+            None,
         ),
     ];
     for (m, want) in cases {

@@ -86,9 +86,6 @@ fn valid_message(rng: &mut StdRng) -> Message {
         3 => Message::Heartbeat(Heartbeat {
             node,
             state: NodeState::Operational,
-            counter: rng.random(),
-            enabled: can_driver::AxisMask::ALL,
-            error_register: ErrorRegister::new(0).unwrap(),
         }),
         4 => {
             // An expedited SDO download of the slew limit: 0x23, its object, 4 bytes.
@@ -272,13 +269,11 @@ proptest! {
     }
 
     #[test]
-    fn sync_and_heartbeat_roundtrip(sync in proptest::option::of(1u8..=240), node in node(), counter: u8, en in 0u8..64) {
+    fn sync_and_heartbeat_roundtrip(sync in proptest::option::of(1u8..=240), node in node()) {
         let s = Message::Sync(Sync { counter: sync });
         prop_assert_eq!(roundtrip(&s), s);
         let h = Message::Heartbeat(Heartbeat {
-            node, state: NodeState::PreOperational, counter,
-            enabled: can_driver::AxisMask::new(en).unwrap(),
-            error_register: ErrorRegister::new(0x81).unwrap(),
+            node, state: NodeState::PreOperational,
         });
         prop_assert_eq!(roundtrip(&h), h);
     }

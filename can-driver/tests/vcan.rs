@@ -160,9 +160,6 @@ fn classical_examples(n: NodeId) -> Vec<Message> {
         Message::Heartbeat(Heartbeat {
             node: n,
             state: NodeState::Operational,
-            counter: 3,
-            enabled: AxisMask::new(0b11).unwrap(),
-            error_register: ErrorRegister::new(0).unwrap(),
         }),
     ]
 }

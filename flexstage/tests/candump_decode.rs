@@ -364,25 +364,26 @@ const REFUSED: &[Refused] = &[
     },
     // Node 1's heartbeat is known; node 2 is no node of this bus.
     Refused {
-        frames: &["701#05000000", "702#05000000"],
+        frames: &["701#05", "702#05"],
         line: Some(2),
         says: "UNKNOWN ID 0x702",
     },
+    // CiA 301's heartbeat is one byte (flexstage's former 4 bytes among the refused).
     Refused {
-        frames: &["701#050000"],
+        frames: &["701#"],
         line: Some(1),
-        says: "HEARTBEAT: 3 bytes, the DBC says 4",
+        says: "HEARTBEAT: 0 bytes, the DBC says 1",
     },
     Refused {
-        frames: &["701#0500000000"],
+        frames: &["701#05000000"],
         line: Some(1),
-        says: "HEARTBEAT: 5 bytes, the DBC says 4",
+        says: "HEARTBEAT: 4 bytes, the DBC says 1",
     },
-    // Bit 31 is ErrManufacturer; bit 30, register bit 6, no signal covers.
+    // State 6 is in neither CiA 301's states nor the DBC's value table.
     Refused {
-        frames: &["701#05000080", "701#05000040"],
+        frames: &["701#05", "701#06"],
         line: Some(2),
-        says: "bits no signal covers are not 0",
+        says: "HEARTBEAT.State = 6: not in the DBC's value table",
     },
     // NMT 130 (reset communication) is the last command of the value table.
     Refused {

@@ -6,8 +6,8 @@ mod runtime_common;
 
 use std::sync::atomic::Ordering;
 
-use can_driver::protocol::{ErrorRegister, Heartbeat, NodeState};
-use can_driver::{AxisMask, Message, NodeId, Transport};
+use can_driver::protocol::{Heartbeat, NodeState};
+use can_driver::{Message, NodeId, Transport};
 use manipulator::runtime::{RunState, RuntimeConfig, StopReason};
 use manipulator::stage::PlanarStage;
 use proptest::prelude::*;
@@ -352,9 +352,6 @@ fn frames_of_another_node_are_ignored_and_counted() {
     let foreign = Message::Heartbeat(Heartbeat {
         node: NodeId::new(2).unwrap(),
         state: NodeState::Fault,
-        counter: 0,
-        enabled: AxisMask::NONE,
-        error_register: ErrorRegister::new(ErrorRegister::GENERIC).unwrap(),
     });
     for _ in 0..3 {
         other.send_message(&foreign).unwrap();

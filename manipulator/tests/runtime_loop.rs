@@ -3,7 +3,7 @@
 
 mod runtime_common;
 
-use can_driver::{Clock, Frame, Message, MessageKind, NodeId};
+use can_driver::{Clock, Frame, MessageKind};
 use manipulator::kinematics::PlanarKinematics;
 use manipulator::planner::{Plan, plan_motion};
 use manipulator::runtime::record::parse_candump_line;
@@ -245,24 +245,18 @@ fn candump_log_parses_back_to_the_frames_on_the_bus() {
             .any(|f| f.id() == MessageKind::Sync.can_id(can_driver::NodeId::DEFAULT))
     );
     // The controller's own heartbeat (0x77F), which the node's consumer watches: one every
-    // heartbeat_period (100 ms), its counter +1 each, from the bring-up to the end.
-    let beats: Vec<(std::time::Duration, u8)> = text
+    // heartbeat_period (100 ms), CiA 301's one byte (state operational, 0x05), from the
+    // bring-up to the end.
+    let beats: Vec<(std::time::Duration, Vec<u8>)> = text
         .lines()
         .filter_map(parse_candump_line)
-        .filter_map(|(at, _, f)| match Message::decode(&f) {
-            Ok(Message::Heartbeat(h)) if h.node == NodeId::CONTROLLER => Some((at, h.counter)),
-            _ => None,
-        })
+        .filter(|(_, _, f)| f.id().raw() == 0x77F)
+        .map(|(at, _, f)| (at, f.data().to_vec()))
         .collect();
     assert!(beats.len() >= 3, "{} controller heartbeats", beats.len());
     let period = RuntimeConfig::default().heartbeat_period;
     for (i, w) in beats.windows(2).enumerate() {
-        assert_eq!(
-            w[1].1,
-            w[0].1.wrapping_add(1),
-            "counter of heartbeat {}",
-            i + 1
-        );
+        assert_eq!(w[1].1, [0x05], "heartbeat {}", i + 1);
         let gap = w[1].0 - w[0].0;
         assert!(
             gap >= period && gap < 2 * period,
@@ -270,7 +264,7 @@ fn candump_log_parses_back_to_the_frames_on_the_bus() {
             i + 1
         );
     }
-    assert_eq!(beats[0].1, 0, "the first heartbeat counts from 0");
+    assert_eq!(beats[0].1, [0x05]);
 }
 
 #[test]

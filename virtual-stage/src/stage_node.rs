@@ -343,7 +343,6 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             return;
         }
         self.amplifiers.boot_done();
-        self.timers.restart_heartbeat_counter();
         self.send_heartbeat(NodeState::Boot);
         self.timers.booted(now);
     }
@@ -378,9 +377,6 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         let hb = Message::Heartbeat(Heartbeat {
             node: self.node,
             state,
-            counter: self.timers.take_heartbeat_counter(),
-            enabled: self.amplifiers.enabled(),
-            error_register: self.faults.register(),
         });
         if self.send_message(&hb) {
             self.stats.heartbeats_sent += 1;

@@ -54,7 +54,7 @@ fn booted() -> Harness<UncoupledStage> {
     let mut h = Harness::uncoupled(quiet_config());
     h.clock.set(h.now());
     let boot = raw(&mut h);
-    assert_eq!(boot, vec![(0x701, vec![0x00, 0, 0, 0])], "boot-up");
+    assert_eq!(boot, vec![(0x701, vec![0x00])], "boot-up");
     h
 }
 

@@ -121,16 +121,15 @@
 //! configuration parameters and the objects that hold them in [`Parameter`]'s module
 //! (`config.rs`).
 //!
-//! # HEARTBEAT (`0x700 + node`, 4 bytes, every node and the controller)
+//! # HEARTBEAT (`0x700 + node`, 1 byte, every node and the controller; CiA 301 §7.2.8.3.2)
 //!
-//! | Byte | Field         | Type | Meaning                                                 |
-//! |------|---------------|------|---------------------------------------------------------|
-//! | 0    | State         | u8   | 0x00 boot, 0x04 stopped, 0x05 operational, 0x7F pre-operational, 0x08 fault; others reserved |
-//! | 1    | Counter       | u8   | +1 per heartbeat (wraps), so missed heartbeats show     |
-//! | 2    | Enabled       | u8   | axes whose output stage is enabled; bits 6–7 reserved   |
-//! | 3    | ErrorRegister | u8   | CANopen error register bits ([`ErrorRegister`])          |
+//! | Byte | Field | Type | Meaning                                                 |
+//! |------|-------|------|---------------------------------------------------------|
+//! | 0    | State | u8   | 0x00 boot, 0x04 stopped, 0x05 operational, 0x7F pre-operational, 0x08 fault; others reserved |
 //!
-//! Byte 0 is the CANopen heartbeat state (CiA 301), extended with 0x08 = fault.
+//! The CANopen heartbeat state, extended with 0x08 = fault (a node's fault is reported by
+//! EMCY with the error register; the state says the node is in it). Which axes are enabled
+//! is each axis's statusword.
 //!
 //! # Source layout
 //!
@@ -285,14 +284,13 @@ impl Message {
 
     /// The sequence-numbered stream this message belongs to, and its number: axis
     /// commands and readings (per node and axis), packed commands and readings (per
-    /// node), and heartbeats (per node, the counter).
+    /// node).
     pub const fn sequence(&self) -> Option<(StreamId, u8)> {
         let (node, axis, seq) = match self {
             Message::AxisReading(m) => (m.node, Some(m.axis), m.seq),
             Message::AxisCommand(m) => (m.node, Some(m.axis), m.seq),
             Message::PackedReadings(m) => (m.node, None, m.seq),
             Message::PackedCommands(m) => (m.node, None, m.seq),
-            Message::Heartbeat(m) => (m.node, None, m.counter),
             _ => return None,
         };
         Some((
@@ -417,9 +415,10 @@ mod tests {
             ErrorKind::OutOfRange
         );
         assert_eq!(k(frame(0x201, &[0; 6])), ErrorKind::WrongLength);
-        assert_eq!(k(frame(0x701, &[0x06, 0, 0, 0])), ErrorKind::Reserved);
-        assert_eq!(k(frame(0x701, &[0x05, 0, 0x40, 0])), ErrorKind::Reserved);
-        assert_eq!(k(frame(0x701, &[0x05, 0, 0, 0x40])), ErrorKind::Reserved);
+        // A heartbeat state CiA 301 does not name (nor flexstage's 8 = fault), and the
+        // former 4-byte heartbeat.
+        assert_eq!(k(frame(0x701, &[0x06])), ErrorKind::Reserved);
+        assert_eq!(k(frame(0x701, &[0x05, 0, 0, 0])), ErrorKind::WrongLength);
         assert_eq!(k(frame(0x541, &[5, 1, 0])), ErrorKind::Reserved);
         // SDO frames are 8 bytes; their contents are the SDO layer's (crate::sdo).
         assert_eq!(

@@ -2,11 +2,10 @@
 //! (`0x700 + node`) by which every node shows its state. Byte layouts in the
 //! [module docs](super).
 
-use super::emergency::ErrorRegister;
-use super::wire::{byte_enum, decode_mask};
+use super::wire::byte_enum;
 use crate::errors::Error;
 use crate::frame::Frame;
-use crate::ids::{AxisMask, CanId, NodeId};
+use crate::ids::{CanId, NodeId};
 
 byte_enum! {
     /// NMT commands (CiA 301 command specifiers).
@@ -72,41 +71,24 @@ impl Nmt {
     }
 }
 
-/// Heartbeat / node state (`0x700 + node`).
+/// Heartbeat (`0x700 + node`, CiA 301 §7.2.8.3.2.2): the producer's NMT state, one byte.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Heartbeat {
     /// The producing node.
     pub node: NodeId,
     /// Its state.
     pub state: NodeState,
-    /// Heartbeat counter, +1 per heartbeat (wraps).
-    pub counter: u8,
-    /// Axes whose output stage is enabled.
-    pub enabled: AxisMask,
-    /// Error register.
-    pub error_register: ErrorRegister,
 }
 
 impl Heartbeat {
     pub(super) fn encode(&self, id: CanId) -> Result<Frame, Error> {
-        Frame::new(
-            id,
-            &[
-                self.state as u8,
-                self.counter,
-                self.enabled.bits(),
-                self.error_register.encode()?,
-            ],
-        )
+        Frame::new(id, &[self.state as u8])
     }
 
-    pub(super) fn decode(node: NodeId, d: &[u8; 4]) -> Result<Self, Error> {
+    pub(super) fn decode(node: NodeId, d: &[u8; 1]) -> Result<Self, Error> {
         Ok(Self {
             node,
             state: NodeState::decode(d[0])?,
-            counter: d[1],
-            enabled: decode_mask("Enabled", d[2])?,
-            error_register: ErrorRegister::decode(d[3])?,
         })
     }
 }
@@ -124,11 +106,11 @@ mod tests {
         let h = Message::Heartbeat(Heartbeat {
             node: NodeId::new(0x22).unwrap(),
             state: NodeState::Operational,
-            counter: 9,
-            enabled: AxisMask::ALL,
-            error_register: ErrorRegister::new(0).unwrap(),
         });
-        assert_eq!(h.encode().unwrap().to_string(), "722#05093F00");
+        assert_eq!(h.encode().unwrap().to_string(), "722#05");
+        // The former 4-byte heartbeat is refused: CiA 301's has one byte.
+        let f = Frame::new(CanId::standard(0x722).unwrap(), &[5, 9, 0x3F, 0]).unwrap();
+        assert!(Message::decode(&f).is_err());
         let n = Message::Nmt(Nmt {
             command: NmtCommand::Start,
             target: None,

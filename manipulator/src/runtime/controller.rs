@@ -50,8 +50,7 @@ use std::time::Duration;
 
 use axis_control::{Reference, SampledController, SampledLaw};
 use can_driver::protocol::{
-    AxisCommand, Control, ControlRequest, ErrorRegister, FaultCode, Heartbeat, NodeState,
-    PackedCommands, Sync,
+    AxisCommand, Control, ControlRequest, FaultCode, Heartbeat, NodeState, PackedCommands, Sync,
 };
 use can_driver::{AxisIndex, AxisMask, MAX_AXES, Message, NodeId, Received, RxEvent, Transport};
 
@@ -118,24 +117,20 @@ struct AxisLoop {
     consecutive_missed: u32,
 }
 
-/// The controller's own heartbeat (producer): its counter and when it is next due.
+/// The controller's own heartbeat (producer): when it is next due.
 #[derive(Debug, Clone, Copy)]
 struct HeartbeatProducer {
-    counter: u8,
     next_at: Duration,
 }
 
 impl HeartbeatProducer {
-    /// The counter of the heartbeat due at `now` (`None` before it is due); the next one is
-    /// due `period` later.
-    fn due(&mut self, now: Duration, period: Duration) -> Option<u8> {
+    /// Whether a heartbeat is due at `now`; the next one is then due `period` later.
+    fn due(&mut self, now: Duration, period: Duration) -> bool {
         if now < self.next_at {
-            return None;
+            return false;
         }
         self.next_at = now + period;
-        let counter = self.counter;
-        self.counter = self.counter.wrapping_add(1);
-        Some(counter)
+        true
     }
 }
 
@@ -274,10 +269,7 @@ impl<T: Transport> Controller<T> {
             state: RunState::Starting,
             startup,
             tokens: Tokens::new(),
-            heartbeat: HeartbeatProducer {
-                counter: 0,
-                next_at: now,
-            },
+            heartbeat: HeartbeatProducer { next_at: now },
             cycle: 0,
             in_cycle: false,
             counters: Counters::default(),
@@ -458,9 +450,9 @@ impl<T: Transport> Controller<T> {
 
     fn send_heartbeat_if_due(&mut self) -> Result<(), can_driver::Error> {
         let now = self.transport.now();
-        let Some(counter) = self.heartbeat.due(now, self.prep.config.heartbeat_period) else {
+        if !self.heartbeat.due(now, self.prep.config.heartbeat_period) {
             return Ok(());
-        };
+        }
         let state = if matches!(self.state, RunState::Stopped(_)) {
             NodeState::Stopped
         } else {
@@ -469,9 +461,6 @@ impl<T: Transport> Controller<T> {
         self.send(&Message::Heartbeat(Heartbeat {
             node: NodeId::CONTROLLER,
             state,
-            counter,
-            enabled: AxisMask::NONE,
-            error_register: ErrorRegister::default(),
         }))
     }
 
@@ -553,10 +542,7 @@ impl<T: Transport> Controller<T> {
             return;
         }
         if h.state == NodeState::Fault {
-            self.fault(format!(
-                "heartbeat state fault (error register 0x{:02X})",
-                h.error_register.bits()
-            ));
+            self.fault("heartbeat state fault".to_string());
         } else if h.state != NodeState::Operational {
             self.fault(format!("node left operational: state {}", h.state.name()));
         }
@@ -935,24 +921,17 @@ mod tests {
     }
 
     #[test]
-    fn the_heartbeat_is_due_once_per_period_and_its_counter_wraps() {
+    fn the_heartbeat_is_due_once_per_period() {
         let ms = Duration::from_millis;
         let period = ms(100);
-        let mut hb = HeartbeatProducer {
-            counter: 254,
-            next_at: ms(0),
-        };
-        assert_eq!(hb.due(ms(0), period), Some(254));
-        assert_eq!(hb.due(ms(0), period), None, "once per period");
-        assert_eq!(hb.due(ms(99), period), None);
-        assert_eq!(
-            hb.due(ms(100), period),
-            Some(255),
-            "due exactly at the period"
-        );
+        let mut hb = HeartbeatProducer { next_at: ms(0) };
+        assert!(hb.due(ms(0), period));
+        assert!(!hb.due(ms(0), period), "once per period");
+        assert!(!hb.due(ms(99), period));
+        assert!(hb.due(ms(100), period), "due exactly at the period");
         // Late by 150 ms: sent at once, the next one a period after it (at 350 ms).
-        assert_eq!(hb.due(ms(250), period), Some(0), "the counter wraps");
-        assert_eq!(hb.due(ms(349), period), None);
-        assert_eq!(hb.due(ms(350), period), Some(1));
+        assert!(hb.due(ms(250), period));
+        assert!(!hb.due(ms(349), period));
+        assert!(hb.due(ms(350), period));
     }
 }

@@ -184,9 +184,8 @@ impl Startup {
         };
         if h.state == NodeState::Fault {
             return Err(RuntimeError::NodeFault(format!(
-                "node {} heartbeats in state fault (error register 0x{:02X})",
-                self.node,
-                h.error_register.bits()
+                "node {} heartbeats in state fault",
+                self.node
             )));
         }
         // A boot-up message (state boot) means pre-operational next (CiA 301 §7.3.2).
@@ -261,13 +260,7 @@ impl Startup {
     fn timeout(&self, step: &'static str) -> RuntimeError {
         let detail = self.last_heartbeat.map_or_else(
             || " (no heartbeat since the request)".into(),
-            |h| {
-                format!(
-                    " (last heartbeat: state {}, enabled 0x{:02X})",
-                    h.state.name(),
-                    h.enabled.bits()
-                )
-            },
+            |h| format!(" (last heartbeat: state {})", h.state.name()),
         );
         RuntimeError::StartupTimeout {
             step,
@@ -335,8 +328,7 @@ mod tests {
     //! `can_driver::protocol::config`, not built by the SDO codec.
     use std::collections::BTreeMap;
 
-    use can_driver::AxisMask;
-    use can_driver::protocol::{ErrorRegister, SdoFrame};
+    use can_driver::protocol::SdoFrame;
 
     use super::*;
     use crate::planner::Plan;
@@ -365,13 +357,10 @@ mod tests {
         (startup_of(&prep), prep)
     }
 
-    fn heartbeat(state: NodeState, enabled: u8) -> Heartbeat {
+    fn heartbeat(state: NodeState, _enabled: u8) -> Heartbeat {
         Heartbeat {
             node: NodeId::DEFAULT,
             state,
-            counter: 0,
-            enabled: AxisMask::new(enabled).unwrap(),
-            error_register: ErrorRegister::new(0).unwrap(),
         }
     }
 

@@ -238,9 +238,6 @@ impl TestStage {
         let hb = Message::Heartbeat(Heartbeat {
             node: self.node,
             state: self.state,
-            counter: self.counter,
-            enabled: self.enabled,
-            error_register: ErrorRegister::default(),
         });
         self.counter = self.counter.wrapping_add(1);
         self.send(&hb);

@@ -315,6 +315,7 @@ impl Amplifiers {
     }
 
     /// The enabled axes.
+    #[cfg(test)]
     pub(crate) fn enabled(&self) -> AxisMask {
         self.axes
             .iter()

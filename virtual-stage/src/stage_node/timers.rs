@@ -38,7 +38,6 @@ pub(crate) struct Timers {
     watchdog: Watchdog,
     heartbeat_period: Duration,
     next_heartbeat: Duration,
-    heartbeat_counter: u8,
     heartbeat_timeout: Option<Duration>,
     last_controller_heartbeat: Option<Duration>,
     /// Readings held back, each with the time it goes out (in time order).
@@ -53,7 +52,6 @@ impl Timers {
             watchdog: Watchdog::Periods(config.command_watchdog_periods),
             heartbeat_period: Duration::from_secs_f64(config.heartbeat_period_s),
             next_heartbeat: now,
-            heartbeat_counter: 0,
             heartbeat_timeout: config.heartbeat_timeout_s.map(Duration::from_secs_f64),
             last_controller_heartbeat: None,
             delayed: VecDeque::new(),
@@ -69,21 +67,9 @@ impl Timers {
         Duration::from_secs_f64(s)
     }
 
-    /// At boot: the heartbeat counter starts again from 0.
-    pub(crate) fn restart_heartbeat_counter(&mut self) {
-        self.heartbeat_counter = 0;
-    }
-
     /// After the boot-up heartbeat at `now`: the next one is a period later.
     pub(crate) fn booted(&mut self, now: Duration) {
         self.next_heartbeat = now + self.heartbeat_period;
-    }
-
-    /// The counter of the heartbeat going out now (it wraps at 256).
-    pub(crate) fn take_heartbeat_counter(&mut self) -> u8 {
-        let counter = self.heartbeat_counter;
-        self.heartbeat_counter = self.heartbeat_counter.wrapping_add(1);
-        counter
     }
 
     /// The heartbeat due was sent at `at`: the next is a period after it was due, or a period
@@ -309,10 +295,6 @@ mod tests {
         assert_eq!(
             t.next_event(true, false, None),
             Some((ms(450), Timed::Heartbeat))
-        );
-        assert_eq!(
-            (t.take_heartbeat_counter(), t.take_heartbeat_counter()),
-            (0, 1)
         );
     }
 

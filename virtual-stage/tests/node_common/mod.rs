@@ -188,9 +188,6 @@ impl<P: StagePhysics> Harness<P> {
         self.send(Message::Heartbeat(Heartbeat {
             node: NodeId::CONTROLLER,
             state: can_driver::protocol::NodeState::Operational,
-            counter: 0,
-            enabled: AxisMask::NONE,
-            error_register: can_driver::protocol::ErrorRegister::default(),
         }));
     }
 }
