@@ -140,3 +140,42 @@ fn an_rpdo_of_the_wrong_length_is_answered_by_emcy() {
     assert_eq!(h.node.stats().pdo_errors, 3);
     assert_eq!(h.node.state(), can_driver::protocol::NodeState::Operational);
 }
+
+#[test]
+fn an_rpdo_of_the_controlword_alone_drives_the_axis_and_a_voltage_beyond_500_v_is_refused() {
+    let mut h = booted();
+    // RPDO1: invalid, the controlword (0x6040, 16 bits) alone, valid again on 0x201.
+    download(&mut h, [0x23, 0x00, 0x14, 0x01, 0x01, 0x02, 0x00, 0x80]);
+    download(&mut h, [0x2F, 0x00, 0x16, 0x00, 0, 0, 0, 0]);
+    download(&mut h, [0x23, 0x00, 0x16, 0x01, 0x10, 0x00, 0x40, 0x60]);
+    download(&mut h, [0x2F, 0x00, 0x16, 0x00, 1, 0, 0, 0]);
+    download(&mut h, [0x23, 0x00, 0x14, 0x01, 0x01, 0x02, 0x00, 0x00]);
+    // In pre-operational a PDO does nothing: the controlword is ignored and counted.
+    send_raw(&h, 0x201, &[0x02, 0x00]);
+    let _ = raw(&mut h);
+    assert_eq!(h.node.stats().commands_ignored, 1);
+    start(&mut h);
+    // Quick stop (0x0002) by RPDO1: at the next SYNC axis 0's TPDO1 statusword is Quick
+    // stop active at rest (0x0617: 0x0217 with bit 10, target reached, the output never
+    // left its rest voltage) with bit 8, sensor valid: 0x0717; the others still Operation
+    // enabled (0x0737).
+    send_raw(&h, 0x201, &[0x02, 0x00]);
+    let frames = sync(&mut h);
+    let words: Vec<(u32, [u8; 2])> = frames.iter().map(|(id, d)| (*id, [d[0], d[1]])).collect();
+    assert_eq!(
+        words,
+        [
+            (0x181, [0x17, 0x07]),
+            (0x281, [0x37, 0x07]),
+            (0x381, [0x37, 0x07])
+        ]
+    );
+    // RPDO2 (the default mapping) with 500.000001 V = 500_000_001 µV = 0x1DCD6501: beyond
+    // the wire's range, refused as malformed, nothing applied.
+    let before = h.node.output_voltages_v()[1];
+    let malformed = h.node.stats().malformed_frames;
+    send_raw(&h, 0x301, &[0x01, 0x65, 0xCD, 0x1D, 0, 0x0F, 0x00]);
+    let _ = sync(&mut h);
+    assert_eq!(h.node.stats().malformed_frames, malformed + 1);
+    assert_eq!(h.node.output_voltages_v()[1], before);
+}

@@ -102,10 +102,16 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         Ok(())
     }
 
-    /// A frame on a valid RPDO's COB-ID at `t`: unpacked into the command objects (`pdos.rs`),
-    /// each axis's staged command handed to its amplifier. A length error is counted and
+    /// A frame on a valid RPDO's COB-ID at `t`: outside NMT operational ignored (counted);
+    /// else unpacked into the command objects (`pdos.rs`), each axis's staged command handed
+    /// to its amplifier. A length error is counted and
     /// reported by EMCY (`0x8210`: nothing done; `0x8220`: done, the excess ignored).
     fn on_rpdo(&mut self, frame: &Frame, t: Duration) {
+        // PDOs are exchanged in NMT operational only (CiA 301 §7.3.2.2, Table 84).
+        if !self.services.operational() {
+            self.stats.commands_ignored += 1;
+            return;
+        }
         let Some(pdo) = self.pdos.rpdo(frame.id().raw() as u16).cloned() else {
             return;
         };
