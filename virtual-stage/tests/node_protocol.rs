@@ -665,3 +665,28 @@ fn a_cia_301_sync_without_or_with_its_counter_is_a_sync() {
         );
     }
 }
+
+#[test]
+fn foreign_frames_and_bus_errors_are_counted_apart_from_malformed_ones() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.start_and_enable();
+    let id = |raw| CanId::standard(raw).expect("id");
+    // Frames the node's filters pass (low 7 bits 1) that are not for it: an id of no
+    // protocol message (0x781), a heartbeat on its own id, a reading on its own TPDO1 id.
+    for f in [
+        Frame::new(id(0x781), &[1]).expect("frame"),
+        Frame::new(id(0x701), &[0x05]).expect("frame"),
+        Frame::new(id(0x181), &[0; 8]).expect("frame"),
+    ] {
+        h.ctl.send(&f).expect("send");
+    }
+    h.bus.inject_bus_error(can_driver::BusError::bus_off());
+    h.bus.inject_bus_error(can_driver::BusError::rx_overflow());
+    let out = h.poll();
+    assert!(out.is_empty(), "{out:?}");
+    let s = h.node.stats();
+    assert_eq!(
+        (s.foreign_frames, s.bus_errors, s.malformed_frames),
+        (3, 2, 0)
+    );
+}
