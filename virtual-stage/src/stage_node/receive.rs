@@ -104,8 +104,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
 
     /// A frame on a valid RPDO's COB-ID at `t`: outside NMT operational ignored (counted);
     /// else unpacked into the command objects (`pdos.rs`), each axis's staged command handed
-    /// to its amplifier. A length error is counted and
-    /// reported by EMCY (`0x8210`: nothing done; `0x8220`: done, the excess ignored).
+    /// to its amplifier. A length error is counted and reported by EMCY (`0x8210`: nothing
+    /// done; `0x8220`: done, the excess ignored).
     fn on_rpdo(&mut self, frame: &Frame, t: Duration) {
         // PDOs are exchanged in NMT operational only (CiA 301 §7.3.2.2, Table 84).
         if !self.services.operational() {
@@ -142,8 +142,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     }
 
     /// What an RPDO staged for `axis` at `t`: a voltage (with its sequence, else the one
-    /// after the newest received, and its controlword) is a command; a controlword alone is stored for
-    /// the next SYNC.
+    /// after the newest received, and its controlword) is a command; a controlword alone is
+    /// stored for the next SYNC.
     fn on_staged(&mut self, axis: AxisIndex, staged: StagedCommand, t: Duration) {
         let operational = self.services.operational();
         let Some(raw) = staged.voltage_raw else {
