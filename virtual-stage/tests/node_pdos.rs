@@ -170,6 +170,7 @@ fn an_rpdo_of_the_controlword_alone_drives_the_axis_and_a_voltage_beyond_500_v_i
             (0x381, [0x37, 0x07])
         ]
     );
+    assert_eq!(h.node.stats().commands_ignored, 1, "taken in operational");
     // RPDO2 (the default mapping) with 500.000001 V = 500_000_001 µV = 0x1DCD6501: beyond
     // the wire's range, refused as malformed, nothing applied.
     let before = h.node.output_voltages_v()[1];
