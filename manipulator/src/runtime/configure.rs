@@ -4,10 +4,11 @@
 //! read and compared with the EDS), then the **configuration** (each [`Parameter`] written
 //! to its object, then read back and compared with what was sent), the **PDO mapping**
 //! (each axis's TPDO and RPDO given the default COB-ID, transmission type and mapping by
-//! CiA 301 §7.3.3's procedure, [`Configurator::pdo_mapping`], then read back), and, once the node is
-//! operational, the **walk of every axis's CiA 402 drive to Operation enabled** (the mode
-//! of operation `0x6060 = -1`, then Shutdown, Switch on and Enable operation written to the
-//! controlword `0x6040`, the statusword `0x6041` read after each and its state checked).
+//! CiA 301 §7.3.3's procedure, [`Configurator::pdo_mapping`], then read back), and, once
+//! the node is operational, the **walk of every axis's CiA 402 drive to Operation
+//! enabled** (the mode of operation `0x6060 = -1`, then Shutdown, Switch on and Enable
+//! operation written to the controlword `0x6040`, the statusword `0x6041` read after each
+//! and its state checked).
 //! Sans-IO, like [`super::startup`], which drives it: responses go in
 //! ([`Configurator::response`]), each [`Configurator::step`] returns the requests to send.
 //!

@@ -4,11 +4,11 @@
 //! controller, which sends them and owns the transport.
 //!
 //! Steps, as CiA 302's boot-up of a slave orders them: wait for the node's heartbeat
-//! (`discover_timeout`); a node not in pre-operational is sent NMT enter pre-operational and
-//! its pre-operational heartbeat awaited; check its identity (device type, vendor, product code, major
-//! revision) against the EDS, then write the loop rate, the command watchdog and each axis's
-//! voltage range, safe-stop ramp and rest voltage to their objects by SDO, one transfer at a
-//! time, and read each one back ([`super::configure`]); write each axis's TPDO and RPDO
+//! (`discover_timeout`); a node found operational or stopped is sent NMT enter
+//! pre-operational and its pre-operational heartbeat awaited; check its identity (device
+//! type, vendor, product code, major revision) against the EDS, then write the loop rate,
+//! the command watchdog and each axis's voltage range, safe-stop ramp and rest voltage to
+//! their objects by SDO, one transfer at a time, and read each one back ([`super::configure`]); write each axis's TPDO and RPDO
 //! (COB-ID, transmission type, mapping) and read them back; wait for the outputs to settle at
 //! their rest voltages; NMT start and wait for an operational heartbeat; walk every axis's
 //! CiA 402 drive to Operation enabled by SDO (mode -1, then Shutdown, Switch on, Enable
