@@ -576,6 +576,20 @@ fn commands_for_other_nodes_and_disabled_axes_are_ignored() {
     h.cycle(None);
     h.cycle(None);
     assert_eq!(h.node.output_voltages_v(), vec![V_REST; 3]);
+    // Operational but no axis enabled: a command for axis 0 is counted as ignored.
+    let mut h = Harness::uncoupled(quiet_config());
+    h.clock.set(h.now());
+    h.poll();
+    h.send(Message::Nmt(Nmt {
+        command: NmtCommand::Start,
+        target: Some(h.node_id),
+    }));
+    h.poll();
+    h.command(0, 80.0);
+    h.cycle(None);
+    let s = h.node.stats();
+    assert_eq!((s.commands_ignored, s.commands_received), (1, 0));
+    assert_eq!(h.node.output_voltages_v(), vec![V_REST; 3]);
 }
 
 #[test]
