@@ -172,7 +172,7 @@ fn a_command_after_sync_n_takes_effect_at_sync_n_plus_1() {
 }
 
 #[test]
-fn heartbeat_comes_every_configured_period_with_a_counter() {
+fn heartbeat_comes_every_configured_period() {
     let mut c = quiet_config();
     c.heartbeat_period_s = 0.01;
     let mut h = Harness::uncoupled(c);

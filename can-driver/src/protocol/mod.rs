@@ -110,8 +110,8 @@
 //! | 1    | AxisMask | u8   | axes addressed; bits 6–7 reserved                            |
 //! | 2    | Token    | u8   | caller's token, echoed in EMCY data if the request is refused |
 //!
-//! The outcome shows in the node's heartbeat (`Enabled` mask, state); a refused request
-//! raises EMCY [`FaultCode::REQUEST_REFUSED`].
+//! The outcome shows in each axis's statusword (its TPDO, or `0x6041 + 0x800·a` by SDO); a
+//! refused request raises EMCY [`FaultCode::REQUEST_REFUSED`].
 //!
 //! # SDO_REQUEST (`0x600 + node`) and SDO_RESPONSE (`0x580 + node`), 8 bytes
 //!
