@@ -112,7 +112,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             self.stats.commands_ignored += 1;
             return;
         }
-        let Some(pdo) = self.pdos.rpdo(frame.id().raw() as u16).cloned() else {
+        let Some(pdo) = self.pdos.rpdo(frame.id().raw() as u16) else {
             return;
         };
         let mut objects = CommandObjects {
