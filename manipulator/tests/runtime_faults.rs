@@ -156,19 +156,37 @@ fn emcy_from_the_stage_stops_safely() {
 }
 
 #[test]
-fn fault_heartbeat_stops_safely() {
-    let out = out_dir("fault-hb");
+fn a_node_leaving_operational_stops_safely_naming_its_state() {
+    let out = out_dir("pre-op-hb");
     let faults = Faults {
-        fault_heartbeat_from: Some(25),
+        pre_operational_from: Some(25),
         ..Faults::default()
     };
     let (s, stage) = rig(SHORT_PLAN, &classical_1khz(), faults, &out).run();
-    assert!(
-        s.stop_reason.contains("heartbeat state fault"),
+    assert_eq!(
+        s.stop_reason, "stage fault: node 1 went to NMT pre-operational",
         "{}",
         s.stop_reason
     );
     assert!(stage.safe_stop_received);
+}
+
+#[test]
+fn the_stop_names_the_cause_an_emcy_not_the_state_change_after_it() {
+    // As a node's communication error: the EMCY, then (the same cycle) the heartbeat of the
+    // state its error behaviour names.
+    let out = out_dir("emcy-then-pre-op");
+    let faults = Faults {
+        emcy_at: Some(25),
+        pre_operational_from: Some(25),
+        ..Faults::default()
+    };
+    let (s, _) = rig(SHORT_PLAN, &classical_1khz(), faults, &out).run();
+    assert!(
+        s.stop_reason.starts_with("stage fault: EMCY 0x7300"),
+        "{}",
+        s.stop_reason
+    );
 }
 
 #[test]
@@ -351,7 +369,7 @@ fn frames_of_another_node_are_ignored_and_counted() {
     let other = r.bus.endpoint();
     let foreign = Message::Heartbeat(Heartbeat {
         node: NodeId::new(2).unwrap(),
-        state: NodeState::Fault,
+        state: NodeState::Stopped,
     });
     for _ in 0..3 {
         other.send_message(&foreign).unwrap();

@@ -287,7 +287,7 @@ cmd_silent_controller() {
     emcy=$(sed -n 's#^heartbeats / EMCY / SDO [0-9]* / \([0-9]*\) /.*#\1#p' "$o")
     [ "${trips:-0}" -ge 1 ] || fail "the sim's watchdog did not trip (watchdog trips ${trips:-?})"
     [ "${emcy:-0}" -ge 1 ] || fail "the sim sent no EMCY"
-    grep -q 'final state fault' "$o" || fail "the sim did not end in state fault"
+    grep -q 'final state pre-operational' "$o" || fail "the sim did not end in pre-operational (its default error behaviour, 0x1029:01 = 0)"
     # outputs [a, b, c] V (rest [x, y, z] V): every output at its rest voltage
     sed -n 's/.*outputs \[\([^]]*\)\] V (rest \[\([^]]*\)\] V).*/\1 \2/p' "$o" | tr -d ',' |
         awk '{ n = NF / 2; if (n < 1) exit 1; for (i = 1; i <= n; i++) { d = $i - $(i + n); if (d < 0) d = -d; if (d > 0.01) exit 1 } }' ||

@@ -36,6 +36,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use can_driver::dictionary::Dictionary;
+use can_driver::dictionary::communication::{ERROR_BEHAVIOUR, ERROR_BEHAVIOUR_PRE_OPERATIONAL};
 use can_driver::dictionary::store::ObjectStore;
 use can_driver::frame::node_filters;
 use can_driver::protocol::{Heartbeat, NodeState, SdoFrame};
@@ -86,11 +87,15 @@ pub const SDO_TIMEOUT_S: f64 = 1.0;
 /// Boot (one boot-up heartbeat) → pre-operational (config allowed, no motion, no readings) →
 /// NMT start → operational (readings at SYNC; CONTROL enable/disable/safe stop; commands for
 /// enabled axes) → NMT stop → stopped (outputs ramp to rest; NMT is served, and SDO, which
-/// refuses parameter writes with `0x08000022`). A fault
-/// (command watchdog, controller heartbeat timeout) → state fault: every output ramps to its rest
-/// voltage, commands are ignored, readings go on; CONTROL fault-reset of the faulted axes returns
-/// to operational with the axes disabled. NMT reset (node or communication) reboots: faults
-/// cleared, axes disabled and ramping to rest, configuration kept.
+/// refuses parameter writes with `0x08000022`). A communication error (command watchdog,
+/// controller heartbeat timeout) latches the axes it names in CiA 402 Fault, ramps every
+/// output to its rest voltage, sends its EMCYs, and moves the node to the NMT state of its
+/// error behaviour (`0x1029:01`, CiA 301 §7.5.2.32): pre-operational by default (no
+/// readings, SDO served), or no change (readings go on, showing the fault), or stopped. A
+/// fault reset of the faulted axes (controlword `0x0080`, or CONTROL fault-reset) clears the
+/// error register with EMCY `0x0000`; the master then starts the node again. NMT reset
+/// (node or communication) reboots: faults cleared, axes disabled and ramping to rest,
+/// configuration kept.
 ///
 /// # SDO
 ///
@@ -106,7 +111,8 @@ pub const SDO_TIMEOUT_S: f64 = 1.0;
 /// Per axis, armed by the first command after enable: when no command arrives for the watchdog
 /// time (`command_watchdog_periods / loop_rate_hz`, or the `CommandWatchdog` written), the axis
 /// gets `WATCHDOG_EXPIRED | AXIS_FAULT`, an EMCY `COMMAND_WATCHDOG` (data: silence in µs) is
-/// sent, the node enters fault, and all outputs ramp to rest at the safe-stop ramp rate.
+/// sent, the node takes its error behaviour (above), and all outputs ramp to rest at the
+/// safe-stop ramp rate.
 ///
 /// # Two ways to run, one code path
 ///
@@ -497,13 +503,19 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         }
     }
 
-    /// State fault: the axes the fault names are latched, every output ramps to rest, then
-    /// the EMCYs go out.
+    /// A communication error: the axes it names are latched (CiA 402 Fault), every output
+    /// ramps to rest, the NMT state becomes the one the error behaviour (`0x1029:01`) names,
+    /// then the EMCYs go out.
     fn enter_fault(&mut self, action: FaultAction) {
         self.amplifiers
             .latch(action.faulted, action.watchdog, action.code);
         self.amplifiers.safe_stop(AxisMask::ALL);
-        self.services.fault();
+        let behaviour = self
+            .store
+            .integer(ERROR_BEHAVIOUR, 1)
+            .and_then(|b| u8::try_from(b).ok())
+            .unwrap_or(ERROR_BEHAVIOUR_PRE_OPERATIONAL);
+        self.services.communication_error(behaviour);
         for emergency in &action.emergencies {
             self.send_emergency(emergency);
         }

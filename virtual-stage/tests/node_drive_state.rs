@@ -23,18 +23,7 @@ use virtual_stage::UncoupledStage;
 
 /// Sends one SDO request to the node, polls it and returns its one answer.
 fn sdo(h: &mut Harness<UncoupledStage>, request: [u8; 8]) -> [u8; 8] {
-    h.send(Message::SdoRequest(SdoFrame {
-        node: h.node_id,
-        data: request,
-    }));
-    let answers: Vec<[u8; 8]> = h
-        .poll()
-        .iter()
-        .filter_map(|s| match s.message {
-            Message::SdoResponse(f) => Some(f.data),
-            _ => None,
-        })
-        .collect();
+    let answers = h.sdo(request);
     assert_eq!(answers.len(), 1, "one answer: {answers:02X?}");
     answers[0]
 }
@@ -153,7 +142,8 @@ fn quick_stop_ramps_to_rest_then_disables_and_a_fault_reset_needs_the_fault_stat
 }
 
 /// A node whose command watchdog (2 periods, 1 ms) ran out with every output at rest, so the
-/// fault reaction ended at once: every axis in Fault (13, 14).
+/// fault reaction ended at once: every axis in Fault (13, 14), and the node, by its default
+/// error behaviour (`0x1029:01` = 0), in pre-operational.
 fn faulted_by_the_watchdog() -> Harness<UncoupledStage> {
     let mut c = quiet_config();
     c.command_watchdog_periods = 2;
@@ -169,17 +159,16 @@ fn faulted_by_the_watchdog() -> Harness<UncoupledStage> {
 #[test]
 fn a_fault_reset_by_controlword_of_every_axis_ends_the_node_fault() {
     let mut h = faulted_by_the_watchdog();
-    assert_eq!(h.node.state(), NodeState::Fault);
+    assert_eq!(h.node.state(), NodeState::PreOperational);
     // Fault 0x0628 with flexstage's bit 14, watchdog expired: 0x4628.
     for axis in 0..3 {
         assert_eq!(read16(&mut h, 0x6041, axis), 0x4628, "axis {axis}");
     }
-    // Fault reset (15) of axes 0 and 1: the node stays in fault while axis 2 is.
+    // Fault reset (15) of axes 0 and 1: no EMCY "no fault" while axis 2 is faulted.
     for axis in 0..2 {
         assert_eq!(controlword(&mut h, axis, 0x0080), written(0x6040, axis));
         assert_eq!(read16(&mut h, 0x6041, axis), 0x0660);
     }
-    assert_eq!(h.node.state(), NodeState::Fault);
     // Bit 7 must rise: a second 0x0080 on axis 0 is no new reset, and 0x0080 on axis 2 ends
     // the node's fault with EMCY "no fault".
     h.send(Message::SdoRequest(SdoFrame {
@@ -195,8 +184,17 @@ fn a_fault_reset_by_controlword_of_every_axis_ends_the_node_fault() {
         })
         .collect();
     assert_eq!(emcy, [FaultCode::NO_FAULT]);
-    assert_eq!(h.node.state(), NodeState::Operational);
+    // The NMT state is the master's to change: pre-operational sends no readings until
+    // it starts the node.
+    assert_eq!(h.node.state(), NodeState::PreOperational);
     assert_eq!(read16(&mut h, 0x6041, 2), 0x0660);
+    assert!(readings(&h.cycle(None)).is_empty());
+    h.send(Message::Nmt(Nmt {
+        command: NmtCommand::Start,
+        target: Some(h.node_id),
+    }));
+    h.poll();
+    assert_eq!(h.node.state(), NodeState::Operational);
     let r = readings(&h.cycle(None));
     assert!(
         r.iter()

@@ -27,6 +27,9 @@ fn watchdog_ramps_to_rest_within_the_configured_periods_and_sends_emcy() {
     c.safe_stop_ramp_v_per_s = 4000.0;
     let mut h = Harness::uncoupled(c);
     h.start_and_enable();
+    // Error behaviour "no change": the node stays operational, so its readings show the
+    // fault reaction.
+    h.error_behaviour(1);
     for _ in 0..20 {
         h.cycle(Some([65.0; 3]));
     }
@@ -37,14 +40,10 @@ fn watchdog_ramps_to_rest_within_the_configured_periods_and_sends_emcy() {
     for _ in 0..40 {
         seen.extend(h.cycle(None));
         if h.cycle == 24 {
-            assert_eq!(
-                h.node.state(),
-                NodeState::Fault,
-                "expired at the 4th period"
-            );
+            assert_eq!(emergencies(&seen).len(), 3, "expired at the 4th period");
         }
         if h.cycle == 23 {
-            assert_eq!(h.node.state(), NodeState::Operational, "not before");
+            assert_eq!(emergencies(&seen), [], "not before");
             assert_eq!(h.node.output_voltages_v(), vec![65.0; 3]);
         }
     }
@@ -83,13 +82,15 @@ fn watchdog_ramps_to_rest_within_the_configured_periods_and_sends_emcy() {
         assert!((20..=21).contains(&ramping), "axis {axis}: {ramping}");
         assert!(of_axis[ramping..].iter().all(|&s| !s), "axis {axis}");
     }
-    // The heartbeat reports the fault.
+    // The NMT state did not change: the heartbeat says operational.
     h.node.poll(Duration::from_secs(1)).expect("poll");
     let hb = heartbeats(&h.drain());
-    assert!(hb.iter().all(|(_, b)| b.state == NodeState::Fault));
+    assert!(!hb.is_empty());
+    assert!(hb.iter().all(|(_, b)| b.state == NodeState::Operational));
     // The ramp followed the configured rate: check the output half-way.
     let mut h2 = Harness::uncoupled(c);
     h2.start_and_enable();
+    h2.error_behaviour(1);
     for _ in 0..20 {
         h2.cycle(Some([65.0; 3]));
     }
@@ -109,6 +110,7 @@ fn one_silent_axis_trips_the_watchdog_while_the_others_are_commanded() {
     c.command_watchdog_periods = 4;
     let mut h = Harness::uncoupled(c);
     h.start_and_enable();
+    h.error_behaviour(1);
     for _ in 0..20 {
         h.cycle(Some([65.0; 3]));
     }
@@ -120,10 +122,10 @@ fn one_silent_axis_trips_the_watchdog_while_the_others_are_commanded() {
         seen.extend(h.poll());
         // Polled at t = cycle · 0.5 ms.
         if h.cycle == 22 {
-            assert_eq!(h.node.state(), NodeState::Operational, "not before 11.5 ms");
+            assert_eq!(emergencies(&seen), [], "not before 11.5 ms");
         }
         if h.cycle == 23 {
-            assert_eq!(h.node.state(), NodeState::Fault, "axis 1 silent 2 ms");
+            assert_eq!(emergencies(&seen).len(), 1, "axis 1 silent 2 ms");
         }
         h.command(0, 65.0);
         h.command(2, 65.0);
@@ -152,8 +154,69 @@ fn one_silent_axis_trips_the_watchdog_while_the_others_are_commanded() {
     }
 }
 
+/// The communication error's NMT state (`0x1029:01`, CiA 301 §7.5.2.32) after a watchdog
+/// trip of a node at 30 V; the outputs ramp to rest in every case.
+fn state_after_the_watchdog(behaviour: Option<u8>) -> (NodeState, Vec<Seen>, Vec<f64>) {
+    let mut c = quiet_config();
+    c.command_watchdog_periods = 2;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    if let Some(b) = behaviour {
+        h.error_behaviour(b);
+    }
+    h.cycle(Some([30.0; 3]));
+    // Watchdog 1 ms, in cycle 3; the ramp 30 → 25 V at 1000 V/s takes 5 ms: 15 cycles.
+    let mut seen = Vec::new();
+    for _ in 0..15 {
+        seen.extend(h.cycle(None));
+    }
+    // Past the next heartbeat (100 ms).
+    h.node.poll(Duration::from_millis(150)).expect("poll");
+    seen.extend(h.drain());
+    (h.node.state(), seen, h.node.output_voltages_v())
+}
+
 #[test]
-fn fault_reset_returns_to_operational_with_axes_disabled() {
+fn a_communication_error_takes_the_nmt_state_of_the_error_behaviour() {
+    for (behaviour, want) in [
+        (None, NodeState::PreOperational),
+        (Some(0), NodeState::PreOperational),
+        (Some(1), NodeState::Operational),
+        (Some(2), NodeState::Stopped),
+    ] {
+        let (state, seen, outputs) = state_after_the_watchdog(behaviour);
+        assert_eq!(state, want, "0x1029:01 = {behaviour:?}");
+        assert_eq!(outputs, vec![V_REST; 3], "{behaviour:?}: at rest");
+        let hb = heartbeats(&seen);
+        assert_eq!(hb.last().map(|(_, b)| b.state), Some(want), "{behaviour:?}");
+        // The EMCYs go out before the state shows in a heartbeat: the cause comes first.
+        let first_emcy = emergencies(&seen).first().map(|(at, _)| *at);
+        assert!(first_emcy.is_some_and(|t| hb.iter().all(|(at, _)| *at >= t)));
+        // Readings (TPDOs) after the trip only when the node stayed operational.
+        let after = readings(&seen)
+            .iter()
+            .filter(|r| r.status().contains(AxisStatus::WATCHDOG_EXPIRED))
+            .count();
+        assert_eq!(after > 0, want == NodeState::Operational, "{behaviour:?}");
+    }
+}
+
+#[test]
+fn the_error_behaviour_takes_cia_301s_values_only() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.poll();
+    for (b, answer) in [
+        (3u8, [0x80, 0x29, 0x10, 0x01, 0x31, 0x00, 0x09, 0x06]),
+        (0x80, [0x80, 0x29, 0x10, 0x01, 0x31, 0x00, 0x09, 0x06]),
+        (2, [0x60, 0x29, 0x10, 0x01, 0, 0, 0, 0]),
+    ] {
+        let answers = h.sdo([0x2F, 0x29, 0x10, 0x01, b, 0, 0, 0]);
+        assert_eq!(answers, [answer], "0x1029:01 = {b}");
+    }
+}
+
+#[test]
+fn fault_reset_clears_the_fault_and_nmt_start_returns_to_operational() {
     let mut c = quiet_config();
     c.command_watchdog_periods = 2;
     let mut h = Harness::uncoupled(c);
@@ -165,7 +228,7 @@ fn fault_reset_returns_to_operational_with_axes_disabled() {
     for _ in 0..15 {
         h.cycle(None);
     }
-    assert_eq!(h.node.state(), NodeState::Fault);
+    assert_eq!(h.node.state(), NodeState::PreOperational);
     h.send(Message::Control(Control {
         node: h.node_id,
         request: ControlRequest::Enable,
@@ -184,6 +247,16 @@ fn fault_reset_returns_to_operational_with_axes_disabled() {
     }));
     let e = emergencies(&h.poll());
     assert_eq!(e[0].1.code, FaultCode::NO_FAULT);
+    assert_eq!(
+        h.node.state(),
+        NodeState::PreOperational,
+        "the master starts it"
+    );
+    h.send(Message::Nmt(can_driver::protocol::Nmt {
+        command: can_driver::protocol::NmtCommand::Start,
+        target: Some(h.node_id),
+    }));
+    h.poll();
     assert_eq!(h.node.state(), NodeState::Operational);
     let r = readings(&h.cycle(None));
     assert!(
@@ -213,6 +286,8 @@ fn controller_heartbeat_timeout_faults_the_node() {
     assert_eq!(e[0].0, Duration::from_millis(5));
     // CiA 301 error register: generic (bit 0) and communication (bit 4) error.
     assert_eq!(e[0].1.error_register.bits(), 0x11);
+    // The default error behaviour: pre-operational; every axis latched in Fault.
+    assert_eq!(h.node.state(), NodeState::PreOperational);
 }
 
 #[test]

@@ -12,6 +12,7 @@
 //! | `0x1016:01`     | consumer heartbeat time: producer node in bits 16–23, ms in 0–15 | 0 (not watched) |
 //! | `0x1017`        | producer heartbeat time, ms         | 100 ([`HEARTBEAT_PERIOD_MS`])            |
 //! | `0x1018`        | identity: vendor, product, revision, serial | [`super::Identity`]              |
+//! | `0x1029:01`     | error behaviour on a communication error: 0 to pre-operational (if operational), 1 no change, 2 to stopped | 0 ([`ERROR_BEHAVIOUR_PRE_OPERATIONAL`]) |
 //! | `0x1200`        | SDO server: COB-IDs                 | `0x600 + node`, `0x580 + node`           |
 //! | `0x1400 + a`    | RPDO *a+1* communication: COB-ID, transmission type | see below                |
 //! | `0x1600 + a`    | RPDO *a+1* mapping                  | axis *a*: target voltage, command sequence, controlword |
@@ -49,6 +50,15 @@ pub const PROFILE_402: u32 = 0x0192;
 pub const ERROR_HISTORY_DEPTH: u8 = 8;
 /// Bit 31 of a PDO COB-ID: the PDO is not valid (not sent or received).
 pub const COB_ID_INVALID: u32 = 0x8000_0000;
+/// Object `0x1029` (error behaviour); its sub 1 is the communication error's.
+pub const ERROR_BEHAVIOUR: u16 = 0x1029;
+/// `0x1029:01` = 0: a communication error moves an operational node to pre-operational
+/// (CiA 301 §7.5.2.32; the default).
+pub const ERROR_BEHAVIOUR_PRE_OPERATIONAL: u8 = 0;
+/// `0x1029:01` = 1: a communication error leaves the NMT state as it is.
+pub const ERROR_BEHAVIOUR_NO_CHANGE: u8 = 1;
+/// `0x1029:01` = 2: a communication error moves the node to stopped.
+pub const ERROR_BEHAVIOUR_STOPPED: u8 = 2;
 /// Transmission type of a synchronous PDO sent (TPDO) or applied (RPDO) at every SYNC.
 pub const SYNCHRONOUS_EVERY_SYNC: u8 = 1;
 
@@ -193,6 +203,18 @@ fn service_objects() -> Vec<Object> {
                 heartbeat_ms,
                 "ms",
             ),
+        ),
+        Object::compound(
+            ERROR_BEHAVIOUR,
+            "Error behavior",
+            ObjectKind::Array,
+            vec![rw(
+                1,
+                "Communication error",
+                DataType::Unsigned8,
+                int(u32::from(ERROR_BEHAVIOUR_PRE_OPERATIONAL)),
+                "",
+            )],
         ),
         Object::compound(
             0x1200,

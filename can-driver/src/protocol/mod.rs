@@ -125,11 +125,12 @@
 //!
 //! | Byte | Field | Type | Meaning                                                 |
 //! |------|-------|------|---------------------------------------------------------|
-//! | 0    | State | u8   | 0x00 boot, 0x04 stopped, 0x05 operational, 0x7F pre-operational, 0x08 fault; others reserved |
+//! | 0    | State | u8   | 0x00 boot, 0x04 stopped, 0x05 operational, 0x7F pre-operational; others reserved |
 //!
-//! The CANopen heartbeat state, extended with 0x08 = fault (a node's fault is reported by
-//! EMCY with the error register; the state says the node is in it). Which axes are enabled
-//! is each axis's statusword.
+//! CiA 301's states only. A fault is an EMCY with the error register, and the faulted axes'
+//! CiA 402 state (statusword); a communication error (command watchdog, the controller's
+//! heartbeat lost) also changes the NMT state as the node's error behaviour `0x1029:01`
+//! says (default: to pre-operational). Which axes are enabled is each axis's statusword.
 //!
 //! # Source layout
 //!
@@ -415,9 +416,10 @@ mod tests {
             ErrorKind::OutOfRange
         );
         assert_eq!(k(frame(0x201, &[0; 6])), ErrorKind::WrongLength);
-        // A heartbeat state CiA 301 does not name (nor flexstage's 8 = fault), and the
-        // former 4-byte heartbeat.
+        // A heartbeat state CiA 301 does not name (flexstage's former 8 = fault among them),
+        // and the former 4-byte heartbeat.
         assert_eq!(k(frame(0x701, &[0x06])), ErrorKind::Reserved);
+        assert_eq!(k(frame(0x701, &[0x08])), ErrorKind::Reserved);
         assert_eq!(k(frame(0x701, &[0x05, 0, 0, 0])), ErrorKind::WrongLength);
         assert_eq!(k(frame(0x541, &[5, 1, 0])), ErrorKind::Reserved);
         // SDO frames are 8 bytes; their contents are the SDO layer's (crate::sdo).

@@ -24,7 +24,9 @@ byte_enum! {
 }
 
 byte_enum! {
-    /// Node state, in HEARTBEAT byte 0 (CANopen values plus 0x08 = fault).
+    /// NMT state, in HEARTBEAT byte 0 (CiA 301 §7.2.8.3.2.2, Table 54). A drive's faults are
+    /// its CiA 402 state (statusword) and the EMCY; a communication error changes the NMT
+    /// state as the node's error behaviour (`0x1029:01`) says.
     pub enum NodeState (field "State") {
         /// 0x00: booting (the boot-up heartbeat).
         Boot = 0x00 => "boot",
@@ -32,8 +34,6 @@ byte_enum! {
         Stopped = 0x04 => "stopped",
         /// 0x05: operational; commands are applied.
         Operational = 0x05 => "operational",
-        /// 0x08: fault; outputs at rest until a fault reset.
-        Fault = 0x08 => "fault",
         /// 0x7F: pre-operational; configuration allowed, no motion.
         PreOperational = 0x7F => "pre-operational",
     }
@@ -111,6 +111,24 @@ mod tests {
         // The former 4-byte heartbeat is refused: CiA 301's has one byte.
         let f = Frame::new(CanId::standard(0x722).unwrap(), &[5, 9, 0x3F, 0]).unwrap();
         assert!(Message::decode(&f).is_err());
+        // Each state of CiA 301 Table 54 decodes; 0x08 (flexstage's former "fault") and the
+        // other reserved values do not.
+        for (byte, state) in [
+            (0x00, NodeState::Boot),
+            (0x04, NodeState::Stopped),
+            (0x05, NodeState::Operational),
+            (0x7F, NodeState::PreOperational),
+        ] {
+            let f = Frame::new(CanId::standard(0x722).unwrap(), &[byte]).unwrap();
+            let Ok(Message::Heartbeat(h)) = Message::decode(&f) else {
+                panic!("0x{byte:02X} does not decode");
+            };
+            assert_eq!(h.state, state);
+        }
+        for byte in [0x01, 0x08, 0x7E, 0x80, 0xFF] {
+            let f = Frame::new(CanId::standard(0x722).unwrap(), &[byte]).unwrap();
+            assert!(Message::decode(&f).is_err(), "0x{byte:02X}");
+        }
         let n = Message::Nmt(Nmt {
             command: NmtCommand::Start,
             target: None,

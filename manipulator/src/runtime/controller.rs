@@ -541,16 +541,20 @@ impl<T: Transport> Controller<T> {
         if self.state != RunState::Running {
             return;
         }
-        if h.state == NodeState::Fault {
-            self.fault("heartbeat state fault".to_string());
-        } else if h.state != NodeState::Operational {
-            self.fault(format!("node left operational: state {}", h.state.name()));
+        if h.state != NodeState::Operational {
+            self.fault(format!("node {} went to NMT {}", self.node, h.state.name()));
         }
     }
 
+    /// A fault seen at the node. While running, the first one of a cycle is the stop's
+    /// reason: the cause (an EMCY) comes before its symptoms (the NMT state it moved the node
+    /// to, the axes it stopped).
     fn fault(&mut self, detail: String) {
         match self.state {
-            RunState::Running => self.pending_stop = Some(StopReason::StageFault { detail }),
+            RunState::Running => {
+                self.pending_stop
+                    .get_or_insert(StopReason::StageFault { detail });
+            }
             RunState::Starting => self.startup.fault(RuntimeError::NodeFault(detail)),
             RunState::Stopped(_) => {}
         }

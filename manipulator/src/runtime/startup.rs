@@ -162,7 +162,7 @@ impl Startup {
         Ok(false)
     }
 
-    /// Discovery: the node's first heartbeat (refused in state fault) begins the
+    /// Discovery: the node's first heartbeat begins the
     /// configuration, whose first write goes out at once; none within the discover timeout
     /// is an error. A node found operational or stopped is first sent NMT enter
     /// pre-operational (CiA 301 lets PDO parameters change only there), and the
@@ -182,12 +182,6 @@ impl Startup {
             }
             return Ok(());
         };
-        if h.state == NodeState::Fault {
-            return Err(RuntimeError::NodeFault(format!(
-                "node {} heartbeats in state fault",
-                self.node
-            )));
-        }
         // A boot-up message (state boot) means pre-operational next (CiA 301 §7.3.2).
         if matches!(h.state, NodeState::Operational | NodeState::Stopped) {
             out.push(Message::Nmt(Nmt {
@@ -999,14 +993,7 @@ mod tests {
     }
 
     #[test]
-    fn a_fault_and_the_discovery_timeout_are_errors() {
-        // A node in fault is refused at once.
-        let (mut s, _) = startup();
-        s.heartbeat(heartbeat(NodeState::Fault, 0));
-        assert!(matches!(
-            s.step(MS, &mut Vec::new()),
-            Err(RuntimeError::NodeFault(_))
-        ));
+    fn the_discovery_timeout_is_an_error() {
         // No heartbeat: waits exactly discover_timeout (3 s), then refuses.
         let (mut s, _) = startup();
         let timeout = RuntimeConfig::default().discover_timeout;

@@ -38,7 +38,8 @@ pub enum StopReason {
         /// Trajectory time, s.
         time_s: f64,
     },
-    /// The stage reported a fault (EMCY, fault heartbeat, axis fault or safe-stop status).
+    /// The stage reported a fault (EMCY, a heartbeat of a state other than operational, an
+    /// axis fault or safe-stop status). The first one seen names the stop.
     StageFault {
         /// What it reported.
         detail: String,

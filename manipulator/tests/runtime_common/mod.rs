@@ -44,8 +44,9 @@ pub struct Faults {
     pub malformed_every_cycle: bool,
     /// Send EMCY (sensor fault) at this cycle.
     pub emcy_at: Option<u32>,
-    /// Heartbeat state fault from this cycle on.
-    pub fault_heartbeat_from: Option<u32>,
+    /// Heartbeat state pre-operational from this cycle on (a communication error's default
+    /// error behaviour).
+    pub pre_operational_from: Option<u32>,
     /// Added to every reported position from cycle `offset_from` on, m.
     pub offset_m: f64,
     /// First cycle of `offset_m` (0: from the start, so the loop takes over with it).
@@ -344,8 +345,9 @@ impl TestStage {
                 data: 7,
             }));
         }
-        if f.fault_heartbeat_from.is_some_and(|c| k >= c) && self.state != NodeState::Fault {
-            self.state = NodeState::Fault;
+        if f.pre_operational_from.is_some_and(|c| k >= c) && self.state != NodeState::PreOperational
+        {
+            self.state = NodeState::PreOperational;
             self.heartbeat();
         }
         if self.faults.malformed_every_cycle {

@@ -110,10 +110,16 @@ impl Faults {
         )
     }
 
-    /// Every fault was reset: the register is cleared; the EMCY `NO_FAULT` to send.
-    pub(crate) fn cleared(&mut self) -> Message {
+    /// After a fault reset (CONTROL, or a controlword's transition 15), with `any_faulted`
+    /// axes still latched: when a fault was active and none is latched any more, the register
+    /// is cleared and the EMCY `NO_FAULT` is to be sent (CiA 301 §7.2.7.1: the error-reset
+    /// EMCY). The NMT state does not change: the master starts the node again.
+    pub(crate) fn after_reset(&mut self, any_faulted: bool) -> Option<Message> {
+        if self.error_register == 0 || any_faulted {
+            return None;
+        }
         self.error_register = 0;
-        self.emergency(FaultCode::NO_FAULT, None, 0)
+        Some(self.emergency(FaultCode::NO_FAULT, None, 0))
     }
 
     /// At NMT reset: the register is cleared, nothing is sent.
@@ -183,8 +189,12 @@ mod tests {
             refusal.data(),
             &[0x03, 0xFF, 0x11, 0xFF, 0x03, 0x2A, 0x00, 0x00]
         );
-        let cleared = f.cleared().encode().expect("encodes");
+        assert_eq!(f.after_reset(true), None, "an axis still latched");
+        assert_eq!(f.register().bits(), 0x11);
+        let cleared = f.after_reset(false).expect("the last fault reset");
+        let cleared = cleared.encode().expect("encodes");
         assert_eq!(cleared.data(), &[0, 0, 0, 0xFF, 0, 0, 0, 0]);
         assert_eq!(f.register().bits(), 0);
+        assert_eq!(f.after_reset(false), None, "no fault was active");
     }
 }

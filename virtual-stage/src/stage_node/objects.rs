@@ -13,6 +13,7 @@
 //! | `0x6041 + 0x800·a` statusword | the axis's drive state and flags ([`Amplifiers::words`]) | read-only (`0x06010002`) |
 //! | `0x6060 + 0x800·a` modes of operation | the store | `0` (none) or `-1` (the cyclic voltage mode) into the store; any other mode `0x06090030` (CSP, 8, is defined but not run yet) |
 //! | `0x6061 + 0x800·a` modes of operation display | `-1`: the cyclic voltage mode is the one the node runs, also while `0x6060` is 0 | read-only |
+//! | `0x1029:01` error behaviour | the store | 0, 1 or 2 into the store (read at each communication error); above 2 `0x06090031` |
 //! | any other | the store | the store ([`ObjectStore`]'s rules and abort codes) |
 //!
 //! After every parameter written the store takes the values in effect
@@ -33,7 +34,7 @@
 //! | the amplifier refuses it ([`Refusal::Incompatible`]: a limit beyond the hardware range, minimum not below maximum, a range without the rest voltage, a rest voltage outside the range) | `0x06040043` |
 //! | the amplifiers reject it ([`Refusal::Rejected`]; not reached, the first row answers first) | `0x06090030` |
 //!
-//! A write in pre-operational, operational or fault is applied at once, as the old
+//! A write in pre-operational or operational is applied at once, as the old
 //! CONFIG_WRITE was (the store's own rule, node parameters only when not operational, does
 //! not apply to them here).
 //!
@@ -44,13 +45,15 @@
 //! CiA 402 drives answer; the statusword shows the state). Refused: a length other than 2
 //! bytes (`0x06070012` / `0x06070013`), and a command that would enter Operation enabled
 //! (Enable operation, Switch on + enable operation) while the node is not NMT operational
-//! (`0x08000022`). A fault reset (15) of the last faulted axis returns a node in NMT state
-//! fault to operational ([`NodeObjects::fault_reset`] tells the node).
+//! (`0x08000022`). A fault reset (15) of the last faulted axis clears the error register
+//! and sends EMCY `0x0000` ([`NodeObjects::fault_reset`] tells the node); the NMT state
+//! stays as it is.
 
 use std::time::Duration;
 
 use axis_control::drive_state::{Controlword, DriveCommand, DriveState};
 use can_driver::Error;
+use can_driver::dictionary::communication::{ERROR_BEHAVIOUR, ERROR_BEHAVIOUR_STOPPED};
 use can_driver::dictionary::drive::{
     CONTROLWORD, MODE_CYCLIC_VOLTAGE, MODES_DISPLAY, MODES_OF_OPERATION, STATUSWORD,
 };
@@ -76,7 +79,7 @@ pub(crate) struct NodeObjects<'a> {
     /// Receive time of the request (a new heartbeat period starts then).
     pub(crate) now: Duration,
     /// Set when a controlword write took transition 15 (fault reset): the node then checks
-    /// whether its fault state is over.
+    /// whether every fault is over.
     pub(crate) fault_reset: bool,
 }
 
@@ -223,6 +226,13 @@ impl ObjectAccess for NodeObjects<'_> {
         if let Some((axis, object)) = drive_object(addr, self.amps.len()) {
             return self.write_drive(addr, axis, object, data);
         }
+        // The error behaviour: CiA 301 defines 0–2; the node has no other.
+        if addr == ObjectAddress::new(ERROR_BEHAVIOUR, 1)
+            && let [b] = *data
+            && b > ERROR_BEHAVIOUR_STOPPED
+        {
+            return Err(AbortCode::VALUE_TOO_HIGH);
+        }
         match Parameter::from_object(addr, data) {
             Some(decoded) => self.write_parameter(addr, decoded),
             None => self.store.write(addr, data),
@@ -365,11 +375,7 @@ mod tests {
         // Refused: still the default 10 periods at 2 kHz = 5 ms = 5000 µs = 0x1388.
         let mut od = node.at(NodeState::PreOperational);
         assert_eq!(od.read(watchdog), Ok(vec![0x88, 0x13, 0x00, 0x00]));
-        for state in [
-            NodeState::PreOperational,
-            NodeState::Operational,
-            NodeState::Fault,
-        ] {
+        for state in [NodeState::PreOperational, NodeState::Operational] {
             assert_eq!(node.at(state).write(watchdog, &two_ms), Ok(()), "{state:?}");
         }
         assert_eq!(node.timers.watchdog_time(), Duration::from_millis(2));

@@ -9,7 +9,7 @@ use can_driver::pdo::PdoError;
 use can_driver::protocol::{AxisCommand, Nmt};
 use can_driver::sdo::FRAME_LEN;
 use can_driver::{
-    AxisIndex, ErrorKind, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, Transport,
+    AxisIndex, AxisMask, ErrorKind, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, Transport,
 };
 
 use super::StageNode;
@@ -165,8 +165,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         self.on_command(axis, seq, voltage_v, t, frame);
     }
 
-    /// SYNC at `t`: every sensor is sampled, the stored commands take effect, the readings go
-    /// out (operational or fault).
+    /// SYNC at `t`: every sensor is sampled; in operational the stored commands take effect
+    /// and the readings go out.
     fn on_sync(&mut self, t: Duration) {
         self.stats.syncs += 1;
         let cycle = self.sync_count;
@@ -188,7 +188,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         if self.services.operational() {
             self.stats.commands_applied += self.amplifiers.apply_pending();
         }
-        if !self.services.sends_readings() {
+        if !self.services.operational() {
             return;
         }
         let readings = self.readings.take(&samples_m, &self.amplifiers.statuses());
@@ -196,10 +196,10 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     }
 
     /// An SDO request received at `t`: the server answers it from the node's objects. The
-    /// store learns the NMT state first (operational or fault: PDO parameters are not
-    /// written), so it is always that of the request.
+    /// store learns the NMT state first (operational: PDO parameters are not written), so it
+    /// is always that of the request.
     fn on_sdo(&mut self, data: &[u8; FRAME_LEN], t: Duration) {
-        self.store.set_operational(self.services.sends_readings());
+        self.store.set_operational(self.services.operational());
         let mut objects = node_objects!(self, t);
         let answer = self.sdo.on_request(data, t.as_secs_f64(), &mut objects);
         let fault_reset = objects.fault_reset;
@@ -208,8 +208,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         }
         if fault_reset
             && let Some(cleared) = self
-                .services
-                .fault_cleared(&self.amplifiers, &mut self.faults)
+                .faults
+                .after_reset(self.amplifiers.any_faulted(AxisMask::ALL))
         {
             self.send_emergency(&cleared);
         }

@@ -4,6 +4,7 @@
 //! the node sends it. (SDO, the configuration channel, is `objects.rs` behind the node's
 //! `SdoServer`.)
 
+use can_driver::dictionary::communication::{ERROR_BEHAVIOUR_NO_CHANGE, ERROR_BEHAVIOUR_STOPPED};
 use can_driver::protocol::{Control, ControlRequest, Nmt, NmtCommand, NodeState};
 use can_driver::{AxisMask, Message, NodeId};
 
@@ -61,11 +62,6 @@ impl Services {
         self.state == NodeState::Operational
     }
 
-    /// Whether SYNCs get readings (operational or fault).
-    pub(crate) fn sends_readings(&self) -> bool {
-        matches!(self.state, NodeState::Operational | NodeState::Fault)
-    }
-
     /// Boots once: true when the boot-up heartbeat (state [`NodeState::Boot`]) is to go out
     /// now; the state is then already the one after boot.
     pub(crate) fn boot(&mut self) -> bool {
@@ -81,12 +77,23 @@ impl Services {
         true
     }
 
-    /// A fault: the node enters state fault.
-    pub(crate) fn fault(&mut self) {
-        self.state = NodeState::Fault;
+    /// A communication error (the command watchdog, the controller's heartbeat lost): the
+    /// NMT state the error behaviour `behaviour` (`0x1029:01`, CiA 301 §7.5.2.32) names.
+    /// 0: an operational node enters pre-operational; 1: no change; 2: stopped. The
+    /// dictionary holds no other value; one would be taken as 0.
+    pub(crate) fn communication_error(&mut self, behaviour: u8) {
+        match behaviour {
+            ERROR_BEHAVIOUR_NO_CHANGE => {}
+            ERROR_BEHAVIOUR_STOPPED => self.state = NodeState::Stopped,
+            _ => {
+                if self.state == NodeState::Operational {
+                    self.state = NodeState::PreOperational;
+                }
+            }
+        }
     }
 
-    /// An NMT command. A fault state stays through stop and pre-operational; reset reboots.
+    /// An NMT command; reset reboots.
     pub(crate) fn nmt(&mut self, n: Nmt) -> NmtOutcome {
         if n.target.is_some_and(|x| x != self.node) {
             return NmtOutcome::Foreign;
@@ -99,15 +106,11 @@ impl Services {
                 NmtOutcome::Done
             }
             NmtCommand::Stop => {
-                if self.state != NodeState::Fault {
-                    self.state = NodeState::Stopped;
-                }
+                self.state = NodeState::Stopped;
                 NmtOutcome::Stopped
             }
             NmtCommand::EnterPreOperational => {
-                if self.state != NodeState::Fault {
-                    self.state = NodeState::PreOperational;
-                }
+                self.state = NodeState::PreOperational;
                 NmtOutcome::PreOperational
             }
             NmtCommand::ResetNode | NmtCommand::ResetCommunication => {
@@ -129,7 +132,10 @@ impl Services {
         let known = c.axes.iter().all(|a| usize::from(a.get()) < amps.len());
         let state_ok = match c.request {
             ControlRequest::Enable => self.state == NodeState::Operational,
-            _ => self.sends_readings(),
+            _ => matches!(
+                self.state,
+                NodeState::Operational | NodeState::PreOperational
+            ),
         };
         if !known || !state_ok || (c.request == ControlRequest::Enable && amps.any_faulted(c.axes))
         {
@@ -141,25 +147,10 @@ impl Services {
             ControlRequest::SafeStop => amps.safe_stop(c.axes),
             ControlRequest::FaultReset => {
                 amps.fault_reset(c.axes);
-                return self.fault_cleared(amps, faults);
+                return faults.after_reset(amps.any_faulted(AxisMask::ALL));
             }
         }
         None
-    }
-
-    /// After a fault reset (CONTROL, or a controlword's transition 15): a node in state fault
-    /// with no axis faulted any more returns to operational, and the EMCY `NO_FAULT` is to be
-    /// sent.
-    pub(crate) fn fault_cleared(
-        &mut self,
-        amps: &Amplifiers,
-        faults: &mut Faults,
-    ) -> Option<Message> {
-        if self.state != NodeState::Fault || amps.any_faulted(AxisMask::ALL) {
-            return None;
-        }
-        self.state = NodeState::Operational;
-        Some(faults.cleared())
     }
 }
 
@@ -210,12 +201,11 @@ mod tests {
         assert_eq!(s.nmt(nmt(NmtCommand::Start, other)), NmtOutcome::Foreign);
         assert_eq!(s.nmt(nmt(NmtCommand::Start, None)), NmtOutcome::Done);
         assert!(s.operational());
-        s.fault();
         assert_eq!(
             s.nmt(nmt(NmtCommand::Stop, Some(node()))),
             NmtOutcome::Stopped
         );
-        assert_eq!(s.state(), NodeState::Fault, "stop keeps a fault");
+        assert_eq!(s.state(), NodeState::Stopped);
         assert_eq!(s.nmt(nmt(NmtCommand::ResetNode, None)), NmtOutcome::Reset);
         assert!(!s.booted());
         assert!(s.boot());
@@ -249,14 +239,47 @@ mod tests {
     }
 
     #[test]
-    fn a_fault_reset_of_the_last_fault_returns_to_operational_with_no_fault() {
+    fn a_communication_error_takes_the_state_its_error_behaviour_names() {
+        // CiA 301 §7.5.2.32, 0x1029:01: 0 pre-operational (from operational only), 1 no
+        // change, 2 stopped; a value the dictionary refuses is taken as 0.
+        let cases = [
+            (0, NodeState::Operational, NodeState::PreOperational),
+            (0, NodeState::PreOperational, NodeState::PreOperational),
+            (0, NodeState::Stopped, NodeState::Stopped),
+            (1, NodeState::Operational, NodeState::Operational),
+            (1, NodeState::PreOperational, NodeState::PreOperational),
+            (2, NodeState::Operational, NodeState::Stopped),
+            (2, NodeState::PreOperational, NodeState::Stopped),
+            (7, NodeState::Operational, NodeState::PreOperational),
+        ];
+        for (behaviour, from, to) in cases {
+            let mut s = Services::new(node(), true);
+            s.boot();
+            match from {
+                NodeState::PreOperational => {
+                    s.nmt(nmt(NmtCommand::EnterPreOperational, None));
+                }
+                NodeState::Stopped => {
+                    s.nmt(nmt(NmtCommand::Stop, None));
+                }
+                _ => {}
+            }
+            assert_eq!(s.state(), from);
+            s.communication_error(behaviour);
+            assert_eq!(s.state(), to, "behaviour {behaviour} from {from:?}");
+        }
+    }
+
+    #[test]
+    fn a_fault_reset_of_the_last_fault_sends_no_fault_and_keeps_the_nmt_state() {
         let mut s = Services::new(node(), true);
         s.boot();
         let mut amps = amplifiers();
         let mut faults = Faults::new(node(), amps.all());
         let action = faults.heartbeat_timeout(Duration::ZERO);
         amps.latch(action.faulted, action.watchdog, action.code);
-        s.fault();
+        s.communication_error(0);
+        assert_eq!(s.state(), NodeState::PreOperational);
         let reset = |axes| Control {
             node: node(),
             request: ControlRequest::FaultReset,
@@ -264,13 +287,16 @@ mod tests {
             token: 9,
         };
         let first = AxisMask::single(AxisIndex::new(0).expect("axis"));
-        assert_eq!(s.control(&reset(first), &mut amps, &mut faults), None);
-        assert_eq!(s.state(), NodeState::Fault, "two axes still faulted");
+        assert_eq!(
+            s.control(&reset(first), &mut amps, &mut faults),
+            None,
+            "two axes still faulted"
+        );
         let cleared = s.control(&reset(amps.all()), &mut amps, &mut faults);
         let Some(Message::Emergency(e)) = cleared else {
             panic!("{cleared:?}");
         };
         assert_eq!((e.code, e.error_register.bits()), (FaultCode::NO_FAULT, 0));
-        assert!(s.operational());
+        assert_eq!(s.state(), NodeState::PreOperational, "the master starts it");
     }
 }

@@ -183,6 +183,23 @@ impl<P: StagePhysics> Harness<P> {
         out
     }
 
+    /// Sends one SDO request to the node and polls it: its SDO answers.
+    pub fn sdo(&mut self, request: [u8; 8]) -> Vec<[u8; 8]> {
+        self.send(Message::SdoRequest(can_driver::protocol::SdoFrame {
+            node: self.node_id,
+            data: request,
+        }));
+        sdo_answers(&self.poll())
+    }
+
+    /// Writes the error behaviour on a communication error, `0x1029:01` = `behaviour`, by an
+    /// expedited 1-byte download (`2F 29 10 01 bb 00 00 00`), and checks its confirmation
+    /// (`60 29 10 01 00 00 00 00`).
+    pub fn error_behaviour(&mut self, behaviour: u8) {
+        let answers = self.sdo([0x2F, 0x29, 0x10, 0x01, behaviour, 0, 0, 0]);
+        assert_eq!(answers, [[0x60, 0x29, 0x10, 0x01, 0, 0, 0, 0]]);
+    }
+
     /// Sends the controller heartbeat.
     pub fn controller_heartbeat(&self) {
         self.send(Message::Heartbeat(Heartbeat {
@@ -190,6 +207,16 @@ impl<P: StagePhysics> Harness<P> {
             state: can_driver::protocol::NodeState::Operational,
         }));
     }
+}
+
+/// The SDO answers among `seen`.
+pub fn sdo_answers(seen: &[Seen]) -> Vec<[u8; 8]> {
+    seen.iter()
+        .filter_map(|s| match s.message {
+            Message::SdoResponse(f) => Some(f.data),
+            _ => None,
+        })
+        .collect()
 }
 
 /// The readings among `seen`, by axis order.
