@@ -211,8 +211,8 @@ impl ReceiveFilter {
 }
 
 /// The filters that pass the nodes' traffic and the broadcasts (NMT, SYNC). A stage node
-/// (id 1–63) also has the ids of node id + 64: its fifth and sixth PDOs, packed frames and
-/// CONTROL ([`crate::ids`]).
+/// (id 1–63) also has the ids of node id + 64: its fifth and sixth PDOs and packed frames
+/// ([`crate::ids`]).
 pub fn node_filters(nodes: &[crate::ids::NodeId]) -> Vec<ReceiveFilter> {
     use crate::ids::NodeId;
     let mut v = Vec::with_capacity(2 * nodes.len() + 1);
@@ -284,8 +284,8 @@ mod tests {
     fn a_stage_nodes_filters_pass_its_upper_ids_too() {
         let f = node_filters(&[NodeId::new(3).unwrap()]);
         let passes = |raw: u16| f.iter().any(|f| f.matches(sid(raw)));
-        // TPDO5 0x1C3, packed readings 0x3C3, CONTROL 0x543; not node 4's or 68's.
-        for raw in [0x000, 0x080, 0x183, 0x1C3, 0x3C3, 0x543, 0x703] {
+        // TPDO5 0x1C3, RPDO5 0x243, packed readings 0x3C3; not node 4's or 68's.
+        for raw in [0x000, 0x080, 0x183, 0x1C3, 0x243, 0x3C3, 0x703] {
             assert!(passes(raw), "{raw:#x}");
         }
         assert!(!passes(0x184) && !passes(0x1C4));

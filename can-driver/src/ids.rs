@@ -19,19 +19,18 @@
 //! | `0x240`, `0x340` `+ node` | RPDO5–6: AXIS_COMMAND of axes 4 and 5 | controller → node | classical | 7 |
 //! | `0x3C0 + node`    | packed readings (all axes)     | node → controller  | CAN FD      | 48     |
 //! | `0x440 + node`    | packed commands (all axes)     | controller → node  | CAN FD      | 32     |
-//! | `0x540 + node`    | CONTROL: enable / disable / safe-stop request | controller → node | classical | 3 |
 //! | `0x580 + node`    | SDO response (CiA 301)         | node → controller  | classical   | 8      |
 //! | `0x600 + node`    | SDO request (CiA 301)          | controller → node  | classical   | 8      |
-//! | `0x700 + node`    | heartbeat / node state         | both               | classical   | 4      |
+//! | `0x700 + node`    | heartbeat / node state         | both               | classical   | 1      |
 //!
 //! Axis *a*'s reading and command are its CiA 402 TPDO and RPDO (the default mappings of
 //! [`crate::dictionary`]). CiA 301's pre-defined connection set gives a node four PDOs of
-//! each direction; the fifth and sixth, and the packed CAN FD frames and CONTROL, use the
-//! pre-defined ids of node `node + 64`. A **stage node's id is therefore 1–63**
+//! each direction; the fifth and sixth, and the packed CAN FD frames, use the pre-defined
+//! ids of node `node + 64`. A **stage node's id is therefore 1–63**
 //! ([`NodeId::MAX_STAGE`]): in each PDO range (`0x180–0x57F`) an id whose low seven bits
 //! are 1–63 is the PDO of that node, one whose low bits are 65–127 is the node-minus-64
-//! frame of the table (in the TPDO4 range, `0x4C1–0x4FF`, it is unused), and low bits 64
-//! are no stage node's.
+//! frame of the table (in the TPDO4 and RPDO4 ranges, `0x4C1–0x4FF` and `0x541–0x57F`, it
+//! is unused), and low bits 64 are no stage node's.
 //!
 //! Node ids are `1..=127` ([`NodeId`]); the published DBC file describes node 1
 //! ([`NodeId::DEFAULT`]). The controller's own heartbeat uses its own node id (by
@@ -110,8 +109,8 @@ impl NodeId {
     pub const DEFAULT: NodeId = NodeId(1);
     /// The node id the controller uses for its own heartbeat, by convention.
     pub const CONTROLLER: NodeId = NodeId(127);
-    /// The largest id of a stage node: its fifth and sixth PDOs, packed frames and CONTROL
-    /// use the ids of node `id + 64` (see the [module docs](self)).
+    /// The largest id of a stage node: its fifth and sixth PDOs and packed frames use the ids
+    /// of node `id + 64` (see the [module docs](self)).
     pub const MAX_STAGE: u8 = 63;
 
     /// A node id; `None` unless `1 <= raw <= 127`.
@@ -253,8 +252,6 @@ pub enum MessageKind {
     PackedReadings,
     /// CAN FD packed commands of all axes, id `0x440 + node`.
     PackedCommands,
-    /// Enable / disable / safe-stop / fault-reset request, id `0x540 + node`.
-    Control,
     /// SDO response (server → client, CiA 301), id `0x580 + node`.
     SdoResponse,
     /// SDO request (client → server, CiA 301), id `0x600 + node`.
@@ -281,7 +278,7 @@ pub struct Classified {
 
 impl MessageKind {
     /// Every message kind.
-    pub const ALL: [MessageKind; 11] = [
+    pub const ALL: [MessageKind; 10] = [
         MessageKind::Nmt,
         MessageKind::Sync,
         MessageKind::Emergency,
@@ -289,7 +286,6 @@ impl MessageKind {
         MessageKind::AxisCommand,
         MessageKind::PackedReadings,
         MessageKind::PackedCommands,
-        MessageKind::Control,
         MessageKind::SdoResponse,
         MessageKind::SdoRequest,
         MessageKind::Heartbeat,
@@ -306,7 +302,6 @@ impl MessageKind {
             MessageKind::AxisCommand => COMMAND_BASES[0],
             MessageKind::PackedReadings => 0x3C0,
             MessageKind::PackedCommands => 0x440,
-            MessageKind::Control => 0x540,
             MessageKind::SdoResponse => 0x580,
             MessageKind::SdoRequest => 0x600,
             MessageKind::Heartbeat => 0x700,
@@ -333,7 +328,7 @@ impl MessageKind {
         matches!(self, MessageKind::AxisReading | MessageKind::AxisCommand)
     }
 
-    /// Whether this kind is a stage node's PDO, packed frame or CONTROL: for a node above
+    /// Whether this kind is a stage node's PDO or packed frame: for a node above
     /// [`NodeId::MAX_STAGE`] its id would be unused or another node's (see the
     /// [module docs](self)).
     pub const fn needs_stage_node(self) -> bool {
@@ -343,7 +338,6 @@ impl MessageKind {
                 | MessageKind::AxisCommand
                 | MessageKind::PackedReadings
                 | MessageKind::PackedCommands
-                | MessageKind::Control
         )
     }
 
@@ -365,7 +359,6 @@ impl MessageKind {
             MessageKind::AxisCommand => 7,
             MessageKind::PackedReadings => 48,
             MessageKind::PackedCommands => 32,
-            MessageKind::Control => 3,
             MessageKind::SdoResponse => 8,
             MessageKind::SdoRequest => 8,
             MessageKind::Heartbeat => 1,
@@ -383,7 +376,6 @@ impl MessageKind {
             MessageKind::AxisCommand => "AXIS_COMMAND",
             MessageKind::PackedReadings => "PACKED_READINGS",
             MessageKind::PackedCommands => "PACKED_COMMANDS",
-            MessageKind::Control => "CONTROL",
             MessageKind::SdoResponse => "SDO_RESPONSE",
             MessageKind::SdoRequest => "SDO_REQUEST",
             MessageKind::Heartbeat => "HEARTBEAT",
@@ -460,7 +452,6 @@ impl MessageKind {
             (0x200, true) => (MessageKind::AxisCommand, Some(4)),
             (0x300, true) => (MessageKind::AxisCommand, Some(5)),
             (0x400, true) => (MessageKind::PackedCommands, None),
-            (0x500, true) => (MessageKind::Control, None),
             (0x580, _) => (MessageKind::SdoResponse, None),
             (0x600, _) => (MessageKind::SdoRequest, None),
             (0x700, _) => (MessageKind::Heartbeat, None),
@@ -511,7 +502,7 @@ mod tests {
         assert_eq!(
             got,
             vec![
-                0x000, 0x080, 0x085, 0x185, 0x205, 0x3C5, 0x445, 0x545, 0x585, 0x605, 0x705
+                0x000, 0x080, 0x085, 0x185, 0x205, 0x3C5, 0x445, 0x585, 0x605, 0x705
             ]
         );
         let axes = |kind: MessageKind| -> Vec<u32> {
@@ -555,6 +546,9 @@ mod tests {
         // 0x1C1 is node 1's axis 4, not node 65's TPDO1; node 64 has no PDOs.
         assert!(MessageKind::classify(CanId::standard(0x1C0).unwrap()).is_none());
         assert!(MessageKind::classify(CanId::standard(0x540).unwrap()).is_none());
+        // Nor is the RPDO4 id of a node above 64 any stage node's (it was CONTROL's).
+        assert!(MessageKind::classify(CanId::standard(0x541).unwrap()).is_none());
+        assert!(MessageKind::classify(CanId::standard(0x57F).unwrap()).is_none());
         assert_eq!(c(0x1C1).node, NodeId::new(1));
         assert_eq!(c(0x1C1).axis, AxisIndex::new(4));
         assert_eq!(c(0x3FF).kind, MessageKind::PackedReadings);

@@ -124,13 +124,6 @@ pub fn format_message(m: &Message) -> String {
         ),
         Message::PackedReadings(p) => format_packed_readings(p),
         Message::PackedCommands(p) => format_packed_commands(p),
-        Message::Control(c) => format!(
-            "CONTROL node {} {} axes {} token {}",
-            c.node,
-            c.request.name(),
-            c.axes,
-            c.token
-        ),
         Message::SdoRequest(f) => format!(
             "SDO_REQUEST node {} {}",
             f.node,

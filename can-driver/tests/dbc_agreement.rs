@@ -22,7 +22,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use can_dbc::{ByteOrder, Dbc, MessageId, MultiplexIndicator, NumericValue, Signal, ValueType};
 use can_driver::protocol::*;
 use can_driver::sdo;
-use can_driver::{AxisIndex, AxisMask, CanId, Frame, MAX_AXES, Message, MessageKind, NodeId};
+use can_driver::{AxisIndex, CanId, Frame, MAX_AXES, Message, MessageKind, NodeId};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -279,11 +279,6 @@ fn rust_signals(m: &Message) -> BTreeMap<String, f64> {
             }
             put("AxisMask", f64::from(mask));
         }
-        Message::Control(c) => {
-            put("Request", f64::from(c.request as u8));
-            put("AxisMask", f64::from(c.axes.bits()));
-            put("Token", f64::from(c.token));
-        }
         Message::SdoRequest(f) => sdo_request_signals(&f.data, &mut put),
         Message::SdoResponse(f) => sdo_response_signals(&f.data, &mut put),
         Message::Heartbeat(h) => put("State", f64::from(h.state as u8)),
@@ -368,17 +363,6 @@ fn random_message(kind: MessageKind, rng: &mut StdRng) -> Message {
                 voltages_v,
             })
         }
-        MessageKind::Control => Message::Control(Control {
-            node,
-            request: [
-                ControlRequest::Enable,
-                ControlRequest::Disable,
-                ControlRequest::SafeStop,
-                ControlRequest::FaultReset,
-            ][rng.random_range(0..4)],
-            axes: AxisMask::new(rng.random_range(0..64)).unwrap(),
-            token: rng.random(),
-        }),
         MessageKind::SdoRequest => Message::SdoRequest(SdoFrame {
             node,
             data: random_sdo_request(rng).encode(),
@@ -652,14 +636,6 @@ fn enum_names_agree() {
         NodeState::PreOperational,
     ] {
         assert_eq!(lookup("HEARTBEAT", "State", s as i64), norm(s.name()));
-    }
-    for r in [
-        ControlRequest::Enable,
-        ControlRequest::Disable,
-        ControlRequest::SafeStop,
-        ControlRequest::FaultReset,
-    ] {
-        assert_eq!(lookup("CONTROL", "Request", r as i64), norm(r.name()));
     }
     // CiA 301 §7.2.4.3: ccs 1 initiate download, 2 initiate upload, 0 / 3 the segments,
     // 4 abort; scs 3 initiate download, 2 initiate upload, 1 / 0 the segments, 4 abort.

@@ -20,7 +20,7 @@ use can_driver::frame::node_filters;
 use can_driver::protocol::*;
 use can_driver::transport::socket::{interface_exists, interface_mtu};
 use can_driver::{
-    AxisIndex, AxisMask, FdMode, Frame, Message, MessageKind, NodeId, ReceiveFilter, RxEvent,
+    AxisIndex, FdMode, Frame, Message, MessageKind, NodeId, ReceiveFilter, RxEvent,
     SequenceTracker, SocketCanConfig, SocketCanTransport, Transport,
 };
 
@@ -142,11 +142,10 @@ fn classical_examples(n: NodeId) -> Vec<Message> {
             voltage_v: -123.456_789,
             controlword: AxisCommand::ENABLE_OPERATION,
         }),
-        Message::Control(Control {
-            node: n,
-            request: ControlRequest::SafeStop,
-            axes: AxisMask::ALL,
-            token: 42,
+        // The controller's stop of a run.
+        Message::Nmt(Nmt {
+            command: NmtCommand::EnterPreOperational,
+            target: Some(n),
         }),
         // SDO: an expedited download of 5000 Hz to 0x5000:00, and its answer.
         Message::SdoRequest(SdoFrame {

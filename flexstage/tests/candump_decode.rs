@@ -145,14 +145,16 @@ fn every_frame_of_a_demo_decodes_with_cantools_and_python_canopen() {
         .expect("counters.cycles");
     assert_eq!(row_count(&report, "0x080"), cycles, "{report}");
     // Bring-up (CiA 301 §7.3.2.2, Fig. 48): boot-up, pre-operational, one NMT start of node 1,
-    // operational; the controller's heartbeat says operational from its first frame.
+    // operational; the controller's heartbeat says operational from its first frame. The
+    // run's stop is the second NMT command: enter pre-operational, to node 1.
     assert_eq!(
         line_after(&report, "heartbeat 1 states:"),
         "INITIALISING -> PRE-OPERATIONAL -> OPERATIONAL"
     );
     assert_eq!(line_after(&report, "heartbeat 127 states:"), "OPERATIONAL");
-    assert_eq!(line_after(&report, "NMT:"), "1");
+    assert_eq!(line_after(&report, "NMT:"), "2");
     assert_eq!(line_after(&report, "NMT OPERATIONAL to"), "1");
+    assert_eq!(line_after(&report, "NMT PRE-OPERATIONAL to"), "1");
     assert_eq!(line_after(&report, "EMCY:"), "0");
     // Every configuration transfer is expedited: one request and one response each.
     let requests = row_count(&report, "0x601");
@@ -391,11 +393,20 @@ const REFUSED: &[Refused] = &[
         line: Some(2),
         says: "NMT.Command = 131: not in the DBC's value table",
     },
-    // CONTROL's AxisMask: 63 is the DBC maximum.
+    // State 8, flexstage's former "fault", is no CiA 301 state either.
     Refused {
-        frames: &["541#013F01", "541#014001"],
+        frames: &["701#7F", "701#08"],
         line: Some(2),
-        says: "CONTROL.AxisMask = 64 above the DBC maximum 63",
+        says: "HEARTBEAT.State = 8: not in the DBC's value table",
+    },
+    // PACKED_COMMANDS' AxisMask: 63 is the DBC maximum.
+    Refused {
+        frames: &[
+            "441##0003F000000000000000000000000000000000000000000000000000000000000",
+            "441##00040000000000000000000000000000000000000000000000000000000000000",
+        ],
+        line: Some(2),
+        says: "PACKED_COMMANDS.AxisMask = 64 above the DBC maximum 63",
     },
     Refused {
         frames: &["181##10000006400000000"],

@@ -221,7 +221,6 @@ fn candump_log_parses_back_to_the_frames_on_the_bus() {
                     | MessageKind::Sync
                     | MessageKind::AxisCommand
                     | MessageKind::PackedCommands
-                    | MessageKind::Control
                     | MessageKind::SdoRequest
             ),
         }

@@ -156,8 +156,8 @@ def eds_pdos(od):
 def dbc_ids(db, node):
     """{id on the bus: DBC message}: node-1 messages moved to `node`, the others kept.
 
-    Node 1's messages are those whose id ends in 1, and in 65: the fifth and sixth PDOs, the
-    packed frames and CONTROL use the ids of node + 64 (a stage node's id is 1-63).
+    Node 1's messages are those whose id ends in 1, and in 65: the fifth and sixth PDOs and
+    the packed frames use the ids of node + 64 (a stage node's id is 1-63).
     """
     ids = {}
     for msg in db.messages:

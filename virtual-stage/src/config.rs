@@ -52,9 +52,9 @@ use serde::{Deserialize, Serialize};
 
 use super::NodeError;
 
-/// The limit of `node_id`: a stage node's fifth and sixth PDOs, packed frames and CONTROL
-/// use the ids of node id + 64 (`can_driver::ids`).
-const STAGE_NODE_IDS: &str = "must be within [1, 63] (the fifth and sixth PDOs, the packed frames and CONTROL use the ids of node id + 64)";
+/// The limit of `node_id`: a stage node's fifth and sixth PDOs and packed frames use the ids
+/// of node id + 64 (`can_driver::ids`).
+const STAGE_NODE_IDS: &str = "must be within [1, 63] (the fifth and sixth PDOs and the packed frames use the ids of node id + 64)";
 use super::physics::NodeHysteresis;
 
 /// Sensor settings (per axis, same for all axes).
@@ -179,8 +179,8 @@ impl Default for FaultConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NodeConfig {
-    /// CANopen node id, 1..=63 (the fifth and sixth PDOs, packed frames and CONTROL use the
-    /// ids of node id + 64). Default 1.
+    /// CANopen node id, 1..=63 (the fifth and sixth PDOs and packed frames use the ids of
+    /// node id + 64). Default 1.
     pub node_id: u8,
     /// Expected SYNC rate, Hz (1 ..= 100 000); the watchdog counts periods of it. Default 2000.
     pub loop_rate_hz: f64,

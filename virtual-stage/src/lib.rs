@@ -4,7 +4,7 @@
 //!   PEA (8) with Bouc-Wen hysteresis, RK4) and [`physics::CoupledStage`] (the PEAs as force
 //!   sources on the legs of the rapier [`manipulator::mechanism::DynamicMechanism`]).
 //! - [`config`]: [`NodeConfig`], the TOML node configuration with its defaults and limits.
-//! - [`StageNode`]: NMT states, heartbeat, CONTROL, an SDO server over the node's object
+//! - [`StageNode`]: NMT states, heartbeat, CiA 402 drives, an SDO server over the node's object
 //!   dictionary (the configuration channel), SYNC-sampled readings with one sample of command
 //!   delay, the command watchdog and fault injection, over any
 //!   [`can_driver::Transport`], in simulated time ([`StageNode::poll`]) or in real time
@@ -17,8 +17,9 @@
 //!    and answered, SYNCs get no readings.
 //! 2. NMT start (to the node or to all) → operational: every SYNC gets one `AXIS_READING` per
 //!    axis (or one `PACKED_READINGS` with `packed_readings`), axes still disabled.
-//! 3. CONTROL enable (axis mask) → commands for those axes are taken; each one is applied at
-//!    the next SYNC. The output starts at the rest voltage (default `k·x₀` = 25 V, which holds
+//! 3. Each axis walked to Operation enabled by its controlword (`0x6040 + 0x800·a`: Shutdown
+//!    `0x0006`, Switch on `0x0007`, Enable operation `0x000F`) → commands for those axes are
+//!    taken; each one is applied at the next SYNC. The output starts at the rest voltage (default `k·x₀` = 25 V, which holds
 //!    home), so the stage starts at rest at home.
 //! 4. The command watchdog arms with the first command after enable.
 //!

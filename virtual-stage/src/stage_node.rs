@@ -85,14 +85,14 @@ pub const SDO_TIMEOUT_S: f64 = 1.0;
 /// # States
 ///
 /// Boot (one boot-up heartbeat) → pre-operational (config allowed, no motion, no readings) →
-/// NMT start → operational (readings at SYNC; CONTROL enable/disable/safe stop; commands for
-/// enabled axes) → NMT stop → stopped (outputs ramp to rest; NMT is served, and SDO, which
+/// NMT start → operational (readings at SYNC; each axis's CiA 402 state machine walked by
+/// its controlword, by SDO or RPDO; commands for axes in Operation enabled) → NMT stop → stopped (outputs ramp to rest; NMT is served, and SDO, which
 /// refuses parameter writes with `0x08000022`). A communication error (command watchdog,
 /// controller heartbeat timeout) latches the axes it names in CiA 402 Fault, ramps every
 /// output to its rest voltage, sends its EMCYs, and moves the node to the NMT state of its
 /// error behaviour (`0x1029:01`, CiA 301 §7.5.2.32): pre-operational by default (no
 /// readings, SDO served), or no change (readings go on, showing the fault), or stopped. A
-/// fault reset of the faulted axes (controlword `0x0080`, or CONTROL fault-reset) clears the
+/// fault reset of the faulted axes (controlword `0x0080`) clears the
 /// error register with EMCY `0x0000`; the master then starts the node again. NMT reset
 /// (node or communication) reboots: faults cleared, axes disabled and ramping to rest,
 /// configuration kept.

@@ -5,8 +5,8 @@ mod node_common;
 
 use std::time::Duration;
 
-use can_driver::protocol::{AxisStatus, Control, ControlRequest, FaultCode, NodeState};
-use can_driver::{AxisMask, Message};
+use can_driver::Message;
+use can_driver::protocol::{AxisStatus, FaultCode, NodeState};
 use node_common::*;
 use proptest::prelude::*;
 use virtual_stage::{NodeConfig, StagePhysics, StuckSensor};
@@ -229,23 +229,24 @@ fn fault_reset_clears_the_fault_and_nmt_start_returns_to_operational() {
         h.cycle(None);
     }
     assert_eq!(h.node.state(), NodeState::PreOperational);
-    h.send(Message::Control(Control {
-        node: h.node_id,
-        request: ControlRequest::Enable,
-        axes: AxisMask::new(0b111).expect("mask"),
-        token: 7,
-    }));
-    let e = emergencies(&h.poll());
-    assert_eq!(e.len(), 1);
-    assert_eq!(e[0].1.code, FaultCode::REQUEST_REFUSED);
-    assert_eq!(e[0].1.data, 1 | (7 << 8));
-    h.send(Message::Control(Control {
-        node: h.node_id,
-        request: ControlRequest::FaultReset,
-        axes: AxisMask::new(0b111).expect("mask"),
-        token: 8,
-    }));
-    let e = emergencies(&h.poll());
+    // Enable operation outside NMT operational: abort 0x08000022 (and the drive stays in
+    // Fault anyway: 4 is no transition of Fault).
+    assert_eq!(
+        h.controlword(0, 0x000F),
+        [[0x80, 0x40, 0x60, 0x00, 0x22, 0x00, 0x00, 0x08]]
+    );
+    // Fault reset (bit 7 rising) of each axis; the last one sends EMCY "no fault".
+    let mut e = Vec::new();
+    for axis in 0..3 {
+        for cw in [0x0000, 0x0080] {
+            h.send(Message::SdoRequest(can_driver::protocol::SdoFrame {
+                node: h.node_id,
+                data: controlword_request(axis, cw),
+            }));
+            e.extend(emergencies(&h.poll()));
+        }
+    }
+    assert_eq!(e.len(), 1, "{e:?}");
     assert_eq!(e[0].1.code, FaultCode::NO_FAULT);
     assert_eq!(
         h.node.state(),
@@ -423,24 +424,21 @@ proptest! {
         config in arb_faults(),
         commands in prop::collection::vec(
             prop::option::of(prop::array::uniform3(-500.0..500.0f64)), 60..120),
-        control in prop::collection::vec((0usize..120, 1u8..5, 1u8..8), 0..4),
+        // A master's controlwords by SDO: (cycle, axis, Shutdown / Switch on / Enable
+        // operation / Quick stop / Disable voltage / Fault reset).
+        control in prop::collection::vec(
+            (0usize..120, 0u8..3, prop::sample::select(vec![6u16, 7, 0xF, 2, 0, 0x80])),
+            0..6,
+        ),
     ) {
         let mut h = Harness::uncoupled(config);
         h.start_and_enable();
         for (k, cmd) in commands.iter().enumerate() {
-            for (at, req, mask) in &control {
+            for (at, axis, cw) in &control {
                 if *at == k {
-                    let request = match req {
-                        1 => ControlRequest::Enable,
-                        2 => ControlRequest::Disable,
-                        3 => ControlRequest::SafeStop,
-                        _ => ControlRequest::FaultReset,
-                    };
-                    h.send(Message::Control(Control {
+                    h.send(Message::SdoRequest(can_driver::protocol::SdoFrame {
                         node: h.node_id,
-                        request,
-                        axes: AxisMask::new(*mask).expect("mask"),
-                        token: 0,
+                        data: controlword_request(*axis, *cw),
                     }));
                 }
             }

@@ -58,7 +58,8 @@ fn booted() -> Harness<UncoupledStage> {
     h
 }
 
-/// NMT start and CONTROL enable of all three axes (the harness's), frames drained.
+/// NMT start and the controlword walk of all three axes to Operation enabled (the
+/// harness's), frames drained.
 fn start(h: &mut Harness<UncoupledStage>) {
     h.start_and_enable();
     let _ = raw(h);

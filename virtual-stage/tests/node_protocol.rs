@@ -1,8 +1,8 @@
 //! The virtual node on the in-process bus in simulated time: NMT, heartbeat, readings at SYNC
 //! with the one-sample command delay (checked against an independently driven copy of the
-//! physics), CONTROL, SDO (the configuration parameters, the dictionary, the SDO timeout),
-//! voltage clamping and malformed frames. SDO frames are written out by hand from CiA 301
-//! §7.2.4.3 (command bytes as listed in `can_driver::sdo`'s module docs: 0x23 / 0x2B
+//! physics), the drives' controlwords, SDO (the configuration parameters, the dictionary, the
+//! SDO timeout), voltage clamping and malformed frames. SDO frames are written out by hand
+//! from CiA 301 §7.2.4.3 (command bytes as listed in `can_driver::sdo`'s module docs: 0x23 / 0x2B
 //! expedited download of 4 / 2 bytes, 0x60 its response, 0x40 upload, 0x43 / 0x4B its
 //! expedited response of 4 / 2 bytes, 0x80 abort with the code little-endian in bytes 4–7).
 
@@ -10,9 +10,9 @@ mod node_common;
 
 use std::time::Duration;
 
-use can_driver::protocol::{AxisStatus, Control, ControlRequest, Nmt, NmtCommand, NodeState};
+use can_driver::protocol::{AxisStatus, Nmt, NmtCommand, NodeState};
 use can_driver::sdo::{ClientStep, ObjectAddress, SdoClient};
-use can_driver::{AxisIndex, AxisMask, CanId, Clock, Frame, Message, Transport};
+use can_driver::{AxisIndex, CanId, Clock, Frame, Message, Transport};
 use node_common::*;
 use virtual_stage::{NodeHysteresis, SDO_TIMEOUT_S, StagePhysics, UncoupledStage};
 
@@ -486,18 +486,13 @@ fn disable_is_immediate_and_safe_stop_ramps_at_the_configured_rate() {
     h.cycle(Some([45.0, 45.0, 45.0]));
     h.cycle(None);
     assert_eq!(h.node.output_voltages_v(), vec![45.0; 3]);
-    h.send(Message::Control(Control {
-        node: h.node_id,
-        request: ControlRequest::Disable,
-        axes: AxisMask::single(AxisIndex::new(0).expect("axis")),
-        token: 2,
-    }));
-    h.send(Message::Control(Control {
-        node: h.node_id,
-        request: ControlRequest::SafeStop,
-        axes: AxisMask::single(AxisIndex::new(1).expect("axis")),
-        token: 3,
-    }));
+    // Disable voltage (0x0000) of axis 0, Quick stop (0x0002) of axis 1, by SDO.
+    for (axis, cw) in [(0, 0x0000), (1, 0x0002)] {
+        h.send(Message::SdoRequest(can_driver::protocol::SdoFrame {
+            node: h.node_id,
+            data: controlword_request(axis, cw),
+        }));
+    }
     h.poll();
     let v = h.node.output_voltages_v();
     assert_eq!(v[0], V_REST, "disable: output to rest at once");
@@ -524,9 +519,9 @@ fn malformed_frames_are_ignored_and_counted() {
     h.start_and_enable();
     let id = |raw| CanId::standard(raw).expect("id");
     let bad = [
-        Frame::new(id(0x541), &[9, 1, 0]).expect("frame"), // unknown CONTROL request
+        Frame::new(id(0x77F), &[0x08]).expect("frame"), // controller heartbeat, state reserved
         Frame::new(id(0x601), &[0x40, 0x00, 0x10, 0, 0, 0, 0]).expect("frame"), // SDO of 7 bytes
-        Frame::new(id(0x080), &[1, 2]).expect("frame"),    // SYNC of wrong length
+        Frame::new(id(0x080), &[1, 2]).expect("frame"), // SYNC of wrong length
         Frame::new(id(0x000), &[0x03, 0]).expect("frame"), // unknown NMT command
     ];
     for f in &bad {

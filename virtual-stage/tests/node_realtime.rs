@@ -7,12 +7,8 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use can_driver::protocol::{
-    AxisCommand, Control, ControlRequest, Nmt, NmtCommand, NodeState, Sync,
-};
-use can_driver::{
-    AxisIndex, AxisMask, BusConfig, InProcessBus, Message, MonotonicClock, Transport,
-};
+use can_driver::protocol::{AxisCommand, Nmt, NmtCommand, NodeState, Sync};
+use can_driver::{AxisIndex, BusConfig, InProcessBus, Message, MonotonicClock, Transport};
 use node_common::*;
 use virtual_stage::{NodeHysteresis, StageNode, UncoupledStage};
 
@@ -44,13 +40,9 @@ fn run_realtime_answers_syncs_and_ends_on_nmt_stop() {
         target: None,
     }))
     .expect("send");
-    ctl.send_message(&Message::Control(Control {
-        node: id,
-        request: ControlRequest::Enable,
-        axes: AxisMask::new(0b111).expect("mask"),
-        token: 0,
-    }))
-    .expect("send");
+    for request in node_common::enable_requests(id, 3) {
+        ctl.send_message(&request).expect("send");
+    }
     std::thread::sleep(Duration::from_millis(20));
     let period = Duration::from_millis(1);
     let start = Instant::now();

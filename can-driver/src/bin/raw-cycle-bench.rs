@@ -17,7 +17,8 @@
 //! from its seq (byte 0) as in the runtime: the first reading fixes the offset, and one that
 //! maps to a cycle not yet started fixes it again. It times the interval the controller
 //! times: from right after the read returned to right after the write returned, on the
-//! monotonic clock. The node's axes are not enabled, so it ignores the commands. Prints
+//! monotonic clock. It first sends NMT start to the node; the node's axes are not enabled,
+//! so it ignores the commands. Prints
 //! `raw-self n=… missed=… late=… stale=… overruns=… p50_us=… p99_us=… max_us=…`; fails when
 //! fewer than a tenth of the cycles (or 20) got their reading (a broken measurement).
 //!
@@ -50,6 +51,7 @@ const USAGE: &str = "usage: raw-cycle-bench respond --iface IFACE [--node 1] [--
 /// Ids of the cycle's frames (see can-driver's protocol table).
 // The protocol's COB-ID bases, from the driver's table (the responder itself does not decode).
 const SYNC_ID: u32 = MessageKind::Sync.base() as u32;
+const NMT_ID: u32 = MessageKind::Nmt.base() as u32;
 const PACKED_READINGS: u32 = MessageKind::PackedReadings.base() as u32;
 const PACKED_COMMANDS: u32 = MessageKind::PackedCommands.base() as u32;
 
@@ -165,6 +167,11 @@ fn respond(a: &Args) -> Result<(), String> {
     };
     let cmd_id = sid(PACKED_COMMANDS + node)?;
     let sync_id = sid(SYNC_ID)?;
+    // As every CANopen master: NMT start of the node first (a run's stop leaves it
+    // pre-operational, where it sends no readings). Its heartbeat is filtered out.
+    let start = CanDataFrame::new(sid(NMT_ID)?, &[0x01, a.node]).ok_or("NMT frame")?;
+    s.write_frame(&start)
+        .map_err(|e| format!("writing NMT start: {e}"))?;
 
     let total = a.warmup + a.cycles;
     let mut latency_us = Vec::with_capacity(a.cycles);

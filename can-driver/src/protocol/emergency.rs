@@ -131,8 +131,6 @@ impl FaultCode {
     pub const COMMAND_WATCHDOG: FaultCode = FaultCode(0xFF01);
     /// The measured position left the allowed stroke. Data: position in pm (i32).
     pub const STROKE_LIMIT: FaultCode = FaultCode(0xFF02);
-    /// A CONTROL request was refused. Data: byte 0 = request, byte 1 = token.
-    pub const REQUEST_REFUSED: FaultCode = FaultCode(0xFF03);
 
     /// The name of a code this version defines.
     pub const fn name(self) -> Option<&'static str> {
@@ -150,7 +148,6 @@ impl FaultCode {
             Self::PDO_LENGTH_EXCEEDED => "PDO length exceeded",
             Self::COMMAND_WATCHDOG => "command watchdog expired",
             Self::STROKE_LIMIT => "stroke limit",
-            Self::REQUEST_REFUSED => "request refused",
             _ => return None,
         })
     }
@@ -206,7 +203,6 @@ mod tests {
             (0x8220, "PDO length exceeded"),
             (0xFF01, "command watchdog expired"),
             (0xFF02, "stroke limit"),
-            (0xFF03, "request refused"),
         ];
         for (raw, name) in named {
             assert_eq!(FaultCode(raw).name(), Some(name), "{raw:#06x}");

@@ -102,16 +102,12 @@
 //! | 4 + 4i (i<6)  | Voltage_i | i32 LE | setpoint of axis *i*, 1 µV/LSB, ±500 V (0 if absent) |
 //! | 28–31         | reserved  |        | 0                                             |
 //!
-//! # CONTROL (`0x540 + node`, 3 bytes, controller → node)
+//! # Enabling and stopping the axes: CiA 402 and NMT, no message of flexstage's own
 //!
-//! | Byte | Field    | Type | Meaning                                                      |
-//! |------|----------|------|--------------------------------------------------------------|
-//! | 0    | Request  | u8   | 1 enable, 2 disable, 3 safe stop (ramp to rest voltage), 4 fault reset |
-//! | 1    | AxisMask | u8   | axes addressed; bits 6–7 reserved                            |
-//! | 2    | Token    | u8   | caller's token, echoed in EMCY data if the request is refused |
-//!
-//! The outcome shows in each axis's statusword (its TPDO, or `0x6041 + 0x800·a` by SDO); a
-//! refused request raises EMCY [`FaultCode::REQUEST_REFUSED`].
+//! An axis is enabled, disabled, quick-stopped and fault-reset by its controlword
+//! (`0x6040 + 0x800·a`, by SDO or in its RPDO); the outcome shows in its statusword. The
+//! controller stops a run with NMT enter pre-operational to its node: every axis
+//! quick-stops (its outputs ramp to rest) in the same instant.
 //!
 //! # SDO_REQUEST (`0x600 + node`) and SDO_RESPONSE (`0x580 + node`), 8 bytes
 //!
@@ -137,13 +133,12 @@
 //! One file per message family holds its types, their encoding and decoding, and their
 //! tests: `nmt.rs` (NMT, HEARTBEAT), `sync.rs` (SYNC), `emergency.rs` (EMCY, fault codes,
 //! error register), `readings.rs` (AXIS_READING, PACKED_READINGS), `commands.rs`
-//! (AXIS_COMMAND, PACKED_COMMANDS), `control.rs` (CONTROL), `sdo.rs` (SDO_REQUEST,
+//! (AXIS_COMMAND, PACKED_COMMANDS), `sdo.rs` (SDO_REQUEST,
 //! SDO_RESPONSE) and `config.rs` (the configuration parameters and their objects). `wire.rs` holds the field rules they share. This file holds
 //! [`Message`] and dispatches on the CAN id.
 
 mod commands;
 mod config;
-mod control;
 mod emergency;
 mod nmt;
 mod readings;
@@ -153,7 +148,6 @@ mod wire;
 
 pub use commands::{AxisCommand, PackedCommands};
 pub use config::Parameter;
-pub use control::{Control, ControlRequest};
 pub use emergency::{Emergency, ErrorRegister, FaultCode};
 pub use nmt::{Heartbeat, Nmt, NmtCommand, NodeState};
 pub use readings::{AxisReading, AxisSample, AxisStatus, PackedReadings, Statusword};
@@ -195,8 +189,6 @@ pub enum Message {
     PackedReadings(PackedReadings),
     /// CAN FD packed commands.
     PackedCommands(PackedCommands),
-    /// Enable / disable / safe-stop / fault-reset.
-    Control(Control),
     /// SDO request (client → server).
     SdoRequest(SdoFrame),
     /// SDO response (server → client).
@@ -222,7 +214,6 @@ impl_from!(
     AxisCommand,
     PackedReadings,
     PackedCommands,
-    Control,
     Heartbeat
 );
 
@@ -237,7 +228,6 @@ impl Message {
             Message::AxisCommand(_) => MessageKind::AxisCommand,
             Message::PackedReadings(_) => MessageKind::PackedReadings,
             Message::PackedCommands(_) => MessageKind::PackedCommands,
-            Message::Control(_) => MessageKind::Control,
             Message::SdoRequest(_) => MessageKind::SdoRequest,
             Message::SdoResponse(_) => MessageKind::SdoResponse,
             Message::Heartbeat(_) => MessageKind::Heartbeat,
@@ -253,7 +243,6 @@ impl Message {
             Message::AxisCommand(m) => m.node,
             Message::PackedReadings(m) => m.node,
             Message::PackedCommands(m) => m.node,
-            Message::Control(m) => m.node,
             Message::SdoRequest(m) => m.node,
             Message::SdoResponse(m) => m.node,
             Message::Heartbeat(m) => m.node,
@@ -328,7 +317,6 @@ impl Message {
             Message::AxisCommand(m) => m.encode(id),
             Message::PackedReadings(m) => m.encode(id),
             Message::PackedCommands(m) => m.encode(id),
-            Message::Control(m) => m.encode(id),
             Message::SdoRequest(m) => m.encode(id),
             Message::SdoResponse(m) => m.encode(id),
             Message::Heartbeat(m) => m.encode(id),
@@ -374,7 +362,6 @@ impl Message {
             MessageKind::PackedCommands => {
                 PackedCommands::decode(node()?, payload(frame, kind)?)?.into()
             }
-            MessageKind::Control => Control::decode(node()?, payload(frame, kind)?)?.into(),
             MessageKind::SdoRequest => {
                 Message::SdoRequest(SdoFrame::decode(node()?, payload(frame, kind)?))
             }
@@ -421,7 +408,8 @@ mod tests {
         assert_eq!(k(frame(0x701, &[0x06])), ErrorKind::Reserved);
         assert_eq!(k(frame(0x701, &[0x08])), ErrorKind::Reserved);
         assert_eq!(k(frame(0x701, &[0x05, 0, 0, 0])), ErrorKind::WrongLength);
-        assert_eq!(k(frame(0x541, &[5, 1, 0])), ErrorKind::Reserved);
+        // 0x540 + node was flexstage's CONTROL; it is node 65's RPDO4 id, no stage node's.
+        assert_eq!(k(frame(0x541, &[3, 7, 1])), ErrorKind::UnknownId);
         // SDO frames are 8 bytes; their contents are the SDO layer's (crate::sdo).
         assert_eq!(
             k(frame(0x601, &[0x40, 0, 0x10, 0, 0, 0, 0])),

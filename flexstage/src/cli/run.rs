@@ -55,8 +55,8 @@ pub struct RunArgs {
     /// Law tuning.
     #[command(flatten)]
     pub law: super::law::LawArgs,
-    /// Node id of the stage, 1..=63 (its fifth and sixth PDOs, packed frames and CONTROL use
-    /// the ids of node id + 64).
+    /// Node id of the stage, 1..=63 (its fifth and sixth PDOs and packed frames use the ids
+    /// of node id + 64).
     #[arg(long, default_value_t = 1, value_parser = super::whole::<u8>(1, 63), allow_hyphen_values = true)]
     pub node: u8,
     /// Consecutive missed readings of an axis ridden through (command held); one more stops.

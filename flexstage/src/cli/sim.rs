@@ -30,8 +30,8 @@ pub struct SimArgs {
     /// Node configuration (TOML); default: the documented defaults.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Node id, 1..=63 (overrides the config; its fifth and sixth PDOs, packed frames and
-    /// CONTROL use the ids of node id + 64).
+    /// Node id, 1..=63 (overrides the config; its fifth and sixth PDOs and packed frames use
+    /// the ids of node id + 64).
     #[arg(long, value_name = "ID", value_parser = super::whole::<u8>(1, 63), allow_hyphen_values = true)]
     pub node_id: Option<u8>,
     /// Physics model: coupled (rapier) or uncoupled (per-axis PEA) (overrides the config).

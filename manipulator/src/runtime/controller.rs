@@ -50,9 +50,9 @@ use std::time::Duration;
 
 use axis_control::{Reference, SampledController, SampledLaw};
 use can_driver::protocol::{
-    AxisCommand, Control, ControlRequest, FaultCode, Heartbeat, NodeState, PackedCommands, Sync,
+    AxisCommand, FaultCode, Heartbeat, Nmt, NmtCommand, NodeState, PackedCommands, Sync,
 };
-use can_driver::{AxisIndex, AxisMask, MAX_AXES, Message, NodeId, Received, RxEvent, Transport};
+use can_driver::{AxisIndex, MAX_AXES, Message, NodeId, Received, RxEvent, Transport};
 
 use super::approach::Approach;
 use super::config::BusLayout;
@@ -145,26 +145,6 @@ struct CycleReadings {
     stop: Option<StopReason>,
 }
 
-/// Request tokens (CONTROL): 1, 2, …, 255, 1, … (0 is never used).
-#[derive(Debug, Clone)]
-struct Tokens {
-    next: u8,
-}
-
-impl Tokens {
-    /// Tokens from 1.
-    fn new() -> Self {
-        Self { next: 1 }
-    }
-
-    /// The next token.
-    fn take(&mut self) -> u8 {
-        let t = self.next;
-        self.next = self.next.wrapping_add(1).max(1);
-        t
-    }
-}
-
 /// The controller runtime over one transport (see the module docs).
 pub struct Controller<T: Transport> {
     pub(crate) prep: Prepared,
@@ -179,8 +159,6 @@ pub struct Controller<T: Transport> {
     pub(crate) state: RunState,
     /// The bring-up handshake (until [`RunState::Running`]).
     startup: Startup,
-    /// CONTROL request tokens.
-    tokens: Tokens,
     heartbeat: HeartbeatProducer,
     cycle: u64,
     in_cycle: bool,
@@ -268,7 +246,6 @@ impl<T: Transport> Controller<T> {
             intake,
             state: RunState::Starting,
             startup,
-            tokens: Tokens::new(),
             heartbeat: HeartbeatProducer { next_at: now },
             cycle: 0,
             in_cycle: false,
@@ -410,17 +387,13 @@ impl<T: Transport> Controller<T> {
         if matches!(self.state, RunState::Stopped(_)) {
             return;
         }
-        // One frame for every axis, so that they stop in the same cycle: CONTROL safe stop,
-        // a quick stop (CiA 402 transition 11) of each axis's drive.
-        let axes = self
-            .axes
-            .iter()
-            .fold(AxisMask::NONE, |m, a| m.with(a.index));
-        let req = Message::Control(Control {
-            node: self.node,
-            request: ControlRequest::SafeStop,
-            axes,
-            token: self.tokens.take(),
+        // One frame for every axis, so that they stop in the same instant: NMT enter
+        // pre-operational to the node. Leaving operational quick-stops each axis's drive
+        // (CiA 402 transition 11; the node's abort connection option, quick stop), and its
+        // RPDOs are no longer taken (CiA 301 §7.3.2.2).
+        let req = Message::Nmt(Nmt {
+            command: NmtCommand::EnterPreOperational,
+            target: Some(self.node),
         });
         let reason = match self.send(&req) {
             Ok(()) => reason,

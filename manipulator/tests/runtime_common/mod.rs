@@ -19,8 +19,8 @@ use axis_control::{Controlword, DriveState, DriveStateMachine, StatusFlags};
 use can_driver::dictionary::Dictionary;
 use can_driver::dictionary::store::ObjectStore;
 use can_driver::protocol::{
-    AxisReading, AxisSample, AxisStatus, ControlRequest, Emergency, ErrorRegister, FaultCode,
-    Heartbeat, NmtCommand, NodeState, PackedReadings, SdoFrame, Statusword,
+    AxisReading, AxisSample, AxisStatus, Emergency, ErrorRegister, FaultCode, Heartbeat,
+    NmtCommand, NodeState, PackedReadings, SdoFrame, Statusword,
 };
 use can_driver::sdo::{AbortCode, ObjectAccess, ObjectAddress, SdoServer};
 use can_driver::{
@@ -159,7 +159,10 @@ pub struct TestStage {
     pub commands: [Vec<f64>; 3],
     /// Every true position reported (before the offset), per axis, with its cycle.
     pub positions: [Vec<(u32, f64)>; 3],
+    /// NMT enter pre-operational received after NMT start: the controller's stop of a run.
     pub safe_stop_received: bool,
+    /// NMT start received.
+    started: bool,
     pub rx_frames: Vec<Frame>,
     pub tx_frames: Vec<Frame>,
     pub fd: bool,
@@ -200,6 +203,7 @@ impl TestStage {
             commands: Default::default(),
             positions: Default::default(),
             safe_stop_received: false,
+            started: false,
             rx_frames: Vec::new(),
             tx_frames: Vec::new(),
             fd,
@@ -280,11 +284,20 @@ impl TestStage {
                 if n.target.is_none_or(|t| t == self.node) && n.command == NmtCommand::Start =>
             {
                 self.state = NodeState::Operational;
+                self.started = true;
                 self.objects.store.set_operational(true);
                 self.heartbeat();
             }
-            Message::Control(c) if c.node == self.node && c.request == ControlRequest::SafeStop => {
-                self.safe_stop_received = true;
+            Message::Nmt(n)
+                if n.target.is_none_or(|t| t == self.node)
+                    && n.command == NmtCommand::EnterPreOperational =>
+            {
+                // Before NMT start it is the bring-up's (a node found operational); after
+                // it, the run's stop.
+                self.safe_stop_received |= self.started;
+                self.state = NodeState::PreOperational;
+                self.objects.store.set_operational(false);
+                self.heartbeat();
             }
             Message::AxisCommand(c) if c.node == self.node => {
                 let i = usize::from(c.axis.get());

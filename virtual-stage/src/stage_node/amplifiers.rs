@@ -527,33 +527,12 @@ impl Amplifiers {
         self.axes.get(axis).map(|a| (a.controlword, a.statusword()))
     }
 
-    /// CONTROL enable: the axes of `mask` walk to Operation enabled (2 or 6 or 8, then 3 + 4;
-    /// from Quick stop active 12 first); each holds its output until its first command.
-    pub(crate) fn enable(&mut self, mask: AxisMask) {
-        self.of(mask).for_each(Amplifier::walk_to_enabled);
-    }
-
-    /// CONTROL disable: Disable voltage on the axes of `mask` (7, 9, 10 or 12); an output that
-    /// was driven goes to rest at once.
-    pub(crate) fn disable(&mut self, mask: AxisMask) {
-        for a in self.of(mask) {
-            a.request(DriveCommand::DisableVoltage.word());
-        }
-    }
-
     /// A safe stop of the axes of `mask`: Quick stop (11 from Operation enabled: the output
     /// ramps to rest; 7 or 10 from the states without output).
     pub(crate) fn safe_stop(&mut self, mask: AxisMask) {
         for a in self.of(mask) {
             a.request(DriveCommand::QuickStop.word());
         }
-    }
-
-    /// A fault reset of the axes of `mask` (15 from Fault, after a word with bit 7 clear);
-    /// returns whether an axis is still faulted.
-    pub(crate) fn fault_reset(&mut self, mask: AxisMask) -> bool {
-        self.of(mask).for_each(Amplifier::fault_reset);
-        self.any_faulted(AxisMask::ALL)
     }
 
     /// A fault (transition 13, with CiA 301 emergency error code `code`) on the axes of
@@ -631,6 +610,25 @@ mod tests {
         AxisIndex::new(i).expect("axis")
     }
 
+    /// The master's walk of the axes of `mask` to Operation enabled by controlword:
+    /// Shutdown, Switch on, Enable operation (CiA 402 transitions 2, 3, 4).
+    fn enable(amps: &mut Amplifiers, mask: AxisMask) {
+        for a in mask.iter() {
+            for cw in [0x0006, 0x0007, 0x000F] {
+                amps.controlword(usize::from(a.get()), cw);
+            }
+        }
+    }
+
+    /// A fault reset of `axis` by controlword (bit 7 clear, then set: 15 from Fault); whether
+    /// an axis is still faulted.
+    fn fault_reset(amps: &mut Amplifiers, axis: AxisIndex) -> bool {
+        for cw in [0x0000, 0x0080] {
+            amps.controlword(usize::from(axis.get()), cw);
+        }
+        amps.any_faulted(AxisMask::ALL)
+    }
+
     fn amplifiers(config: &NodeConfig) -> Amplifiers {
         let axes = (0..2)
             .map(|i| Amplifier::new(axis(i), &DRIVE, config).expect("valid"))
@@ -658,7 +656,7 @@ mod tests {
             amps.command(axis(0), 1, 40.0, t, ENABLE, true),
             CommandOutcome::Ignored
         );
-        amps.enable(AxisMask::single(axis(0)));
+        enable(&mut amps, AxisMask::single(axis(0)));
         assert_eq!(
             amps.command(axis(0), 2, 40.0, t, ENABLE, false),
             CommandOutcome::Ignored
@@ -678,8 +676,8 @@ mod tests {
             vec![100.0, 25.0],
             "no slew limit: at once"
         );
-        // Enabling an axis in Operation enabled again changes nothing: its output holds.
-        amps.enable(AxisMask::single(axis(0)));
+        // Enable operation in Operation enabled changes nothing: its output holds.
+        amps.controlword(0, 0x000F);
         assert_eq!(amps.outputs_v(), vec![100.0, 25.0]);
         assert_eq!(amps.drive_states()[0], DriveState::OperationEnabled);
         let status = amps.statuses()[0];
@@ -699,7 +697,7 @@ mod tests {
             ..NodeConfig::default()
         };
         let mut amps = amplifiers(&config);
-        amps.enable(AxisMask::single(axis(0)));
+        enable(&mut amps, AxisMask::single(axis(0)));
         let _ = amps.command(axis(0), 1, 35.0, Duration::ZERO, ENABLE, true);
         amps.apply_pending();
         assert!(amps.ramping());
@@ -717,7 +715,7 @@ mod tests {
     #[test]
     fn only_the_axis_commands_go_through_the_axis_sequence_trackers() {
         let mut amps = amplifiers(&NodeConfig::default());
-        amps.enable(AxisMask::ALL);
+        enable(&mut amps, AxisMask::ALL);
         let t = Duration::ZERO;
         // Axis 0's RPDOs 1 then 4: 2 missing (2 and 3).
         let _ = amps.command(axis(0), 1, 30.0, t, ENABLE, true);
@@ -732,7 +730,7 @@ mod tests {
     #[test]
     fn a_latched_fault_stops_commands_and_a_fault_reset_clears_it() {
         let mut amps = amplifiers(&NodeConfig::default());
-        amps.enable(AxisMask::ALL);
+        enable(&mut amps, AxisMask::ALL);
         let _ = amps.command(axis(1), 1, 30.0, Duration::from_millis(2), ENABLE, true);
         let silent = amps.silent_since(Duration::from_millis(7), Duration::from_millis(5));
         assert_eq!(silent, vec![(axis(1), Duration::from_millis(5))]);
@@ -756,7 +754,7 @@ mod tests {
                 | AxisStatus::WATCHDOG_EXPIRED
         );
         // A fault reset during the reaction does nothing: 15 leaves Fault only.
-        assert!(amps.fault_reset(AxisMask::single(axis(1))));
+        assert!(fault_reset(&mut amps, axis(1)));
         // Both outputs are at rest (the command never took effect): the ramps end at the
         // next step, 12 to Switch on disabled (option 2) and 14 to Fault.
         amps.step(0.001);
@@ -769,7 +767,7 @@ mod tests {
             AxisStatus::AXIS_FAULT | AxisStatus::WATCHDOG_EXPIRED
         );
         assert_eq!(amps.enabled(), AxisMask::NONE);
-        assert!(!amps.fault_reset(AxisMask::single(axis(1))));
+        assert!(!fault_reset(&mut amps, axis(1)));
         assert_eq!(flags(&amps), 0, "the watchdog latch cleared too");
         assert_eq!(amps.drive_states()[1], DriveState::SwitchOnDisabled);
     }

@@ -101,16 +101,7 @@ impl Faults {
         }
     }
 
-    /// The EMCY `REQUEST_REFUSED` for request `what` with `token` (data: `what | token << 8`).
-    pub(crate) fn refusal(&self, what: u8, token: u8) -> Message {
-        self.emergency(
-            FaultCode::REQUEST_REFUSED,
-            None,
-            u32::from(what) | (u32::from(token) << 8),
-        )
-    }
-
-    /// After a fault reset (CONTROL, or a controlword's transition 15), with `any_faulted`
+    /// After a fault reset (a controlword's transition 15), with `any_faulted`
     /// axes still latched: when a fault was active and none is latched any more, the register
     /// is cleared and the EMCY `NO_FAULT` is to be sent (CiA 301 §7.2.7.1: the error-reset
     /// EMCY). The NMT state does not change: the master starts the node again.
@@ -180,15 +171,9 @@ mod tests {
     }
 
     #[test]
-    fn a_refusal_carries_the_request_and_token_and_clearing_resets_the_register() {
+    fn the_reset_of_the_last_fault_clears_the_register_with_emcy_no_fault() {
         let mut f = faults();
         let _ = f.heartbeat_timeout(Duration::ZERO);
-        let refusal = f.refusal(3, 0x2A).encode().expect("encodes");
-        // Code 0xFF03 LE, register still 0x11, data 3 | 0x2A << 8.
-        assert_eq!(
-            refusal.data(),
-            &[0x03, 0xFF, 0x11, 0xFF, 0x03, 0x2A, 0x00, 0x00]
-        );
         assert_eq!(f.after_reset(true), None, "an axis still latched");
         assert_eq!(f.register().bits(), 0x11);
         let cleared = f.after_reset(false).expect("the last fault reset");

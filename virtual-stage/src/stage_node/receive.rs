@@ -1,7 +1,7 @@
 //! Receiving: each event from the transport decoded (what is not a message for this node is
 //! counted) and handed to its service: NMT, SYNC (sample, apply the stored commands and
 //! controlwords, send the readings), the RPDOs through the PDO engine (`pdos.rs`), the
-//! packed commands, CONTROL, SDO and the controller's heartbeat.
+//! packed commands, SDO and the controller's heartbeat.
 
 use std::time::Duration;
 
@@ -83,14 +83,6 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
                     if let Some(v) = v {
                         self.on_command(axis, p.seq, v, t, CommandFrame::Packed);
                     }
-                }
-            }
-            Message::Control(c) if c.node == self.node => {
-                let reply = self
-                    .services
-                    .control(&c, &mut self.amplifiers, &mut self.faults);
-                if let Some(emergency) = reply {
-                    self.send_emergency(&emergency);
                 }
             }
             Message::SdoRequest(f) if f.node == self.node => self.on_sdo(&f.data, t),

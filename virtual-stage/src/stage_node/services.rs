@@ -1,15 +1,12 @@
-//! The node's protocol services: the NMT state machine ([`Services::boot`],
-//! [`Services::nmt`]) and CONTROL ([`Services::control`]). Each maps a received message to
-//! state changes of the amplifiers and the faults it is handed, and returns what to send;
-//! the node sends it. (SDO, the configuration channel, is `objects.rs` behind the node's
-//! `SdoServer`.)
+//! The node's NMT state machine: boot ([`Services::boot`]), NMT commands
+//! ([`Services::nmt`]) and the error behaviour of a communication error
+//! ([`Services::communication_error`]). It returns what a command asks of the node beyond
+//! the state change; the node does it. (SDO, the configuration channel, is `objects.rs`
+//! behind the node's `SdoServer`; the drives' controlwords are the amplifiers'.)
 
+use can_driver::NodeId;
 use can_driver::dictionary::communication::{ERROR_BEHAVIOUR_NO_CHANGE, ERROR_BEHAVIOUR_STOPPED};
-use can_driver::protocol::{Control, ControlRequest, Nmt, NmtCommand, NodeState};
-use can_driver::{AxisMask, Message, NodeId};
-
-use super::amplifiers::Amplifiers;
-use super::faults::Faults;
+use can_driver::protocol::{Nmt, NmtCommand, NodeState};
 
 /// What an NMT command asks of the node beyond the state change.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -119,51 +116,11 @@ impl Services {
             }
         }
     }
-
-    /// A CONTROL request on `amps`: the message to send, if any (EMCY `REQUEST_REFUSED` for
-    /// an unknown axis, the wrong state or enabling a faulted axis; EMCY `NO_FAULT` when a
-    /// fault reset clears the last fault).
-    pub(crate) fn control(
-        &mut self,
-        c: &Control,
-        amps: &mut Amplifiers,
-        faults: &mut Faults,
-    ) -> Option<Message> {
-        let known = c.axes.iter().all(|a| usize::from(a.get()) < amps.len());
-        let state_ok = match c.request {
-            ControlRequest::Enable => self.state == NodeState::Operational,
-            _ => matches!(
-                self.state,
-                NodeState::Operational | NodeState::PreOperational
-            ),
-        };
-        if !known || !state_ok || (c.request == ControlRequest::Enable && amps.any_faulted(c.axes))
-        {
-            return Some(faults.refusal(c.request as u8, c.token));
-        }
-        match c.request {
-            ControlRequest::Enable => amps.enable(c.axes),
-            ControlRequest::Disable => amps.disable(c.axes),
-            ControlRequest::SafeStop => amps.safe_stop(c.axes),
-            ControlRequest::FaultReset => {
-                amps.fault_reset(c.axes);
-                return faults.after_reset(amps.any_faulted(AxisMask::ALL));
-            }
-        }
-        None
-    }
 }
 
 #[cfg(test)]
 mod tests {
-    use std::time::Duration;
-
     use super::*;
-    use crate::config::NodeConfig;
-    use can_driver::protocol::FaultCode;
-    use can_driver::{AxisIndex, AxisMask};
-
-    use super::super::amplifiers::{Amplifier, AxisDrive};
 
     fn node() -> NodeId {
         NodeId::new(3).expect("node")
@@ -171,23 +128,6 @@ mod tests {
 
     fn nmt(command: NmtCommand, target: Option<NodeId>) -> Nmt {
         Nmt { command, target }
-    }
-
-    fn amplifiers() -> Amplifiers {
-        let drive = AxisDrive {
-            hardware_min_v: 0.0,
-            hardware_max_v: 100.0,
-            rest_voltage_v: 25.0,
-        };
-        let config = NodeConfig::default();
-        let mut amps = Amplifiers::new(
-            AxisIndex::all()
-                .take(3)
-                .map(|i| Amplifier::new(i, &drive, &config).expect("valid"))
-                .collect(),
-        );
-        amps.boot_done();
-        amps
     }
 
     #[test]
@@ -209,33 +149,6 @@ mod tests {
         assert_eq!(s.nmt(nmt(NmtCommand::ResetNode, None)), NmtOutcome::Reset);
         assert!(!s.booted());
         assert!(s.boot());
-    }
-
-    #[test]
-    fn control_refuses_enable_outside_operational_and_on_unknown_axes() {
-        let mut s = Services::new(node(), true);
-        let mut amps = amplifiers();
-        let mut faults = Faults::new(node(), amps.all());
-        let enable = |axes, token| Control {
-            node: node(),
-            request: ControlRequest::Enable,
-            axes,
-            token,
-        };
-        let refused = s.control(&enable(AxisMask::ALL, 1), &mut amps, &mut faults);
-        assert_eq!(s.state(), NodeState::Boot);
-        let Some(Message::Emergency(e)) = refused else {
-            panic!("{refused:?}");
-        };
-        assert_eq!((e.code, e.data), (FaultCode::REQUEST_REFUSED, 1 | 1 << 8));
-        s.boot();
-        let six = AxisMask::single(AxisIndex::new(5).expect("axis"));
-        assert!(s.control(&enable(six, 2), &mut amps, &mut faults).is_some());
-        assert_eq!(
-            s.control(&enable(amps.all(), 3), &mut amps, &mut faults),
-            None
-        );
-        assert_eq!(amps.enabled().bits(), 0b111);
     }
 
     #[test]
@@ -268,35 +181,5 @@ mod tests {
             s.communication_error(behaviour);
             assert_eq!(s.state(), to, "behaviour {behaviour} from {from:?}");
         }
-    }
-
-    #[test]
-    fn a_fault_reset_of_the_last_fault_sends_no_fault_and_keeps_the_nmt_state() {
-        let mut s = Services::new(node(), true);
-        s.boot();
-        let mut amps = amplifiers();
-        let mut faults = Faults::new(node(), amps.all());
-        let action = faults.heartbeat_timeout(Duration::ZERO);
-        amps.latch(action.faulted, action.watchdog, action.code);
-        s.communication_error(0);
-        assert_eq!(s.state(), NodeState::PreOperational);
-        let reset = |axes| Control {
-            node: node(),
-            request: ControlRequest::FaultReset,
-            axes,
-            token: 9,
-        };
-        let first = AxisMask::single(AxisIndex::new(0).expect("axis"));
-        assert_eq!(
-            s.control(&reset(first), &mut amps, &mut faults),
-            None,
-            "two axes still faulted"
-        );
-        let cleared = s.control(&reset(amps.all()), &mut amps, &mut faults);
-        let Some(Message::Emergency(e)) = cleared else {
-            panic!("{cleared:?}");
-        };
-        assert_eq!((e.code, e.error_register.bits()), (FaultCode::NO_FAULT, 0));
-        assert_eq!(s.state(), NodeState::PreOperational, "the master starts it");
     }
 }

@@ -6,12 +6,9 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use can_driver::protocol::{
-    AxisCommand, AxisReading, Control, ControlRequest, Heartbeat, Nmt, NmtCommand, Sync,
-};
+use can_driver::protocol::{AxisCommand, AxisReading, Heartbeat, Nmt, NmtCommand, SdoFrame, Sync};
 use can_driver::{
-    AxisIndex, AxisMask, BusConfig, BusEndpoint, Clock, InProcessBus, ManualClock, Message, NodeId,
-    Transport,
+    AxisIndex, BusConfig, BusEndpoint, Clock, InProcessBus, ManualClock, Message, NodeId, Transport,
 };
 use models::pea::PeaParams;
 use virtual_stage::{AxisDrive, NodeConfig, StageNode, StagePhysics, UncoupledStage};
@@ -138,7 +135,8 @@ impl<P: StagePhysics> Harness<P> {
         self.drain()
     }
 
-    /// Boot, NMT start, enable all three axes (at cycle time 0).
+    /// Boot, NMT start, and the walk of all three axes to Operation enabled by SDO (at
+    /// cycle time 0), each write confirmed.
     pub fn start_and_enable(&mut self) {
         self.clock.set(self.now());
         self.poll();
@@ -146,13 +144,19 @@ impl<P: StagePhysics> Harness<P> {
             command: NmtCommand::Start,
             target: Some(self.node_id),
         }));
-        self.send(Message::Control(Control {
-            node: self.node_id,
-            request: ControlRequest::Enable,
-            axes: AxisMask::new(0b111).expect("mask"),
-            token: 1,
-        }));
         self.poll();
+        for request in enable_requests(self.node_id, 3) {
+            let Message::SdoRequest(f) = request else {
+                unreachable!("SDO requests only")
+            };
+            let [_, lo, hi, ..] = f.data;
+            assert_eq!(self.sdo(f.data), [[0x60, lo, hi, 0, 0, 0, 0, 0]]);
+        }
+    }
+
+    /// Writes controlword `cw` to axis `axis` by SDO and returns the node's answer.
+    pub fn controlword(&mut self, axis: u8, cw: u16) -> Vec<[u8; 8]> {
+        self.sdo(controlword_request(axis, cw))
     }
 
     pub fn command(&mut self, axis: u8, voltage_v: f64) {
@@ -185,7 +189,7 @@ impl<P: StagePhysics> Harness<P> {
 
     /// Sends one SDO request to the node and polls it: its SDO answers.
     pub fn sdo(&mut self, request: [u8; 8]) -> Vec<[u8; 8]> {
-        self.send(Message::SdoRequest(can_driver::protocol::SdoFrame {
+        self.send(Message::SdoRequest(SdoFrame {
             node: self.node_id,
             data: request,
         }));
@@ -207,6 +211,28 @@ impl<P: StagePhysics> Harness<P> {
             state: can_driver::protocol::NodeState::Operational,
         }));
     }
+}
+
+/// An expedited download of controlword `cw` to axis `axis` (`0x6040 + 0x800·a`, 2 bytes:
+/// `2B 40 hh 00 cc cc 00 00`).
+pub fn controlword_request(axis: u8, cw: u16) -> [u8; 8] {
+    let [lo, hi] = (0x6040 + 0x800 * u16::from(axis)).to_le_bytes();
+    let [c0, c1] = cw.to_le_bytes();
+    [0x2B, lo, hi, 0x00, c0, c1, 0, 0]
+}
+
+/// A master's walk of `axes` axes of `node` to Operation enabled, as SDO requests: Shutdown
+/// `0x0006`, Switch on `0x0007`, Enable operation `0x000F` (CiA 402 transitions 2, 3, 4).
+pub fn enable_requests(node: NodeId, axes: u8) -> Vec<Message> {
+    (0..axes)
+        .flat_map(|a| [0x0006, 0x0007, 0x000F].map(|cw| (a, cw)))
+        .map(|(a, cw)| {
+            Message::SdoRequest(SdoFrame {
+                node,
+                data: controlword_request(a, cw),
+            })
+        })
+        .collect()
 }
 
 /// The SDO answers among `seen`.

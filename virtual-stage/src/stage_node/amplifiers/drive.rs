@@ -3,7 +3,7 @@
 //! [parent module's docs](super)), the controlwords the master and the node ask for, faults,
 //! the end of a stop ramp, and the statusword (`0x6041`).
 
-use axis_control::drive_state::{Controlword, DriveCommand, DriveState, StatusFlags, Transition};
+use axis_control::drive_state::{Controlword, DriveState, StatusFlags, Transition};
 
 use super::Amplifier;
 
@@ -55,7 +55,7 @@ impl Amplifier {
         self.request(Controlword(cw))
     }
 
-    /// A controlword of the node's own (CONTROL, a fault, NMT): the transition it takes, with
+    /// A controlword of the node's own (a fault, NMT): the transition it takes, with
     /// the output following the new state. `0x6040` still reads the master's last word.
     pub(super) fn request(&mut self, cw: Controlword) -> Transition {
         let (before, was_enabled) = (self.drive.state(), self.output_enabled());
@@ -108,25 +108,5 @@ impl Amplifier {
             ..StatusFlags::default()
         };
         self.drive.statusword(flags).0
-    }
-
-    /// The walk to Operation enabled of a CONTROL enable: none when already there (the output
-    /// holds); from Quick stop active first out of it (12), then Shutdown (2 or 6) and Switch
-    /// on + enable operation (3 + 4).
-    pub(super) fn walk_to_enabled(&mut self) {
-        if self.drive.state() == DriveState::OperationEnabled {
-            return;
-        }
-        if self.drive.state() == DriveState::QuickStopActive {
-            self.request(DriveCommand::DisableVoltage.word());
-        }
-        self.request(DriveCommand::Shutdown.word());
-        self.request(DriveCommand::SwitchOnAndEnable.word());
-    }
-
-    /// A fault reset (a rising edge of bit 7): 15 from Fault, which clears the watchdog latch.
-    pub(super) fn fault_reset(&mut self) {
-        self.request(DriveCommand::DisableVoltage.word());
-        self.request(DriveCommand::FaultReset.word());
     }
 }
