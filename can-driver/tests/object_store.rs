@@ -198,6 +198,36 @@ fn the_error_history_clears_with_zero_only() {
     );
 }
 
+#[test]
+fn the_error_history_holds_the_newest_first_up_to_eight() {
+    // CiA 301 §7.5.2.5: sub 0 the number of errors, sub 1 the newest; the field is 8 deep.
+    let mut m = Master::new(1);
+    for k in 1..=10u32 {
+        m.store.record_error(0x0001_FF00 + k);
+        let held = k.min(8);
+        assert_eq!(m.read(0x1003, 0).expect("count"), [held as u8], "after {k}");
+        assert_eq!(
+            m.read(0x1003, 1).expect("newest"),
+            (0x0001_FF00 + k).to_le_bytes(),
+            "after {k}"
+        );
+    }
+    // After ten: 10 at sub 1 down to 3 at sub 8; 1 and 2 dropped.
+    for sub in 1..=8u8 {
+        let want = 0x0001_FF00 + 11 - u32::from(sub);
+        assert_eq!(
+            m.store.integer(0x1003, sub),
+            Some(i64::from(want)),
+            "sub {sub}"
+        );
+    }
+    assert_eq!(m.write_code(0x1003, 0, &[0]), None);
+    assert_eq!(m.read(0x1003, 0).expect("count"), [0]);
+    m.store.record_error(0x8130);
+    assert_eq!(m.read(0x1003, 0).expect("count"), [1]);
+    assert_eq!(m.store.integer(0x1003, 2), Some(0), "cleared before");
+}
+
 /// CiA 301 §7.3.3's procedure to remap TPDO1 to the position alone, with each wrong step
 /// refused on the way.
 #[test]

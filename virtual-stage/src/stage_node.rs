@@ -36,10 +36,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use can_driver::dictionary::Dictionary;
-use can_driver::dictionary::communication::{ERROR_BEHAVIOUR, ERROR_BEHAVIOUR_PRE_OPERATIONAL};
+use can_driver::dictionary::communication::{
+    ERROR_BEHAVIOUR, ERROR_BEHAVIOUR_PRE_OPERATIONAL, ERROR_REGISTER,
+};
 use can_driver::dictionary::store::ObjectStore;
 use can_driver::frame::node_filters;
-use can_driver::protocol::{Heartbeat, NodeState, SdoFrame};
+use can_driver::protocol::{FaultCode, Heartbeat, NodeState, SdoFrame};
 use can_driver::sdo::{FRAME_LEN, SdoServer};
 use can_driver::{AxisMask, CanId, Frame, Message, MessageKind, NodeId, ReceiveFilter, Transport};
 
@@ -399,10 +401,26 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         }
     }
 
+    /// Sends an EMCY, and keeps the dictionary in step with it first: the error register
+    /// `0x1001` is the one the EMCY carries, and an error (any code but `0x0000`, the error
+    /// reset) enters the pre-defined error field `0x1003` with its axis in bits 16–23
+    /// (`0xFF`: the whole node), also when the frame cannot be sent.
     fn send_emergency(&mut self, emergency: &Message) {
+        if let Message::Emergency(e) = emergency {
+            self.set_error_register(e.error_register.bits());
+            if e.code != FaultCode::NO_FAULT {
+                let axis = e.axis.map_or(0xFF, |a| u32::from(a.get()));
+                self.store.record_error(u32::from(e.code.0) | axis << 16);
+            }
+        }
         if self.send_message(emergency) {
             self.stats.emergencies_sent += 1;
         }
+    }
+
+    /// The error register `0x1001` (UNSIGNED8, so any `u8` fits).
+    fn set_error_register(&mut self, bits: u8) {
+        let _ = self.store.set_integer(ERROR_REGISTER, 0, i64::from(bits));
     }
 
     /// The readings of the SYNC at `t`: the packed frame, or the TPDOs due, each dropped,

@@ -141,21 +141,6 @@ fn quick_stop_ramps_to_rest_then_disables_and_a_fault_reset_needs_the_fault_stat
     assert_eq!(read16(&mut h, 0x6041, 0), 0x0660);
 }
 
-/// A node whose command watchdog (2 periods, 1 ms) ran out with every output at rest, so the
-/// fault reaction ended at once: every axis in Fault (13, 14), and the node, by its default
-/// error behaviour (`0x1029:01` = 0), in pre-operational.
-fn faulted_by_the_watchdog() -> Harness<UncoupledStage> {
-    let mut c = quiet_config();
-    c.command_watchdog_periods = 2;
-    let mut h = Harness::uncoupled(c);
-    h.start_and_enable();
-    h.cycle(Some([V_REST; 3]));
-    for _ in 0..4 {
-        h.cycle(None);
-    }
-    h
-}
-
 #[test]
 fn a_fault_reset_by_controlword_of_every_axis_ends_the_node_fault() {
     let mut h = faulted_by_the_watchdog();

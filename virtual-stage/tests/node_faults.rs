@@ -9,7 +9,7 @@ use can_driver::Message;
 use can_driver::protocol::{AxisStatus, FaultCode, NodeState};
 use node_common::*;
 use proptest::prelude::*;
-use virtual_stage::{NodeConfig, StagePhysics, StuckSensor};
+use virtual_stage::{NodeConfig, StagePhysics, StuckSensor, UncoupledStage};
 
 fn emergencies(seen: &[Seen]) -> Vec<(Duration, can_driver::protocol::Emergency)> {
     seen.iter()
@@ -199,6 +199,48 @@ fn a_communication_error_takes_the_nmt_state_of_the_error_behaviour() {
             .count();
         assert_eq!(after > 0, want == NodeState::Operational, "{behaviour:?}");
     }
+}
+
+/// An upload (`40 ii ii ss`) of a 1-byte entry: its answer must be `4F ii ii ss vv`; `vv`.
+fn upload_u8(h: &mut Harness<UncoupledStage>, index: u16, sub: u8) -> u8 {
+    let [lo, hi] = index.to_le_bytes();
+    let answers = h.sdo([0x40, lo, hi, sub, 0, 0, 0, 0]);
+    let [[0x4F, l, h_, s, v, 0, 0, 0]] = answers[..] else {
+        panic!("{index:#06x}:{sub}: {answers:02X?}");
+    };
+    assert_eq!((l, h_, s), (lo, hi, sub));
+    v
+}
+
+#[test]
+fn each_emcy_sets_the_error_register_and_enters_the_error_history() {
+    // Three EMCYs 0xFF01, axis 0 first, register 0x11 (generic, communication).
+    let mut h = faulted_by_the_watchdog();
+    assert_eq!(upload_u8(&mut h, 0x1001, 0), 0x11);
+    assert_eq!(upload_u8(&mut h, 0x1003, 0), 3);
+    // Newest first: axis 2's at sub 1, answered 43 (4 bytes). Code 0xFF01 in bits 0–15,
+    // the axis in bits 16–23.
+    for (sub, axis) in [(1u8, 2u8), (2, 1), (3, 0)] {
+        assert_eq!(
+            h.sdo([0x40, 0x03, 0x10, sub, 0, 0, 0, 0]),
+            [[0x43, 0x03, 0x10, sub, 0x01, 0xFF, axis, 0x00]],
+            "sub {sub}"
+        );
+    }
+    // The fault reset of every axis sends EMCY 0x0000: the register clears, the history
+    // stays until a master clears it by writing 0 to sub 0.
+    for axis in 0..3 {
+        for cw in [0x0000, 0x0080] {
+            h.controlword(axis, cw);
+        }
+    }
+    assert_eq!(upload_u8(&mut h, 0x1001, 0), 0);
+    assert_eq!(upload_u8(&mut h, 0x1003, 0), 3);
+    assert_eq!(
+        h.sdo([0x2F, 0x03, 0x10, 0x00, 0x00, 0, 0, 0]),
+        [[0x60, 0x03, 0x10, 0x00, 0, 0, 0, 0]]
+    );
+    assert_eq!(upload_u8(&mut h, 0x1003, 0), 0);
 }
 
 #[test]

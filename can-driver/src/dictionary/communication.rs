@@ -3,8 +3,8 @@
 //! | Index           | Object                              | Default                                  |
 //! |-----------------|-------------------------------------|------------------------------------------|
 //! | `0x1000`        | device type                         | `0x0002_0192` (one servo drive, CiA 402); `0xFFFF_0192` with several axes, each axis's own at `0x67FF + 0x800·a` |
-//! | `0x1001`        | error register                      | 0                                        |
-//! | `0x1003`        | pre-defined error field, 8 deep     | empty; writing 0 to sub 0 clears it      |
+//! | `0x1001`        | error register                      | 0; a node sets it with each EMCY         |
+//! | `0x1003`        | pre-defined error field, 8 deep: error code in bits 0–15, the axis in 16–23 (`0xFF` the node) | empty; a node records each EMCY's error, newest at sub 1; writing 0 to sub 0 clears it |
 //! | `0x1005`        | COB-ID SYNC                         | `0x80` (consumer)                        |
 //! | `0x1006`        | communication cycle period, µs      | 500 (2 kHz, [`LOOP_RATE_HZ`])            |
 //! | `0x1008–0x100A` | device name, hardware and software version | text                              |
@@ -46,6 +46,8 @@ pub const LOOP_RATE_HZ: u32 = 2000;
 pub const HEARTBEAT_PERIOD_MS: u16 = 100;
 /// CiA 402's profile number in the device type (`0x1000` bits 0–15).
 pub const PROFILE_402: u32 = 0x0192;
+/// Object `0x1001`, the error register (CiA 301 §7.5.2.2).
+pub const ERROR_REGISTER: u16 = 0x1001;
 /// Depth of the pre-defined error field (`0x1003`).
 pub const ERROR_HISTORY_DEPTH: u8 = 8;
 /// Bit 31 of a PDO COB-ID: the PDO is not valid (not sent or received).
@@ -154,7 +156,7 @@ fn device_objects(axes: usize, identity: &Identity) -> Vec<Object> {
     ];
     vec![
         Object::var(0x1000, u32_ro(0, "Device type", int(device_type))),
-        Object::var(0x1001, error_register),
+        Object::var(ERROR_REGISTER, error_register),
         error_field,
         Object::var(
             0x1008,

@@ -30,6 +30,8 @@ const PDO_INVALID: u32 = 0x8000_0000;
 /// Bit 29 of a PDO COB-ID: a 29-bit id, which this node does not take. (Bit 30, "no RTR
 /// allowed", may be either: the node answers no RTR.)
 const PDO_EXTENDED_ID: u32 = 0x2000_0000;
+/// The pre-defined error field (CiA 301 §7.5.2.5).
+const ERROR_FIELD: u16 = 0x1003;
 /// The most bits a classical CAN PDO carries.
 const PDO_MAX_BITS: u32 = 64;
 
@@ -153,6 +155,27 @@ impl ObjectStore {
         }
         self.values[at.0][at.1] = Stored::Integer(value);
         Ok(())
+    }
+
+    /// The node records an emergency in the pre-defined error field (`0x1003`, CiA 301
+    /// §7.5.2.5): `word` (the error code in bits 0–15, manufacturer information in bits
+    /// 16–31) at sub 1, the older errors one sub-index down, the oldest beyond the field's
+    /// depth dropped; sub 0 counts the errors held. A dictionary without `0x1003` records
+    /// nothing.
+    pub fn record_error(&mut self, word: u32) {
+        let Ok((o, _)) = self.position(ObjectAddress::new(ERROR_FIELD, 0)) else {
+            return;
+        };
+        // The entries are sub 0 (the count), then subs 1 ..= depth in order.
+        let field = &mut self.values[o];
+        let depth = field.len() - 1;
+        let held = match field[0] {
+            Stored::Integer(n) => usize::try_from(n).unwrap_or(0),
+            _ => 0,
+        };
+        field[1..].rotate_right(1);
+        field[1] = Stored::Integer(i64::from(word));
+        field[0] = Stored::Integer((held + 1).min(depth) as i64);
     }
 
     /// The default mapping words of PDO mapping object `index` now in force (sub 1 ..= sub 0).
@@ -324,14 +347,14 @@ impl ObjectAccess for ObjectStore {
             return Err(AbortCode::READ_ONLY);
         }
         let value = Self::decode(entry, data)?;
-        if addr.index == 0x1003 && value != Stored::Integer(0) {
+        if addr.index == ERROR_FIELD && value != Stored::Integer(0) {
             return Err(AbortCode::INVALID_VALUE);
         }
         Self::check_value(addr, entry, &value)?;
         if let Stored::Integer(v) = value {
             self.check_pdo(addr, v)?;
         }
-        if addr.index == 0x1003 {
+        if addr.index == ERROR_FIELD {
             // Writing 0 to sub 0 clears the history (CiA 301 §7.5.2.5).
             for v in self.values[at.0].iter_mut() {
                 *v = Stored::Integer(0);

@@ -13,6 +13,7 @@
 //! | `0x6041 + 0x800·a` statusword | the axis's drive state and flags ([`Amplifiers::words`]) | read-only (`0x06010002`) |
 //! | `0x6060 + 0x800·a` modes of operation | the store | `0` (none) or `-1` (the cyclic voltage mode) into the store; any other mode `0x06090030` (CSP, 8, is defined but not run yet) |
 //! | `0x6061 + 0x800·a` modes of operation display | `-1`: the cyclic voltage mode is the one the node runs, also while `0x6060` is 0 | read-only |
+//! | `0x1001` error register, `0x1003` pre-defined error field | the store, which the node sets with each EMCY it sends (the register it carries; its error code, and axis in bits 16–23, newest at sub 1) | `0x1001` read-only; `0x1003:00` 0 clears the field |
 //! | `0x1029:01` error behaviour | the store | 0, 1 or 2 into the store (read at each communication error); above 2 `0x06090031` |
 //! | any other | the store | the store ([`ObjectStore`]'s rules and abort codes) |
 //!

@@ -250,6 +250,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
                 self.amplifiers.clear_latches();
                 self.amplifiers.disable_all();
                 self.faults.reset();
+                self.set_error_register(0);
                 self.timers.forget_controller();
                 self.boot(t);
             }

@@ -213,6 +213,22 @@ impl<P: StagePhysics> Harness<P> {
     }
 }
 
+/// A node whose command watchdog (2 periods, 1 ms) ran out with every output at rest, so the
+/// fault reaction ended at once: every axis in Fault (13, 14), three EMCYs `0xFF01` sent
+/// (axis 0 first), and the node, by its default error behaviour (`0x1029:01` = 0), in
+/// pre-operational.
+pub fn faulted_by_the_watchdog() -> Harness<UncoupledStage> {
+    let mut c = quiet_config();
+    c.command_watchdog_periods = 2;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    h.cycle(Some([V_REST; 3]));
+    for _ in 0..4 {
+        h.cycle(None);
+    }
+    h
+}
+
 /// An expedited download of controlword `cw` to axis `axis` (`0x6040 + 0x800·a`, 2 bytes:
 /// `2B 40 hh 00 cc cc 00 00`).
 pub fn controlword_request(axis: u8, cw: u16) -> [u8; 8] {
