@@ -125,7 +125,7 @@ MODULES=(
     "mp-plan-check|manipulator|manipulator/src/planner/check.rs||--lib --test=plan_limits --test=planner"
     "mp-plan-extrema|manipulator|manipulator/src/planner/extrema.rs||--lib --test=plan_limits --test=planner"
     "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics --test=kinematics_truth"
-    "mp-controller|manipulator|manipulator/src/runtime/controller.rs||--lib --test=runtime_faults --test=runtime_loop --test=runtime_startup --test=runtime_preflight"
+    "mp-controller|manipulator|manipulator/src/runtime/controller.rs manipulator/src/runtime/controller/node_watch.rs||--lib --test=runtime_faults --test=runtime_loop --test=runtime_startup --test=runtime_preflight"
     "mp-startup|manipulator|manipulator/src/runtime/startup.rs||--lib --test=runtime_startup"
     "mp-configure|manipulator|manipulator/src/runtime/configure.rs||--lib --test=runtime_startup"
     "mp-intake|manipulator|manipulator/src/runtime/intake.rs||--lib --test=runtime_faults --test=runtime_loop"

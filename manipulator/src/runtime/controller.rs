@@ -1,6 +1,7 @@
 //! The controller: the per-cycle loop over one trajectory clock and the safe stop. It hands the
 //! bring-up to [`super::startup`] and each received reading to [`super::intake`], which never
-//! call back into it.
+//! call back into it; what it receives and what the node reports is its watch of the node
+//! (`controller/node_watch.rs`).
 //!
 //! # Cycle protocol (what the stage node must do)
 //!
@@ -50,19 +51,21 @@ use std::time::Duration;
 
 use axis_control::{Reference, SampledController, SampledLaw};
 use can_driver::protocol::{
-    AxisCommand, FaultCode, Heartbeat, Nmt, NmtCommand, NodeState, PackedCommands, Sync,
+    AxisCommand, Heartbeat, Nmt, NmtCommand, NodeState, PackedCommands, Sync,
 };
-use can_driver::{AxisIndex, MAX_AXES, Message, NodeId, Received, RxEvent, Transport};
+use can_driver::{AxisIndex, MAX_AXES, Message, NodeId, Transport};
 
 use super::approach::Approach;
 use super::config::BusLayout;
-use super::intake::{Intake, Now, Verdict};
+use super::intake::Intake;
 use super::phases::Phase;
 use super::preflight::Prepared;
 use super::record::{AxisRecord, CycleRecord};
 use super::recorder::{Recorder, RunStreams};
 use super::startup::Startup;
 use super::stop::{RuntimeError, StopReason};
+
+mod node_watch;
 
 /// Counters of a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
@@ -437,143 +440,6 @@ impl<T: Transport> Controller<T> {
         }))
     }
 
-    /// Drains everything already received.
-    pub fn poll_rx(&mut self) -> Result<(), RuntimeError> {
-        while let Some(rx) = self.transport.try_recv()? {
-            self.ingest(rx);
-        }
-        Ok(())
-    }
-
-    /// Handles one received item (frame, bus error or remote frame).
-    pub fn ingest(&mut self, rx: Received) {
-        self.counters.frames_received += 1;
-        let frame = match rx.event {
-            RxEvent::Frame(f) => f,
-            RxEvent::BusError(_) => {
-                self.counters.bus_errors += 1;
-                return;
-            }
-            RxEvent::Remote { .. } => {
-                self.counters.ignored_frames += 1;
-                return;
-            }
-        };
-        let msg = Message::decode(&frame);
-        self.recorder.received(rx.timestamp, frame, self.in_cycle);
-        let Ok(msg) = msg else {
-            self.counters.malformed_frames += 1;
-            return;
-        };
-        if msg.node() != Some(self.node) {
-            self.counters.ignored_frames += 1;
-            return;
-        }
-        match msg {
-            Message::AxisReading(r) => match self.intake.axis_reading(&r, self.now(), rx.timestamp)
-            {
-                Some(v) => self.judged(usize::from(r.axis.get()), v),
-                None => self.counters.ignored_frames += 1,
-            },
-            Message::PackedReadings(p) => {
-                for (i, v) in self.intake.packed(&p, self.now(), rx.timestamp) {
-                    self.judged(i, v);
-                }
-            }
-            Message::Emergency(e) => self.on_emergency(e),
-            Message::Heartbeat(h) => self.on_heartbeat(h),
-            Message::SdoResponse(f) => {
-                if !self.startup.sdo_response(&f.data, self.transport.now()) {
-                    self.counters.ignored_frames += 1;
-                }
-            }
-            _ => self.counters.ignored_frames += 1,
-        }
-    }
-
-    /// An EMCY of the node: any code but "no fault" is a fault.
-    fn on_emergency(&mut self, e: can_driver::protocol::Emergency) {
-        if e.code == FaultCode::NO_FAULT {
-            return;
-        }
-        let axis = e
-            .axis
-            .and_then(|a| self.prep.axis_names.get(usize::from(a.get())).cloned())
-            .map_or_else(|| "node".to_string(), |a| format!("axis `{a}`"));
-        self.fault(format!(
-            "EMCY {} on {axis} (data 0x{:08X}, error register 0x{:02X})",
-            e.code,
-            e.data,
-            e.error_register.bits()
-        ));
-    }
-
-    /// The node's heartbeat: for the bring-up, and while running a fault unless operational.
-    fn on_heartbeat(&mut self, h: Heartbeat) {
-        self.startup.heartbeat(h);
-        if self.state != RunState::Running {
-            return;
-        }
-        if h.state != NodeState::Operational {
-            self.fault(format!("node {} went to NMT {}", self.node, h.state.name()));
-        }
-    }
-
-    /// A fault seen at the node. While running, the first one of a cycle is the stop's
-    /// reason: the cause (an EMCY) comes before its symptoms (the NMT state it moved the node
-    /// to, the axes it stopped).
-    fn fault(&mut self, detail: String) {
-        match self.state {
-            RunState::Running => {
-                self.pending_stop
-                    .get_or_insert(StopReason::StageFault { detail });
-            }
-            RunState::Starting => self.startup.fault(RuntimeError::NodeFault(detail)),
-            RunState::Stopped(_) => {}
-        }
-    }
-
-    /// Where the run is, for the intake.
-    fn now(&self) -> Now {
-        Now {
-            cycle: self.in_cycle.then_some(self.cycle as u8),
-            running: self.state == RunState::Running,
-        }
-    }
-
-    /// Counts what the intake made of axis `i`'s sample, and stops on a fault.
-    fn judged(&mut self, i: usize, verdict: Verdict) {
-        self.counters.sequence_gaps = self.intake.gaps();
-        self.counters.offset_resyncs = self.intake.resyncs();
-        let axis = || self.prep.axis_names[i].clone();
-        let fault = match verdict {
-            Verdict::Taken => None,
-            Verdict::Late => {
-                self.counters.late_readings += 1;
-                None
-            }
-            Verdict::Invalid => {
-                self.counters.invalid_readings += 1;
-                None
-            }
-            Verdict::AxisFault => Some(format!("axis `{}` reports an axis fault", axis())),
-            Verdict::SafeStop { watchdog_expired } => Some(format!(
-                "axis `{}` is in safe stop (watchdog expired: {watchdog_expired})",
-                axis()
-            )),
-            Verdict::OutputDisabled { statusword } => Some(format!(
-                "axis `{}` output disabled at the node, not by this controller: its CiA 402 \
-                 drive left Operation enabled{} (a controlword of another master, or an NMT \
-                 state change)",
-                axis(),
-                statusword.map_or_else(String::new, drive_state_named)
-            )),
-        };
-        if let Some(detail) = fault {
-            self.fault(detail);
-        }
-    }
-
     /// One step of the startup handshake ([`super::startup`]): handles what was received and
     /// sends what is due. Returns `Ok(true)` once the stage is operational with all axes
     /// enabled (the state is then [`RunState::Running`]).
@@ -748,7 +614,7 @@ impl<T: Transport> Controller<T> {
             rec.measured_m = Some(pos);
             let stroke = self.prep.strokes_m[i];
             let err = (pos - rec.reference_m).abs();
-            if pos < stroke.0 || pos > stroke.1 {
+            if !within_stroke(pos, stroke) {
                 out.stop.get_or_insert(StopReason::StrokeLimit {
                     axis: name(),
                     position_m: pos,
@@ -869,32 +735,26 @@ impl<T: Transport> Controller<T> {
     }
 }
 
-/// `" for Switch on disabled (statusword 0x0660)"`: the drive state a statusword names (CiA
-/// 402 Table 30), or that it names none.
-fn drive_state_named(statusword: u16) -> String {
-    match axis_control::Statusword(statusword).state() {
-        Some(state) => format!(" for {state} (statusword 0x{statusword:04X})"),
-        None => format!(" (statusword 0x{statusword:04X}, no CiA 402 state)"),
-    }
+/// Whether position `pos_m` is within the stroke `(lo, hi)`, both ends included, m.
+fn within_stroke(pos_m: f64, (lo, hi): (f64, f64)) -> bool {
+    lo <= pos_m && pos_m <= hi
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// CiA 402 Table 30: 0x0760 is Switch on disabled (with bit 8), 0x4628 Fault (with bit
-    /// 14); bits 0-3 = 0001 with bit 6 clear are no state.
     #[test]
-    fn a_statusword_is_named_by_its_drive_state() {
-        assert_eq!(
-            drive_state_named(0x0760),
-            " for Switch on disabled (statusword 0x0760)"
-        );
-        assert_eq!(drive_state_named(0x4628), " for Fault (statusword 0x4628)");
-        assert_eq!(
-            drive_state_named(0x0001),
-            " (statusword 0x0001, no CiA 402 state)"
-        );
+    fn the_stroke_holds_both_its_ends_and_nothing_past_them() {
+        // The shipped leg's stroke, ±50 µm (its URDF limit), and one wire step (1 pm) past
+        // each end.
+        let stroke = (-5.0e-5, 5.0e-5);
+        assert!(within_stroke(-5.0e-5, stroke));
+        assert!(within_stroke(5.0e-5, stroke));
+        assert!(within_stroke(0.0, stroke));
+        assert!(!within_stroke(-5.0e-5 - 1e-12, stroke));
+        assert!(!within_stroke(5.0e-5 + 1e-12, stroke));
+        assert!(!within_stroke(f64::NAN, stroke), "NaN is no position");
     }
 
     #[test]

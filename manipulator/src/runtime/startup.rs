@@ -64,6 +64,8 @@ impl Startup {
             configure: Configurator::new(node, axes, &configuration(prep), timeout)?,
             pdos: Configurator::pdo_mapping(node, axes, timeout)?,
             enable: Configurator::drive_walk(node, axes, timeout)?,
+            // After `configure`: the ramp is in its object's range (0.01 V/s and up) and the
+            // voltage limits in theirs, so the settle time is finite.
             settle: rest_settle_time(prep),
             discover_timeout: prep.config.discover_timeout,
             step_timeout: prep.config.step_timeout,
@@ -973,6 +975,26 @@ mod tests {
         );
         prep.config.step_timeout = Duration::from_nanos(1);
         assert!(Startup::new(&prep, Duration::ZERO).is_ok());
+    }
+
+    #[test]
+    fn a_rest_ramp_the_node_cannot_hold_is_refused_not_a_panic() {
+        // The settle time divides by the ramp: 0, NaN, a negative ramp and one that rounds to
+        // 0 steps of the object's 0.01 V/s are refused by the configuration first.
+        for ramp in [0.0, f64::NAN, 0.004, -1.0] {
+            let mut prep = prepared();
+            prep.config.rest_ramp_v_per_s = ramp;
+            assert!(
+                matches!(
+                    Startup::new(&prep, Duration::ZERO),
+                    Err(RuntimeError::ConfigValue {
+                        parameter: "SafeStopRamp",
+                        ..
+                    })
+                ),
+                "{ramp}"
+            );
+        }
     }
 
     #[test]
