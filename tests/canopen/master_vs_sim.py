@@ -31,7 +31,12 @@ reads and writes the node's object dictionary by SDO, as the EDS describes it.
 8. a remapped TPDO1 (position, statusword: 6 bytes) and RPDO1 (the target voltage alone: 4
    bytes) saved in pre-operational are the ones on the wire in operational: axis 0 driven
    by them for 100 SYNCs, every TPDO1 decoded with the new map; then both restored
-   (`check_remapped_pdos_on_the_wire`).
+   (`check_remapped_pdos_on_the_wire`);
+9. a communication error: the command watchdog run out, seen as EMCYs by python-canopen's
+   EMCY consumer, the heartbeat PRE-OPERATIONAL (0x1029:01 = 0), the EMCYs' axes in Fault
+   and the others stopped, 0x1001 and the error field 0x1003 as the EMCYs said; the fault
+   reset by SDO sends EMCY 0x0000, and NMT start makes the node operational again
+   (`check_communication_error`).
 
 Prints "python-canopen: N SDO transfers, M objects read, K checked, F failed; S SDO frames
 from the node; R RPDOs sent, T TPDOs checked". N is counted on the bus, from the node's answers: every initiate response
@@ -698,6 +703,94 @@ def check_remapped_pdos_on_the_wire(network, node, tally):
     tally.tpdos += checked
 
 
+# Step 9: the command watchdog of the communication error, 50 ms; python-canopen waits 10
+# times that for its EMCYs (the VM's emulated CPU stalls: behaviour is judged, not timing).
+TRIP_WATCHDOG_US = 50_000
+EMCY_COMMAND_WATCHDOG = 0xFF01
+ERROR_REGISTER_COMMUNICATION = 0x11
+
+
+def check_communication_error(network, node, tally):
+    """A communication error as CiA 301 describes it, seen by python-canopen: in operational
+    every axis enabled by RPDO, one cycle sent and then silence, so the command watchdog
+    (0x5001 = 50 ms) runs out. The first axis whose watchdog runs out trips it, with every
+    axis silent as long at that instant (the RPDOs went out microseconds apart, so one to
+    three): python-canopen's EMCY consumer gets one EMCY 0xFF01 per such axis (the axis in
+    its data byte 0) with error register 0x11 (generic, communication); every axis stops,
+    those in Fault, the others quick-stopped to Switch on disabled; the heartbeat says
+    PRE-OPERATIONAL (the error behaviour 0x1029:01 = 0, the default); 0x1001 reads 0x11
+    and the pre-defined error field 0x1003 holds the errors, the newest at sub 1, each with
+    its axis in bits 16-23. Then the fault reset of each axis by SDO controlword: EMCY
+    0x0000 (python-canopen clears its active list), 0x1001 = 0; the history cleared by
+    writing 0 to 0x1003:00; NMT start: operational again."""
+    import time
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    node.sdo.download(0x5001, 0, struct.pack("<I", TRIP_WATCHDOG_US))
+    behaviour = upload(node, tally, 0x1029, 1)
+    tally.check(behaviour == b"\x00", f"0x1029:01 reads {behaviour.hex()}, the default is 00")
+    cyc = Cyclic(network, node, tally)
+    enter(node, tally, 0x01, "OPERATIONAL")
+    rest = [REST_UV] * AXES
+    for cw, _, _, _ in WALK:
+        cyc.cycle(rest, [cw] * AXES)
+    node.emcy.reset()
+    cyc.cycle(rest, [CW_ENABLE_OPERATION] * AXES)
+    deadline = time.time() + 10 * TRIP_WATCHDOG_US * 1e-6
+    while not node.emcy.log and time.time() < deadline:
+        node.emcy.wait(timeout=0.1)
+    # The heartbeat of the new state comes after the trip's EMCYs: they are all in by then.
+    state = node.nmt.wait_for_heartbeat(timeout=5)
+    if state == "OPERATIONAL":
+        state = node.nmt.wait_for_heartbeat(timeout=5)
+    tally.check(state == "PRE-OPERATIONAL", f"heartbeat after the communication error: {state}")
+    log = list(node.emcy.log)
+    codes = [(e.code, e.register) for e in log]
+    tally.check(1 <= len(log) <= AXES and codes == [(EMCY_COMMAND_WATCHDOG, ERROR_REGISTER_COMMUNICATION)] * len(log),
+                f"EMCYs after the silence: {[(hex(c), hex(r)) for c, r in codes]}, expected 1 to "
+                f"{AXES} x (0xff01, 0x11)")
+    faulted = [e.data[0] for e in log]
+    tally.check(len(set(faulted)) == len(faulted) and all(a < AXES for a in faulted),
+                f"the EMCYs' axes {faulted}: each axis once")
+    for axis in range(AXES):
+        w = struct.unpack("<H", upload(node, tally, axis_index(0x6041, axis), 0))[0]
+        want = "FAULT" if axis in faulted else "SWITCH ON DISABLED"
+        tally.check(p402_state(w) == want, f"axis {axis} after the watchdog: 0x{w:04X} ({p402_state(w)}), expected {want}")
+    register = upload(node, tally, 0x1001, 0)
+    tally.check(register == bytes([ERROR_REGISTER_COMMUNICATION]), f"0x1001 reads {register.hex()}, the EMCYs said 11")
+    held = upload(node, tally, 0x1003, 0)
+    tally.check(held == bytes([len(log)]), f"0x1003:00 reads {held.hex()}, {len(log)} EMCYs came")
+    for sub in range(1, len(log) + 1):
+        word = struct.unpack("<I", upload(node, tally, 0x1003, sub))[0]
+        want = EMCY_COMMAND_WATCHDOG | faulted[len(log) - sub] << 16
+        tally.check(word == want, f"0x1003:{sub:02X} = 0x{word:08X}, expected 0x{want:08X}")
+    print(f"  {len(log)} EMCY 0xFF01 (register 0x11) for axes {faulted}, heartbeat {state}; "
+          f"those axes in FAULT, the others SWITCH ON DISABLED; 0x1001 = 0x{register.hex()}, "
+          f"0x1003 holds {held[0]}")
+    for axis in range(AXES):
+        controlword(node, axis, CW_DISABLE_VOLTAGE)()
+        controlword(node, axis, CW_FAULT_RESET)()
+    deadline = time.time() + 5
+    while node.emcy.log[-1].code != 0 and time.time() < deadline:
+        node.emcy.wait(timeout=0.1)
+    last = node.emcy.log[-1]
+    tally.check(last.code == 0 and last.register == 0 and len(node.emcy.log) == len(log) + 1,
+                f"after the fault resets: {[str(e) for e in node.emcy.log[len(log):]]}, expected "
+                f"one EMCY 0x0000 with register 0")
+    tally.check(node.emcy.active == [], f"python-canopen's active EMCYs after the reset: {node.emcy.active}")
+    register = upload(node, tally, 0x1001, 0)
+    tally.check(register == b"\x00", f"0x1001 after the resets reads {register.hex()}, expected 00")
+    node.sdo.download(0x1003, 0, b"\x00")
+    held = upload(node, tally, 0x1003, 0)
+    tally.check(held == b"\x00", f"0x1003:00 after writing 0 reads {held.hex()}")
+    print(f"  fault reset by SDO controlword on every axis: EMCY 0x0000, 0x1001 = 00; "
+          f"0x1003 cleared by writing 0 to sub 0")
+    enter(node, tally, 0x01, "OPERATIONAL")
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    node.sdo.download(0x5001, 0, struct.pack("<I", WATCHDOG_US))
+    tally.rpdos += cyc.rpdos
+    tally.tpdos += cyc.tpdos
+
+
 def w_enabled(word):
     """A statusword of Operation enabled (CiA 402 Table 30: xxxx xxxx x01x 0111) with
     flexstage's sensor-valid bit 8."""
@@ -728,6 +821,8 @@ def main():
         check_voltage_mode_on_pdos(network, node, tally)
         print("python-canopen: a remapped TPDO1 and RPDO1 on the wire")
         check_remapped_pdos_on_the_wire(network, node, tally)
+        print("python-canopen: a communication error (the command watchdog)")
+        check_communication_error(network, node, tally)
     finally:
         network.disconnect()
     print(f"python-canopen: {tally.transfers} SDO transfers, {tally.read} objects read, "

@@ -216,6 +216,7 @@ fn upload_u8(h: &mut Harness<UncoupledStage>, index: u16, sub: u8) -> u8 {
 fn each_emcy_sets_the_error_register_and_enters_the_error_history() {
     // Three EMCYs 0xFF01, axis 0 first, register 0x11 (generic, communication).
     let mut h = faulted_by_the_watchdog();
+    assert_eq!(h.node.stats().emergencies_sent, 3);
     assert_eq!(upload_u8(&mut h, 0x1001, 0), 0x11);
     assert_eq!(upload_u8(&mut h, 0x1003, 0), 3);
     // Newest first: axis 2's at sub 1, answered 43 (4 bytes). Code 0xFF01 in bits 0–15,
@@ -235,12 +236,58 @@ fn each_emcy_sets_the_error_register_and_enters_the_error_history() {
         }
     }
     assert_eq!(upload_u8(&mut h, 0x1001, 0), 0);
+    assert_eq!(h.node.stats().emergencies_sent, 4, "and EMCY 0x0000");
     assert_eq!(upload_u8(&mut h, 0x1003, 0), 3);
     assert_eq!(
         h.sdo([0x2F, 0x03, 0x10, 0x00, 0x00, 0, 0, 0]),
         [[0x60, 0x03, 0x10, 0x00, 0, 0, 0, 0]]
     );
     assert_eq!(upload_u8(&mut h, 0x1003, 0), 0);
+}
+
+#[test]
+fn a_fault_reset_by_rpdo_controlword_sends_no_fault_at_its_sync() {
+    // Error behaviour "no change": the node stays operational after the watchdog, so its
+    // RPDOs are taken. Each axis's RPDO1 carries the controlword; it takes effect at the
+    // next SYNC: 0x0000, then 0x0080 (bit 7 rising, 15).
+    let mut c = quiet_config();
+    c.command_watchdog_periods = 2;
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    h.error_behaviour(1);
+    h.cycle(Some([V_REST; 3]));
+    let mut seen = Vec::new();
+    for _ in 0..4 {
+        seen.extend(h.cycle(None));
+    }
+    assert_eq!(emergencies(&seen).len(), 3, "the watchdog tripped");
+    assert_eq!(h.node.state(), NodeState::Operational);
+    let rpdo = |h: &mut Harness<UncoupledStage>, controlword: u16| {
+        for axis in 0..3 {
+            h.send(Message::AxisCommand(can_driver::protocol::AxisCommand {
+                node: h.node_id,
+                axis: can_driver::AxisIndex::new(axis).expect("axis"),
+                seq: 0,
+                voltage_v: V_REST,
+                controlword,
+            }));
+        }
+        h.poll();
+        h.cycle(None)
+    };
+    let first = rpdo(&mut h, 0x0000);
+    assert_eq!(emergencies(&first), [], "no reset yet");
+    let second = rpdo(&mut h, 0x0080);
+    let e = emergencies(&second);
+    assert_eq!(e.len(), 1, "{e:?}");
+    assert_eq!(
+        (e[0].1.code, e[0].1.error_register.bits()),
+        (FaultCode::NO_FAULT, 0)
+    );
+    assert_eq!(upload_u8(&mut h, 0x1001, 0), 0);
+    // Switch on disabled (0x0660 with bit 8, sensor valid): the watchdog latch cleared.
+    let r = readings(&h.cycle(None));
+    assert!(r.iter().all(|r| r.statusword.0 == 0x0760), "{r:?}");
 }
 
 #[test]

@@ -179,6 +179,13 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         let samples_m = self.readings.sample(cycle, &positions_m[..n]);
         if self.services.operational() {
             self.stats.commands_applied += self.amplifiers.apply_pending();
+            // An RPDO's controlword may have reset the last fault (15).
+            if let Some(cleared) = self
+                .faults
+                .after_reset(self.amplifiers.any_faulted(AxisMask::ALL))
+            {
+                self.send_emergency(&cleared);
+            }
         }
         if !self.services.operational() {
             return;
