@@ -35,9 +35,7 @@ fn index(base: u16, axis: u8) -> [u8; 2] {
 
 /// Writes controlword `cw` to `axis`: the answer.
 fn controlword(h: &mut Harness<UncoupledStage>, axis: u8, cw: u16) -> [u8; 8] {
-    let [i0, i1] = index(0x6040, axis);
-    let [v0, v1] = cw.to_le_bytes();
-    sdo(h, [0x2B, i0, i1, 0x00, v0, v1, 0, 0])
+    sdo(h, controlword_request(axis, cw))
 }
 
 /// The download answer for `base` of `axis`.
