@@ -695,6 +695,39 @@ fn dbc_documents_every_message_and_signal() {
     assert!(DBC_TEXT.contains("describes node id 1"));
 }
 
+/// The EMCY comment lists the codes the codec names, each as "0xCODE name", and no other: a
+/// code the node gained (`0x8220`, `0x8240`) is not left out of the published spec.
+#[test]
+fn the_emcy_comment_lists_every_named_fault_code() {
+    let db = dbc();
+    let emcy = db.messages.iter().find(|m| m.name == "EMCY").expect("EMCY");
+    let comment = db.message_comment(emcy.id).expect("EMCY comment");
+    for code in FaultCode::NAMED {
+        let name = code.name().expect("named");
+        let entry = format!("0x{:04X} {name}", code.0);
+        assert!(comment.contains(&entry), "EMCY comment lacks {entry:?}");
+    }
+    let mut listed = Vec::new();
+    let mut rest = comment;
+    while let Some(at) = rest.find("0x") {
+        let hex: String = rest[at + 2..]
+            .chars()
+            .take_while(char::is_ascii_hexdigit)
+            .collect();
+        rest = &rest[at + 2 + hex.len()..];
+        // A code is four digits and its name ("0x080 + node" is the id; "0x1019, …" the
+        // object a code refers to).
+        let named = rest
+            .strip_prefix(' ')
+            .is_some_and(|r| r.starts_with(|c: char| c.is_ascii_alphabetic()));
+        if hex.len() == 4 && named {
+            listed.push(u16::from_str_radix(&hex, 16).expect("hex"));
+        }
+    }
+    let named: Vec<u16> = FaultCode::NAMED.iter().map(|c| c.0).collect();
+    assert_eq!(listed, named, "the comment's codes, in order");
+}
+
 /// The ids a message's comment names for node 1: each "id 0xBASE + node" is BASE + 1, each
 /// "TPDOn" / "RPDOn" is the CiA 301 pre-defined id of PDO n (n ≤ 4: 0x180 / 0x200 +
 /// 0x100·(n − 1) + node), each "node + 64's TPDOn id" that id of node 65.

@@ -143,9 +143,9 @@ fn python_canopen_reads_every_entry_of_every_axis_count() {
         }
     }
     std::fs::remove_dir_all(&dir).ok();
-    // By hand: 30 communication entries (0x1029's two among them) and 3 node-wide ones, and
-    // per axis 26 of its two PDOs and 54 drive and manufacturer entries: 33 + 80·axes, 1878
-    // over 1..=6 axes.
+    // By hand: 31 communication entries (0x1029's two and 0x1019 among them) and 3 node-wide
+    // ones, and per axis 26 of its two PDOs and 54 drive and manufacturer entries:
+    // 34 + 80·axes, 1884 over 1..=6 axes.
     println!("python-canopen read {checked} entries of 6 EDS files");
-    assert_eq!(checked, 1878);
+    assert_eq!(checked, 1884);
 }

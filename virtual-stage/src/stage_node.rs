@@ -438,6 +438,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         }
         let mut objects = SampleObjects {
             readings,
+            sampled_statusword: true,
             inner: node_objects!(self, t),
         };
         let (tpdos, errors) = self.pdos.at_sync(&mut objects);

@@ -1,6 +1,7 @@
 //! The node's PDOs as its dictionary maps them (CiA 301 §7.2.2, §7.4.8): a mapping written
 //! by SDO in pre-operational is the one on the wire after the NMT start, and an RPDO of the
-//! wrong length is answered by EMCY. Every frame is written out by hand: the SDO requests
+//! wrong length is answered by EMCY, as is a SYNC of a length the synchronous counter
+//! overflow value does not ask for (§7.5.2.22). Every frame is written out by hand: the SDO requests
 //! from CiA 301 §7.2.4.3 (0x23 / 0x2F expedited download of 4 / 1 bytes, 0x60 the
 //! response), the EMCY from §7.2.7 (code LE, error register, then flexstage's axis byte and
 //! data LE), the PDO data from the mapping in each test.
@@ -140,6 +141,111 @@ fn an_rpdo_of_the_wrong_length_is_answered_by_emcy() {
     assert_eq!(h.node.output_voltages_v()[0], 35.0);
     assert_eq!(h.node.stats().pdo_errors, 3);
     assert_eq!(h.node.state(), can_driver::protocol::NodeState::Operational);
+}
+
+/// An expedited download to node 1 refused with `code` (`80 ii ii ss cc cc cc cc`).
+fn refused(h: &mut Harness<UncoupledStage>, request: [u8; 8], code: u32) {
+    let answers = h.sdo(request);
+    let [c0, c1, c2, c3] = code.to_le_bytes();
+    let want = [0x80, request[1], request[2], request[3], c0, c1, c2, c3];
+    assert_eq!(answers, [want], "{request:02X?}");
+}
+
+/// CiA 301 §7.5.2.22: while `0x1019` is 0 a SYNC has no data, while it is 2–240 one byte (the
+/// counter). Any other SYNC is not processed (no TPDO, nothing applied) and gets EMCY
+/// `0x8240` (unexpected SYNC data length, CiA 301 Table 21) with its length, recorded in
+/// `0x1003`; the node stays operational. `0x1019` changes only while the communication cycle
+/// period `0x1006` is 0, and 1 is reserved.
+#[test]
+fn a_sync_of_a_length_0x1019_does_not_ask_for_is_answered_by_emcy_and_not_processed() {
+    let mut h = booted();
+    // 0x1019 = 5 while 0x1006 is 500 µs: 0x08000022. 1: 0x06090030. 241: 0x06090031.
+    refused(&mut h, [0x2F, 0x19, 0x10, 0x00, 5, 0, 0, 0], 0x0800_0022);
+    refused(&mut h, [0x2F, 0x19, 0x10, 0x00, 1, 0, 0, 0], 0x0609_0030);
+    refused(&mut h, [0x2F, 0x19, 0x10, 0x00, 241, 0, 0, 0], 0x0609_0031);
+    start(&mut h);
+    assert_eq!(sync(&mut h).len(), 3, "a SYNC without data: three TPDOs");
+    let syncs = h.node.stats().syncs;
+    // 0x1019 = 0: a SYNC with counter 3, then one of 2 bytes.
+    for bad in [vec![3], vec![3, 4]] {
+        send_raw(&h, 0x080, &bad);
+        let len = bad.len() as u8;
+        assert_eq!(
+            raw(&mut h),
+            vec![(0x081, vec![0x40, 0x82, 0x00, 0xFF, len, 0, 0, 0])]
+        );
+    }
+    assert_eq!(h.node.stats().syncs, syncs, "neither SYNC processed");
+    assert_eq!(h.node.stats().sync_errors, 2);
+    assert_eq!(h.node.state(), can_driver::protocol::NodeState::Operational);
+    // 0x1003:01, the newest error: 0x8240 of the whole node (axis 0xFF in bits 16–23).
+    let newest = h.sdo([0x40, 0x03, 0x10, 0x01, 0, 0, 0, 0]);
+    assert_eq!(newest, [[0x43, 0x03, 0x10, 0x01, 0x40, 0x82, 0xFF, 0x00]]);
+
+    // 0x1006 = 0, then 0x1019 = 5: a SYNC carries a counter.
+    download(&mut h, [0x23, 0x06, 0x10, 0x00, 0, 0, 0, 0]);
+    download(&mut h, [0x2F, 0x19, 0x10, 0x00, 5, 0, 0, 0]);
+    h.send(Message::Sync(Sync::PLAIN));
+    assert_eq!(
+        raw(&mut h),
+        vec![(0x081, vec![0x40, 0x82, 0x00, 0xFF, 0, 0, 0, 0])],
+        "a SYNC without data"
+    );
+    h.cycle += 1;
+    h.clock.set(h.now());
+    h.send(Message::Sync(Sync { counter: Some(1) }));
+    let ids: Vec<u32> = raw(&mut h).iter().map(|(id, _)| *id).collect();
+    assert_eq!(ids, [0x181, 0x281, 0x381], "a SYNC with counter 1");
+    assert_eq!(h.node.stats().syncs, syncs + 1);
+    assert_eq!(h.node.stats().sync_errors, 3);
+}
+
+/// CiA 402's position actual value `0x6064` and flexstage's reading sequence `0x2003` read by
+/// SDO are those of the last SYNC's reading, as its TPDO1 carried them (bytes 2–5 and 6); the
+/// statusword `0x6041` is the drive's state at the request. Before the first SYNC they are the
+/// dictionary's defaults (0).
+#[test]
+fn an_sdo_upload_of_the_sampled_objects_reads_the_last_syncs_reading() {
+    let mut h = booted();
+    let upload = |h: &mut Harness<UncoupledStage>, lo: u8, hi: u8| {
+        let answers = h.sdo([0x40, lo, hi, 0x00, 0, 0, 0, 0]);
+        assert_eq!(answers.len(), 1, "{answers:02X?}");
+        let a = answers[0];
+        (a[0], [a[4], a[5], a[6], a[7]])
+    };
+    assert_eq!(
+        upload(&mut h, 0x64, 0x60),
+        (0x43, [0; 4]),
+        "before any SYNC"
+    );
+    start(&mut h);
+    // 30 V on axis 0: its position moves from SYNC to SYNC.
+    let mut positions = Vec::new();
+    for _ in 0..3 {
+        h.command(0, 30.0);
+        let tpdos = sync(&mut h);
+        let (_, tpdo1) = tpdos.iter().find(|(id, _)| *id == 0x181).expect("TPDO1");
+        let (scs, position) = upload(&mut h, 0x64, 0x60);
+        assert_eq!(
+            (scs, position),
+            (0x43, [tpdo1[2], tpdo1[3], tpdo1[4], tpdo1[5]])
+        );
+        assert_eq!(upload(&mut h, 0x03, 0x20), (0x4F, [tpdo1[6], 0, 0, 0]));
+        positions.push(i32::from_le_bytes(position));
+    }
+    assert!(
+        positions[0] < positions[1] && positions[1] < positions[2],
+        "{positions:?}"
+    );
+    let (_, tpdo1) = sync(&mut h)
+        .into_iter()
+        .find(|(id, _)| *id == 0x181)
+        .expect("TPDO1");
+    assert_eq!(tpdo1[6], 3, "the fourth reading");
+    // Quick stop by SDO: the statusword read next is Quick stop active, ramping from 30 V
+    // (0x0217, target not reached), not the last TPDO's Operation enabled.
+    assert_eq!(h.sdo(controlword_request(0, 0x0002)).len(), 1);
+    assert_eq!(upload(&mut h, 0x41, 0x60), (0x4B, [0x17, 0x02, 0, 0]));
 }
 
 #[test]

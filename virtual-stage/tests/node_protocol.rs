@@ -521,7 +521,6 @@ fn malformed_frames_are_ignored_and_counted() {
     let bad = [
         Frame::new(id(0x77F), &[0x08]).expect("frame"), // controller heartbeat, state reserved
         Frame::new(id(0x601), &[0x40, 0x00, 0x10, 0, 0, 0, 0]).expect("frame"), // SDO of 7 bytes
-        Frame::new(id(0x080), &[1, 2]).expect("frame"), // SYNC of wrong length
         Frame::new(id(0x000), &[0x03, 0]).expect("frame"), // unknown NMT command
     ];
     for f in &bad {
@@ -530,7 +529,24 @@ fn malformed_frames_are_ignored_and_counted() {
     let out = h.poll();
     assert!(out.is_empty(), "no answer to malformed frames: {out:?}");
     assert_eq!(h.node.stats().malformed_frames, bad.len() as u64);
-    assert_eq!(h.node.stats().syncs, 0, "a short SYNC is not a SYNC");
+    // A SYNC of 2 bytes is no SYNC either (0x1019 = 0 asks for none): EMCY 0x8240 (unexpected
+    // SYNC data length) of the whole node, data the length.
+    h.ctl
+        .send(&Frame::new(id(0x080), &[1, 2]).expect("frame"))
+        .expect("send");
+    let out = h.poll();
+    let [
+        Seen {
+            message: Message::Emergency(e),
+            ..
+        },
+    ] = out.as_slice()
+    else {
+        panic!("one EMCY for the SYNC of 2 bytes: {out:?}");
+    };
+    assert_eq!((e.code.0, e.axis, e.data), (0x8240, None, 2));
+    assert_eq!(h.node.stats().syncs, 0, "a SYNC of 2 bytes is not a SYNC");
+    assert_eq!(h.node.stats().sync_errors, 1);
     // Still working.
     h.cycle(Some([30.0; 3]));
     assert_eq!(readings(&h.cycle(None)).len(), 3);
@@ -639,26 +655,36 @@ fn pdo_parameters_are_written_only_when_not_operational() {
     );
 }
 
-/// A third-party master's SYNC (CiA 301 §7.2.5: no data, or a 1-byte counter) samples and
-/// answers as flexstage's own does: one reading per axis, the RPDOs before it applied.
+/// A third-party master's SYNC (CiA 301 §7.2.5: no data, or a 1-byte counter once the
+/// synchronous counter overflow value `0x1019` is 2–240) samples and answers as flexstage's
+/// own does: one reading per axis, the RPDOs before it applied. `0x1019` = 240 is written in
+/// pre-operational after the cycle period `0x1006` = 0 (`23 06 10 00 …`, `2F 19 10 00 F0 …`).
 #[test]
-fn a_cia_301_sync_without_or_with_its_counter_is_a_sync() {
+fn a_cia_301_sync_with_its_counter_is_a_sync_once_0x1019_asks_for_it() {
     let mut h = Harness::uncoupled(quiet_config());
+    h.poll();
+    assert_eq!(
+        h.sdo([0x23, 0x06, 0x10, 0x00, 0, 0, 0, 0]),
+        [[0x60, 0x06, 0x10, 0x00, 0, 0, 0, 0]]
+    );
+    assert_eq!(
+        h.sdo([0x2F, 0x19, 0x10, 0x00, 240, 0, 0, 0]),
+        [[0x60, 0x19, 0x10, 0x00, 0, 0, 0, 0]]
+    );
     h.start_and_enable();
-    h.cycle(None);
-    for (k, counter) in [None, Some(1), Some(240)].into_iter().enumerate() {
+    for (k, counter) in [1, 2, 240].into_iter().enumerate() {
         h.command(0, 30.0 + k as f64);
         h.poll();
         h.clock.set(h.now());
-        h.send(Message::Sync(can_driver::protocol::Sync { counter }));
+        h.send(Message::Sync(can_driver::protocol::Sync {
+            counter: Some(counter),
+        }));
         let r = readings(&h.poll());
-        assert_eq!(r.len(), 3, "{counter:?}");
-        assert_eq!(
-            h.node.output_voltages_v()[0],
-            30.0 + k as f64,
-            "{counter:?}"
-        );
+        assert_eq!(r.len(), 3, "{counter}");
+        assert_eq!(h.node.output_voltages_v()[0], 30.0 + k as f64, "{counter}");
+        h.cycle += 1;
     }
+    assert_eq!(h.node.stats().sync_errors, 0);
 }
 
 #[test]

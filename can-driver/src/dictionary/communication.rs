@@ -7,6 +7,7 @@
 //! | `0x1003`        | pre-defined error field, 8 deep: error code in bits 0–15, the axis in 16–23 (`0xFF` the node) | empty; a node records each EMCY's error, newest at sub 1; writing 0 to sub 0 clears it |
 //! | `0x1005`        | COB-ID SYNC                         | `0x80` (consumer)                        |
 //! | `0x1006`        | communication cycle period, µs      | 500 (2 kHz, [`LOOP_RATE_HZ`])            |
+//! | `0x1019`        | synchronous counter overflow value: 0 the SYNC has no data, 2–240 it carries a counter (1 and 241–255 reserved); changed only while `0x1006` is 0 | 0 |
 //! | `0x1008–0x100A` | device name, hardware and software version | text                              |
 //! | `0x1014`        | COB-ID EMCY                         | `0x80 + node`                            |
 //! | `0x1016:01`     | consumer heartbeat time: producer node in bits 16–23, ms in 0–15 | 0 (not watched) |
@@ -52,6 +53,13 @@ pub const ERROR_REGISTER: u16 = 0x1001;
 pub const ERROR_HISTORY_DEPTH: u8 = 8;
 /// Bit 31 of a PDO COB-ID: the PDO is not valid (not sent or received).
 pub const COB_ID_INVALID: u32 = 0x8000_0000;
+/// Object `0x1019`, the synchronous counter overflow value (CiA 301 §7.5.2.22): the SYNC
+/// length a node expects, 0 bytes while it is 0, 1 byte (the counter) while it is 2–240.
+pub const SYNC_COUNTER_OVERFLOW: u16 = 0x1019;
+/// The largest synchronous counter overflow value, and so the largest SYNC counter.
+pub const SYNC_COUNTER_MAX: u8 = 240;
+/// Object `0x1006`, the communication cycle period, µs (CiA 301 §7.5.2.6).
+pub const COMMUNICATION_CYCLE_PERIOD: u16 = 0x1006;
 /// Object `0x1029` (error behaviour); its sub 1 is the communication error's.
 pub const ERROR_BEHAVIOUR: u16 = 0x1029;
 /// `0x1029:01` = 0: a communication error moves an operational node to pre-operational
@@ -183,8 +191,19 @@ fn service_objects() -> Vec<Object> {
     vec![
         Object::var(0x1005, u32_rw(0, "COB-ID SYNC", int(0x80), "")),
         Object::var(
-            0x1006,
+            COMMUNICATION_CYCLE_PERIOD,
             u32_rw(0, "Communication cycle period", period_us, "µs"),
+        ),
+        Object::var(
+            SYNC_COUNTER_OVERFLOW,
+            rw(
+                0,
+                "Synchronous counter overflow value",
+                DataType::Unsigned8,
+                int(0),
+                "",
+            )
+            .limited(0, i64::from(SYNC_COUNTER_MAX)),
         ),
         Object::var(
             0x1014,

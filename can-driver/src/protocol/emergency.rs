@@ -123,14 +123,37 @@ impl FaultCode {
     pub const HEARTBEAT_TIMEOUT: FaultCode = FaultCode(0x8130);
     /// The node's CAN controller recovered from bus-off.
     pub const BUS_OFF_RECOVERED: FaultCode = FaultCode(0x8140);
-    /// A command frame had the wrong length. Data: the length received.
+    /// An RPDO had fewer bytes than mapped and was not processed (CiA 301 Table 21). Data:
+    /// the length received.
     pub const PDO_LENGTH: FaultCode = FaultCode(0x8210);
     /// A PDO arrived with more bytes than mapped; the excess was ignored (CiA 301 Table 21).
     pub const PDO_LENGTH_EXCEEDED: FaultCode = FaultCode(0x8220);
+    /// A SYNC of a length other than the synchronous counter overflow value `0x1019` asks
+    /// for (CiA 301 §7.5.2.22); the SYNC was not processed. Data: the length received.
+    pub const SYNC_LENGTH: FaultCode = FaultCode(0x8240);
     /// The command watchdog expired; the axis is ramping to rest. Data: silence in µs.
     pub const COMMAND_WATCHDOG: FaultCode = FaultCode(0xFF01);
     /// The measured position left the allowed stroke. Data: position in pm (i32).
     pub const STROKE_LIMIT: FaultCode = FaultCode(0xFF02);
+
+    /// Every code this version names, in ascending order (the DBC's EMCY comment lists the
+    /// same).
+    pub const NAMED: [FaultCode; 14] = [
+        Self::NO_FAULT,
+        Self::GENERIC,
+        Self::OVERCURRENT,
+        Self::SUPPLY_OVERVOLTAGE,
+        Self::OVERTEMPERATURE,
+        Self::SENSOR_FAULT,
+        Self::CAN_OVERRUN,
+        Self::HEARTBEAT_TIMEOUT,
+        Self::BUS_OFF_RECOVERED,
+        Self::PDO_LENGTH,
+        Self::PDO_LENGTH_EXCEEDED,
+        Self::SYNC_LENGTH,
+        Self::COMMAND_WATCHDOG,
+        Self::STROKE_LIMIT,
+    ];
 
     /// The name of a code this version defines.
     pub const fn name(self) -> Option<&'static str> {
@@ -146,6 +169,7 @@ impl FaultCode {
             Self::BUS_OFF_RECOVERED => "recovered from bus-off",
             Self::PDO_LENGTH => "PDO length error",
             Self::PDO_LENGTH_EXCEEDED => "PDO length exceeded",
+            Self::SYNC_LENGTH => "unexpected SYNC data length",
             Self::COMMAND_WATCHDOG => "command watchdog expired",
             Self::STROKE_LIMIT => "stroke limit",
             _ => return None,
@@ -201,12 +225,16 @@ mod tests {
             (0x8140, "recovered from bus-off"),
             (0x8210, "PDO length error"),
             (0x8220, "PDO length exceeded"),
+            (0x8240, "unexpected SYNC data length"),
             (0xFF01, "command watchdog expired"),
             (0xFF02, "stroke limit"),
         ];
         for (raw, name) in named {
             assert_eq!(FaultCode(raw).name(), Some(name), "{raw:#06x}");
         }
+        let listed: Vec<u16> = FaultCode::NAMED.iter().map(|c| c.0).collect();
+        let by_hand: Vec<u16> = named.iter().map(|&(raw, _)| raw).collect();
+        assert_eq!(listed, by_hand);
     }
 
     #[test]

@@ -42,7 +42,8 @@
 //! Nodes sample their sensors at SYNC; commands received in cycle *k* apply at SYNC *k+1*.
 //! flexstage's controller sends the SYNC without counter (no data), which every CiA 301
 //! consumer takes by default (synchronous counter overflow value `0x1019` = 0); a node
-//! takes the 1-byte counter too, as a master with `0x1019` > 1 sends it.
+//! whose `0x1019` is 2–240 takes the 1-byte counter instead, and a SYNC of the other length
+//! gets EMCY `0x8240` (the codec decodes both).
 //!
 //! # EMCY (`0x080 + node`, 8 bytes, node → controller)
 //!

@@ -16,7 +16,7 @@ pub struct Sync {
 
 impl Sync {
     /// The largest counter CiA 301 allows (`0x1019` ≤ 240).
-    pub const COUNTER_MAX: u8 = 240;
+    pub const COUNTER_MAX: u8 = crate::dictionary::communication::SYNC_COUNTER_MAX;
 
     /// The SYNC without counter.
     pub const PLAIN: Self = Self { counter: None };

@@ -56,9 +56,10 @@ impl Faults {
         })
     }
 
-    /// The EMCY of an RPDO of the wrong length: `code` (`0x8210` not processed, `0x8220`
-    /// length exceeded), data the bytes received. The node's state does not change.
-    pub(crate) fn pdo_length(&self, code: FaultCode, len: usize) -> Message {
+    /// The EMCY of an RPDO or a SYNC of the wrong length: `code` (`0x8210` not processed,
+    /// `0x8220` length exceeded, `0x8240` unexpected SYNC data length), data the bytes
+    /// received. The node's state does not change.
+    pub(crate) fn length_error(&self, code: FaultCode, len: usize) -> Message {
         self.emergency(code, None, len as u32)
     }
 

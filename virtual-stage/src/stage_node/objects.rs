@@ -15,6 +15,7 @@
 //! | `0x6061 + 0x800·a` modes of operation display | `-1`: the cyclic voltage mode is the one the node runs, also while `0x6060` is 0 | read-only |
 //! | `0x1001` error register, `0x1003` pre-defined error field | the store, which the node sets with each EMCY it sends (the register it carries; its error code, and axis in bits 16–23, newest at sub 1) | `0x1001` read-only; `0x1003:00` 0 clears the field |
 //! | `0x1029:01` error behaviour | the store | 0, 1 or 2 into the store (read at each communication error); above 2 `0x06090031` |
+//! | `0x1019:00` synchronous counter overflow value | the store | 0 or 2–240 into the store (the SYNC length the node then takes: 0 or 1 byte); 1 (reserved) `0x06090030`; while the communication cycle period `0x1006` is not 0, `0x08000022` (CiA 301 §7.5.2.22); above 240 `0x06090031` |
 //! | any other | the store | the store ([`ObjectStore`]'s rules and abort codes) |
 //!
 //! After every parameter written the store takes the values in effect
@@ -54,7 +55,10 @@ use std::time::Duration;
 
 use axis_control::drive_state::{Controlword, DriveCommand, DriveState};
 use can_driver::Error;
-use can_driver::dictionary::communication::{ERROR_BEHAVIOUR, ERROR_BEHAVIOUR_STOPPED};
+use can_driver::dictionary::communication::{
+    COMMUNICATION_CYCLE_PERIOD, ERROR_BEHAVIOUR, ERROR_BEHAVIOUR_STOPPED, SYNC_COUNTER_MAX,
+    SYNC_COUNTER_OVERFLOW,
+};
 use can_driver::dictionary::drive::{
     CONTROLWORD, MODE_CYCLIC_VOLTAGE, MODES_DISPLAY, MODES_OF_OPERATION, STATUSWORD,
 };
@@ -200,6 +204,22 @@ impl NodeObjects<'_> {
     }
 }
 
+impl NodeObjects<'_> {
+    /// CiA 301 §7.5.2.22's rules for a new synchronous counter overflow value `value`: 1 is
+    /// reserved, and the value changes only while the communication cycle period is 0. A
+    /// value above 240 is left to the store's range (`0x06090031`).
+    fn check_sync_counter_overflow(&self, value: u8) -> Result<(), AbortCode> {
+        if value == 1 {
+            return Err(AbortCode::INVALID_VALUE);
+        }
+        let period = self.store.integer(COMMUNICATION_CYCLE_PERIOD, 0);
+        if value <= SYNC_COUNTER_MAX && period.is_some_and(|p| p != 0) {
+            return Err(AbortCode::CANNOT_STORE_DEVICE_STATE);
+        }
+        Ok(())
+    }
+}
+
 /// Sub 0 of `base + 0x800·axis`.
 fn axis_addr(base: u16, axis: usize) -> ObjectAddress {
     ObjectAddress {
@@ -233,6 +253,11 @@ impl ObjectAccess for NodeObjects<'_> {
             && b > ERROR_BEHAVIOUR_STOPPED
         {
             return Err(AbortCode::VALUE_TOO_HIGH);
+        }
+        if addr == ObjectAddress::new(SYNC_COUNTER_OVERFLOW, 0)
+            && let [value] = *data
+        {
+            self.check_sync_counter_overflow(value)?;
         }
         match Parameter::from_object(addr, data) {
             Some(decoded) => self.write_parameter(addr, decoded),

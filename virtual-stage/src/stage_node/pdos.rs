@@ -18,7 +18,8 @@
 //! The objects a SYNC samples ([`SampleObjects`]) read as that SYNC's reading: statusword
 //! `0x6041` with the sensor bits, position actual value `0x6064`, reading sequence `0x2003`
 //! and applied command sequence `0x2004` of each axis. Any other mapped object reads as an
-//! SDO upload of it would.
+//! SDO upload of it would. An SDO upload reads the same objects of the last SYNC's reading
+//! but the statusword, which is the drive's state at the request.
 //!
 //! # RPDOs
 //!
@@ -144,6 +145,9 @@ fn changed(sent: &mut Vec<(u16, Vec<u8>)>, number: u16, data: &[u8]) -> bool {
 pub(crate) struct SampleObjects<'a, A> {
     /// The SYNC's reading of each axis, axis *i* at index *i*.
     pub(crate) readings: &'a [AxisReading],
+    /// Whether the statusword is the reading's (a TPDO: the state at the SYNC, with the
+    /// sensor bits) or `inner`'s (an SDO upload: the drive's state now).
+    pub(crate) sampled_statusword: bool,
     /// Every other object.
     pub(crate) inner: A,
 }
@@ -156,7 +160,7 @@ impl<A> SampleObjects<'_, A> {
         }
         self.readings.iter().enumerate().find_map(|(axis, r)| {
             let at = |base| addr.index == axis_index(base, axis);
-            if at(STATUSWORD) {
+            if at(STATUSWORD) && self.sampled_statusword {
                 Some(Ok(r.statusword.0.to_le_bytes().to_vec()))
             } else if at(POSITION_ACTUAL) {
                 // Beyond the object's range: the reading is clamped before, so not reached.
@@ -320,6 +324,7 @@ mod tests {
         let readings = [reading(position_m)];
         let mut objects = SampleObjects {
             readings: &readings,
+            sampled_statusword: true,
             inner: Nothing,
         };
         let (frames, errors) = p.at_sync(&mut objects);
@@ -393,10 +398,17 @@ mod tests {
         let readings = [reading(0.0)];
         let mut sampled = SampleObjects {
             readings: &readings,
+            sampled_statusword: true,
             inner: Nothing,
         };
+        let statusword = ObjectAddress::new(0x6041, 0);
+        assert_eq!(sampled.read(statusword), Ok(vec![0x37, 0x07]));
         let other = ObjectAddress::new(0x2001, 0);
         assert_eq!(sampled.read(other), Err(AbortCode::NO_OBJECT));
+        // An SDO upload: the statusword is the drive's now, the reading's sequence stays.
+        sampled.sampled_statusword = false;
+        assert_eq!(sampled.read(statusword), Err(AbortCode::NO_OBJECT));
+        assert_eq!(sampled.read(ObjectAddress::new(0x2003, 0)), Ok(vec![0x21]));
         assert_eq!(sampled.write(other, &[0; 4]), Err(AbortCode::NO_OBJECT));
         assert_eq!(sampled.size_of(other), Err(AbortCode::NO_OBJECT));
         let mut staged = CommandObjects {

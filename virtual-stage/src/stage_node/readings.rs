@@ -10,6 +10,20 @@ use models::sensor::Sensor;
 use super::amplifiers::AmplifierStatus;
 use crate::config::{FaultConfig, StuckSensor};
 
+/// The reading of node `node`'s axis with amplifier status `amp`, sample `y_m` (m) and
+/// sequence `seq`.
+fn reading(node: NodeId, amp: &AmplifierStatus, y_m: f64, seq: u8) -> AxisReading {
+    let (sensor_bits, position_m) = wire_position(y_m);
+    AxisReading {
+        node,
+        axis: amp.axis,
+        seq,
+        statusword: Statusword(amp.statusword | sensor_bits),
+        applied_seq: amp.applied_seq,
+        position_m,
+    }
+}
+
 /// Largest position the wire carries, m (`i32` of 1 pm).
 const POSITION_MAX_M: f64 = i32::MAX as f64 * POSITION_LSB_M;
 
@@ -38,6 +52,10 @@ pub(crate) struct Readings {
     stuck: Option<StuckSensor>,
     /// Next seq of each axis's `AXIS_READING`.
     axis_seq: Vec<u8>,
+    /// Whether a reading was taken (so the sequence of the last is `axis_seq − 1`).
+    taken: bool,
+    /// Each axis's sample at the last SYNC, m; `None` before the first.
+    last_m: Option<[f64; MAX_AXES]>,
     /// Next seq of the `PACKED_READINGS` stream.
     packed_seq: u8,
     packed: bool,
@@ -57,6 +75,8 @@ impl Readings {
         Self {
             node,
             axis_seq: vec![0; sensors.len()],
+            taken: false,
+            last_m: None,
             sensors,
             held_m: None,
             stuck: faults.stuck_sensor,
@@ -84,6 +104,7 @@ impl Readings {
             }
             samples[i] = y;
         }
+        self.last_m = Some(samples);
         samples
     }
 
@@ -99,22 +120,34 @@ impl Readings {
         samples_m: &[f64; MAX_AXES],
         amplifiers: &[AmplifierStatus],
     ) -> Vec<AxisReading> {
+        self.taken = true;
+        let node = self.node;
         amplifiers
             .iter()
             .zip(samples_m)
             .zip(self.axis_seq.iter_mut())
             .map(|((amp, &y), seq)| {
-                let (sensor_bits, position_m) = wire_position(y);
-                let reading = AxisReading {
-                    node: self.node,
-                    axis: amp.axis,
-                    seq: *seq,
-                    statusword: Statusword(amp.statusword | sensor_bits),
-                    applied_seq: amp.applied_seq,
-                    position_m,
-                };
+                let reading = reading(node, amp, y, *seq);
                 *seq = seq.wrapping_add(1);
                 reading
+            })
+            .collect()
+    }
+
+    /// What an SDO upload of a sampled object reads: each axis's sample at the last SYNC
+    /// with the sequence of its last reading (0 before the first) and its amplifier status
+    /// now. Empty before the first SYNC (the dictionary's defaults answer then).
+    pub(crate) fn latest(&self, amplifiers: &[AmplifierStatus]) -> Vec<AxisReading> {
+        let Some(samples_m) = self.last_m else {
+            return Vec::new();
+        };
+        amplifiers
+            .iter()
+            .zip(samples_m)
+            .zip(&self.axis_seq)
+            .map(|((amp, y), &next)| {
+                let seq = if self.taken { next.wrapping_sub(1) } else { 0 };
+                reading(self.node, amp, y, seq)
             })
             .collect()
     }

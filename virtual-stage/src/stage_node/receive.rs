@@ -1,20 +1,22 @@
 //! Receiving: each event from the transport decoded (what is not a message for this node is
-//! counted) and handed to its service: NMT, SYNC (sample, apply the stored commands and
-//! controlwords, send the readings), the RPDOs through the PDO engine (`pdos.rs`), the
+//! counted) and handed to its service: NMT, SYNC (its length checked against `0x1019`; then
+//! sample, apply the stored commands and controlwords, send the readings), the RPDOs through the PDO engine (`pdos.rs`), the
 //! packed commands, SDO and the controller's heartbeat.
 
 use std::time::Duration;
 
+use can_driver::dictionary::communication::SYNC_COUNTER_OVERFLOW;
 use can_driver::pdo::PdoError;
-use can_driver::protocol::{AxisCommand, Nmt};
+use can_driver::protocol::{AxisCommand, FaultCode, Nmt};
 use can_driver::sdo::FRAME_LEN;
 use can_driver::{
-    AxisIndex, AxisMask, ErrorKind, Frame, MAX_AXES, Message, NodeId, Received, RxEvent, Transport,
+    AxisIndex, AxisMask, ErrorKind, Frame, MAX_AXES, Message, MessageKind, NodeId, Received,
+    RxEvent, Transport,
 };
 
 use super::StageNode;
 use super::amplifiers::{CommandFrame, CommandOutcome};
-use super::pdos::{CommandObjects, StagedCommand};
+use super::pdos::{CommandObjects, SampleObjects, StagedCommand};
 use super::services::NmtOutcome;
 use crate::NodeError;
 use crate::physics::StagePhysics;
@@ -58,6 +60,13 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         let id = frame.id();
         if !id.is_extended() && self.pdos.rpdo(id.raw() as u16).is_some() {
             return Some(Incoming::Rpdo(frame));
+        }
+        if id == MessageKind::Sync.can_id(self.node) && !frame.is_fd() {
+            let expected = self.sync_length();
+            if frame.len() != expected {
+                self.on_sync_length_error(frame.len());
+                return None;
+            }
         }
         match Message::decode(&frame) {
             Ok(m) => Some(Incoming::Message(m)),
@@ -125,7 +134,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         };
         if let Some(code) = emcy {
             self.stats.pdo_errors += 1;
-            let emergency = self.faults.pdo_length(code, frame.len());
+            let emergency = self.faults.length_error(code, frame.len());
             self.send_emergency(&emergency);
         }
         for (axis, command) in AxisIndex::all().zip(staged) {
@@ -155,6 +164,24 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             controlword: staged.controlword,
         };
         self.on_command(axis, seq, voltage_v, t, frame);
+    }
+
+    /// The SYNC length the synchronous counter overflow value `0x1019` asks for (CiA 301
+    /// §7.5.2.22): no data while it is 0, one byte (the counter) while it is 2–240.
+    fn sync_length(&self) -> usize {
+        match self.store.integer(SYNC_COUNTER_OVERFLOW, 0) {
+            Some(overflow) if overflow > 0 => 1,
+            _ => 0,
+        }
+    }
+
+    /// A SYNC of `len` bytes, not the length [`Self::sync_length`] asks for: it is not
+    /// processed (no sample, no command applied, no TPDO), and is counted and reported by EMCY
+    /// `0x8240` (data: the length). The node's state does not change.
+    fn on_sync_length_error(&mut self, len: usize) {
+        self.stats.sync_errors += 1;
+        let emergency = self.faults.length_error(FaultCode::SYNC_LENGTH, len);
+        self.send_emergency(&emergency);
     }
 
     /// SYNC at `t`: every sensor is sampled; in operational the stored commands take effect
@@ -194,14 +221,20 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         self.send_readings(&readings, t);
     }
 
-    /// An SDO request received at `t`: the server answers it from the node's objects. The
-    /// store learns the NMT state first (operational: PDO parameters are not written), so it
-    /// is always that of the request.
+    /// An SDO request received at `t`: the server answers it from the node's objects, the
+    /// sampled ones (position actual value, reading and applied sequences) as of the last
+    /// SYNC, the statusword as of now. The store learns the NMT state first (operational: PDO
+    /// parameters are not written), so it is always that of the request.
     fn on_sdo(&mut self, data: &[u8; FRAME_LEN], t: Duration) {
         self.store.set_operational(self.services.operational());
-        let mut objects = node_objects!(self, t);
+        let latest = self.readings.latest(&self.amplifiers.statuses());
+        let mut objects = SampleObjects {
+            readings: &latest,
+            sampled_statusword: false,
+            inner: node_objects!(self, t),
+        };
         let answer = self.sdo.on_request(data, t.as_secs_f64(), &mut objects);
-        let fault_reset = objects.fault_reset;
+        let fault_reset = objects.inner.fault_reset;
         if let Some(answer) = answer {
             self.send_sdo(answer);
         }

@@ -29,6 +29,9 @@ pub struct NodeStats {
     /// PDOs not processed: an RPDO of a length other than its mapping's (EMCY `0x8210` /
     /// `0x8220`) or one whose object refused its value, a TPDO an object refused to pack.
     pub pdo_errors: u64,
+    /// SYNCs not processed: a length other than the synchronous counter overflow value
+    /// `0x1019` asks for (EMCY `0x8240`).
+    pub sync_errors: u64,
     /// Frames not for this node (other nodes, unknown ids, remote frames).
     pub foreign_frames: u64,
     /// Bus error events received.
@@ -70,9 +73,10 @@ impl fmt::Display for NodeStats {
         )?;
         writeln!(
             f,
-            "frames                 {} malformed, {} PDO errors, {} foreign, {} bus errors, {} send errors, {} suppressed",
+            "frames                 {} malformed, {} PDO errors, {} SYNC errors, {} foreign, {} bus errors, {} send errors, {} suppressed",
             self.malformed_frames,
             self.pdo_errors,
+            self.sync_errors,
             self.foreign_frames,
             self.bus_errors,
             self.send_errors,
