@@ -36,7 +36,12 @@ reads and writes the node's object dictionary by SDO, as the EDS describes it.
    EMCY consumer, the heartbeat PRE-OPERATIONAL (0x1029:01 = 0), the EMCYs' axes in Fault
    and the others stopped, 0x1001 and the error field 0x1003 as the EMCYs said; the fault
    reset by SDO sends EMCY 0x0000, and NMT start makes the node operational again
-   (`check_communication_error`).
+   (`check_communication_error`);
+10. the SYNC consumer's length check (CiA 301 §7.5.2.22, 0x1019): with 0x1019 = 0 a SYNC
+   with counter (`sync.transmit(3)`) is answered by EMCY 0x8240 and sends no TPDO (axis 0's
+   reading sequence 0x2003, read by SDO, does not move), and the node stays operational; 0x1019 refused while 0x1006 is not 0, and 1 refused; with
+   0x1006 = 0 and 0x1019 = 5 a SYNC without counter gets the EMCY and one with counter 1
+   its TPDO; then both restored (`check_sync_length`).
 
 Prints "python-canopen: N SDO transfers, M objects read, K checked, F failed; S SDO frames
 from the node; R RPDOs sent, T TPDOs checked". N is counted on the bus, from the node's answers: every initiate response
@@ -791,6 +796,78 @@ def check_communication_error(network, node, tally):
     tally.tpdos += cyc.tpdos
 
 
+EMCY_SYNC_LENGTH = 0x8240
+
+
+def wait_emcys(node, count, timeout=5):
+    """python-canopen's EMCY log once it holds `count` EMCYs, or after `timeout` s."""
+    import time
+    deadline = time.time() + timeout
+    while len(node.emcy.log) < count and time.time() < deadline:
+        node.emcy.wait(timeout=0.1)
+    return list(node.emcy.log)
+
+
+def readings_sent(node, tally):
+    """Axis 0's reading sequence 0x2003 (+1 per TPDO the node sends), read by SDO: the node
+    handles frames in order, so it counts every SYNC sent before the request."""
+    return upload(node, tally, 0x2003, 0)[0]
+
+
+def check_sync_length(network, node, tally):
+    """CiA 301 §7.5.2.22: the synchronous counter overflow value 0x1019 says the SYNC's
+    length, 0 bytes while it is 0 (the default), 1 (the counter) while it is 2-240. A SYNC of
+    another length is not processed (no TPDO) and is answered by EMCY 0x8240 (unexpected SYNC
+    data length, CiA 301 Table 21): flexstage's EMCY data is the axis byte 0xFF (the node)
+    and the length; the error field 0x1003 records it, and the NMT state does not change.
+    0x1019 is changed only while the communication cycle period 0x1006 is 0 (0x08000022),
+    and 1 is reserved (0x06090030)."""
+    expect_abort(tally, DEVICE_STATE, "0x1019 = 5 while 0x1006 = 500 us", download(node, 0x1019, 0, b"\x05"))
+    expect_abort(tally, INVALID_VALUE, "0x1019 = 1 (reserved)", download(node, 0x1019, 0, b"\x01"))
+    enter(node, tally, 0x01, "OPERATIONAL")
+    node.emcy.reset()
+    seq = readings_sent(node, tally)
+    network.sync.transmit(3)
+    log = wait_emcys(node, 1)
+    answered = (readings_sent(node, tally) - seq) & 0xFF
+    got = [(hex(e.code), e.register, e.data.hex()) for e in log]
+    tally.check(got == [(hex(EMCY_SYNC_LENGTH), 0, "ff01000000")],
+                f"after a SYNC with counter 3 (0x1019 = 0): EMCYs {got}, expected one 0x8240, "
+                f"register 0, data ff01000000 (the node, 1 byte)")
+    tally.check(answered == 0, f"a SYNC with counter 3 (0x1019 = 0) was answered by {answered} TPDO")
+    state = node.nmt.wait_for_heartbeat(timeout=5)
+    tally.check(state == "OPERATIONAL", f"heartbeat after the SYNC of the wrong length: {state}")
+    newest = struct.unpack("<I", upload(node, tally, 0x1003, 1))[0]
+    tally.check(newest == 0x00FF8240, f"0x1003:01 = 0x{newest:08X}, expected 0x00FF8240")
+    print(f"  0x1019 = 0: a SYNC with counter 3 got EMCY 0x8240 (data {log[0].data.hex() if log else '-'}) "
+          f"and {answered} TPDO; heartbeat {state}; 0x1003:01 = 0x{newest:08X}")
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    node.sdo.download(0x1006, 0, struct.pack("<I", 0))
+    node.sdo.download(0x1019, 0, b"\x05")
+    enter(node, tally, 0x01, "OPERATIONAL")
+    node.emcy.reset()
+    seq = readings_sent(node, tally)
+    network.sync.transmit()
+    log = wait_emcys(node, 1)
+    got = [(hex(e.code), e.data.hex()) for e in log]
+    unanswered = (readings_sent(node, tally) - seq) & 0xFF
+    tally.check(unanswered == 0, f"a SYNC without counter (0x1019 = 5) was answered by {unanswered} TPDO")
+    tally.check(got == [(hex(EMCY_SYNC_LENGTH), "ff00000000")],
+                f"after a SYNC without counter (0x1019 = 5): EMCYs {got}, expected one 0x8240 of 0 bytes")
+    seq = readings_sent(node, tally)
+    network.sync.transmit(1)
+    answered = (readings_sent(node, tally) - seq) & 0xFF
+    tally.check(answered == 1 and len(node.emcy.log) == 1,
+                f"0x1019 = 5: a SYNC with counter 1 answered by {answered} TPDO (expected 1), "
+                f"{len(node.emcy.log)} EMCYs in all (expected 1)")
+    print(f"  0x1019 = 5 (0x1006 = 0): a SYNC without counter got EMCY 0x8240, one with counter 1 "
+          f"{answered} TPDO")
+    enter(node, tally, 0x80, "PRE-OPERATIONAL")
+    node.sdo.download(0x1019, 0, b"\x00")
+    node.sdo.download(0x1006, 0, struct.pack("<I", 500))
+    node.sdo.download(0x1003, 0, b"\x00")
+
+
 def w_enabled(word):
     """A statusword of Operation enabled (CiA 402 Table 30: xxxx xxxx x01x 0111) with
     flexstage's sensor-valid bit 8."""
@@ -823,6 +900,8 @@ def main():
         check_remapped_pdos_on_the_wire(network, node, tally)
         print("python-canopen: a communication error (the command watchdog)")
         check_communication_error(network, node, tally)
+        print("python-canopen: the SYNC length (0x1019)")
+        check_sync_length(network, node, tally)
     finally:
         network.disconnect()
     print(f"python-canopen: {tally.transfers} SDO transfers, {tally.read} objects read, "
