@@ -703,11 +703,14 @@ fn foreign_frames_and_bus_errors_are_counted_apart_from_malformed_ones() {
     }
     h.bus.inject_bus_error(can_driver::BusError::bus_off());
     h.bus.inject_bus_error(can_driver::BusError::rx_overflow());
+    // A remote frame on the node's heartbeat id (CiA 301 node guarding, which the node does
+    // not do) is foreign too.
+    h.bus.inject_remote(id(0x701), 1);
     let out = h.poll();
     assert!(out.is_empty(), "{out:?}");
     let s = h.node.stats();
     assert_eq!(
         (s.foreign_frames, s.bus_errors, s.malformed_frames),
-        (3, 2, 0)
+        (4, 2, 0)
     );
 }

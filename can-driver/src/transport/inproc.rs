@@ -26,6 +26,7 @@ use super::clock::Clock;
 use super::{Received, RxEvent, Transport};
 use crate::errors::Error;
 use crate::frame::{Frame, ReceiveFilter};
+use crate::ids::CanId;
 
 /// Settings of an [`InProcessBus`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -188,6 +189,18 @@ impl InProcessBus {
 
     /// Queues a bus error event at every endpoint, now (no latency, never dropped).
     pub fn inject_bus_error(&self, error: BusError) {
+        self.inject(RxEvent::BusError(error));
+    }
+
+    /// Queues a remote frame (RTR) of `id` and data length code `dlc` at every endpoint,
+    /// whatever its filters, now: another device's request (CiA 301 node guarding sends
+    /// them), which the protocol does not use.
+    pub fn inject_remote(&self, id: CanId, dlc: u8) {
+        self.inject(RxEvent::Remote { id, dlc });
+    }
+
+    /// Queues `event` at every endpoint, now (no latency, never dropped).
+    fn inject(&self, event: RxEvent) {
         let now = self.shared.clock.now();
         let cap = self.shared.config.queue_capacity;
         let mut st = self.shared.lock();
@@ -195,10 +208,7 @@ impl InProcessBus {
             if slot.queue.len() < cap {
                 let at = now.max(slot.last_at);
                 slot.last_at = at;
-                slot.queue.push_back(Pending {
-                    at,
-                    event: RxEvent::BusError(error),
-                });
+                slot.queue.push_back(Pending { at, event });
             }
         }
         drop(st);

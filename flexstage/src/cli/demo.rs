@@ -151,6 +151,9 @@ fn cosim_config(args: &DemoArgs) -> Result<CoSimConfig> {
         check_sim_stage_bounds(&config, path, args.strict)?;
     }
     config.node = node_config(args)?;
+    // The node sends its readings in the layout the controller's bus-load check counts: one
+    // packed CAN FD frame per SYNC, not a classical TPDO per axis.
+    config.node.packed_readings = true;
     Ok(config)
 }
 
