@@ -10,7 +10,8 @@ over 80 lines.
                                       kernel
 
 Code counts non-blank lines of src/ (tests/ and benches/ are left out; a `#[cfg(test)] mod`
-inside src/ is counted as test code and left out too). Functions are found by their `fn`
+inside src/ is counted as test code and left out too, and so is the file of a
+`#[cfg(test)] mod name;` declared without a body). Functions are found by their `fn`
 line and matching braces; a numeric kernel may be long when its comment says why: the comment
 block right above its `fn` line contains "numeric kernel" and the reason.
 """
@@ -97,6 +98,28 @@ def long_functions(path, kept):
     return found
 
 
+def test_module_files(files):
+    """The files of the modules declared `#[cfg(test)] mod name;` (no body) in `files`: test
+    code in a file of its own, `name.rs` or `name/mod.rs` beside the declaring module's own
+    directory."""
+    found = set()
+    for f in files:
+        lines = f.read_text().splitlines()
+        for i, line in enumerate(lines):
+            if line.strip() != "#[cfg(test)]":
+                continue
+            j = i + 1
+            while j < len(lines) and lines[j].strip().startswith("#["):
+                j += 1
+            m = j < len(lines) and re.match(r"\s*(pub(\([^)]*\))? )?mod (\w+);", lines[j])
+            if not m:
+                continue
+            here = f.parent if f.stem in ("mod", "lib", "main") else f.parent / f.stem
+            found.update(c for c in (here / f"{m.group(3)}.rs", here / m.group(3) / "mod.rs")
+                         if c.exists())
+    return found
+
+
 def module_of(src, path):
     rel = path.relative_to(src).with_suffix("")
     parts = list(rel.parts)
@@ -148,6 +171,8 @@ def main():
         src = Path(p["manifest_path"]).parent / "src"
         total, graph = 0, defaultdict(set)
         files = sorted(f for f in src.rglob("*.rs") if "bin" not in f.relative_to(src).parts)
+        tests = test_module_files(files)
+        files = [f for f in files if f not in tests]
         for f in files:
             kept = strip_tests(f.read_text().splitlines())
             total += sum(1 for _, t in kept if t.strip())

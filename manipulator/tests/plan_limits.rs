@@ -299,18 +299,11 @@ proptest! {
 /// move past the stroke is refused as a stroke limit of the actuator, in metres.
 #[test]
 fn the_sample_pass_names_a_stroke_violation_as_such() {
-    use manipulator::planner::{Extrema, check_each_sample};
+    use manipulator::planner::check_each_sample;
     let (stage, kin) = setup();
     // Leg 1 lies along −x: a 60 µm move in x retracts act_1 by 60 µm, past its ±50 µm.
     let sampler = PlanSampler::new(&quintic(60e-6, 0.1, 0.01), 1000.0).unwrap();
-    let none = Extrema {
-        max_axis_velocity_m_per_s: 0.0,
-        max_axis_acceleration_m_per_s2: 0.0,
-        stroke_usage_max: 0.0,
-        voltage_range_v: (0.0, 0.0),
-        notable_times_s: Vec::new(),
-    };
-    match check_each_sample(&sampler, &stage, &kin, none, |_, _| {}) {
+    match check_each_sample(&sampler, &stage, &kin, no_extrema(), |_, _| {}) {
         Err(PlanError::Infeasible(inf)) => {
             assert_eq!(inf.limit, LimitKind::Stroke, "{inf:?}");
             assert_eq!((inf.axis.as_str(), inf.unit), ("act_1", "m"), "{inf:?}");
@@ -346,17 +339,10 @@ fn a_segment_of_exactly_one_period_passes_the_rate_check_and_half_of_one_does_no
 /// where act_1 passes its ±33 mm/s: at 20 kHz the 0.2 ms peak of −46.88 mm/s is a sample.
 #[test]
 fn the_sample_pass_alone_refuses_a_velocity() {
-    use manipulator::planner::{Extrema, check_each_sample};
+    use manipulator::planner::check_each_sample;
     let (stage, kin) = setup();
-    let none = || Extrema {
-        max_axis_velocity_m_per_s: 0.0,
-        max_axis_acceleration_m_per_s2: 0.0,
-        stroke_usage_max: 0.0,
-        voltage_range_v: (0.0, 0.0),
-        notable_times_s: Vec::new(),
-    };
     let fast = PlanSampler::new(&quintic(10e-6, 4e-4, 0.05), 20_000.0).unwrap();
-    match check_each_sample(&fast, &stage, &kin, none(), |_, _| {}) {
+    match check_each_sample(&fast, &stage, &kin, no_extrema(), |_, _| {}) {
         Err(PlanError::Infeasible(inf)) => {
             assert_eq!(inf.limit, LimitKind::Velocity, "{inf:?}");
             assert_eq!((inf.axis.as_str(), inf.unit), ("act_1", "m/s"), "{inf:?}");
@@ -364,6 +350,71 @@ fn the_sample_pass_alone_refuses_a_velocity() {
         }
         other => panic!("{other:?}"),
     }
+}
+
+/// Extrema that let every plan through to the sample pass.
+fn no_extrema() -> manipulator::planner::Extrema {
+    manipulator::planner::Extrema {
+        max_axis_velocity_m_per_s: 0.0,
+        max_axis_acceleration_m_per_s2: 0.0,
+        stroke_usage_max: 0.0,
+        voltage_range_v: (0.0, 0.0),
+        notable_times_s: Vec::new(),
+    }
+}
+
+/// The sample pass on its own refuses an acceleration the velocity limit lets through, and
+/// names the allowed range, ± the URDF's limit. A 0.5 µm quintic in x in 50 µs, sampled at
+/// 100 kHz: act_1 (along −x) peaks at 1.875 · 0.5 µm / 50 µs = 18.75 mm/s (below 33 mm/s)
+/// and at 5.774 · 0.5 µm / (50 µs)² = 1155 m/s² (above 1000); the sample at τ = 0.2 has
+/// (60τ − 180τ² + 120τ³) · d / T² = 5.76 · 200 m/s² = 1152 m/s², retracting.
+#[test]
+fn the_sample_pass_alone_refuses_an_acceleration_and_names_both_limits() {
+    use manipulator::planner::check_each_sample;
+    let (stage, kin) = setup();
+    let sampler = PlanSampler::new(&quintic(0.5e-6, 5e-5, 0.01), 100_000.0).unwrap();
+    match check_each_sample(&sampler, &stage, &kin, no_extrema(), |_, _| {}) {
+        Err(PlanError::Infeasible(inf)) => {
+            assert_eq!(inf.limit, LimitKind::Acceleration, "{inf:?}");
+            assert_eq!((inf.axis.as_str(), inf.unit), ("act_1", "m/s²"), "{inf:?}");
+            assert!(inf.value < -1000.0 && inf.value > -1155.0, "{inf:?}");
+            assert_eq!(inf.allowed, (-1000.0, 1000.0), "{inf:?}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // The velocity refusal's range is ± 33 mm/s.
+    let fast = PlanSampler::new(&quintic(10e-6, 4e-4, 0.05), 20_000.0).unwrap();
+    match check_each_sample(&fast, &stage, &kin, no_extrema(), |_, _| {}) {
+        Err(PlanError::Infeasible(inf)) => {
+            assert_eq!(inf.limit, LimitKind::Velocity, "{inf:?}");
+            assert_eq!(inf.allowed, (-0.033, 0.033), "{inf:?}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The sample pass refuses a voltage above the drive's range. The shipped drives cannot reach
+/// it within their stroke and rates, so act_1's maximum is lowered to 25.2 V: at rest (q = 0)
+/// it needs its rest voltage, k · 50 µm = 25 V; a slow 1 µm move in −x extends it by 1 µm,
+/// k · 51 µm = 25.5 V at the end (velocity and acceleration terms below 2 mV).
+#[test]
+fn the_sample_pass_refuses_a_voltage_beyond_the_drives_range() {
+    use manipulator::planner::check_each_sample;
+    let (mut stage, kin) = setup();
+    stage.legs[0].drive.voltage_max_v = 25.2;
+    let sampler = PlanSampler::new(&quintic(-1e-6, 0.01, 0.01), 1000.0).unwrap();
+    match check_each_sample(&sampler, &stage, &kin, no_extrema(), |_, _| {}) {
+        Err(PlanError::Infeasible(inf)) => {
+            assert_eq!(inf.limit, LimitKind::Voltage, "{inf:?}");
+            assert_eq!((inf.axis.as_str(), inf.unit), ("act_1", "V"), "{inf:?}");
+            assert!(inf.value > 25.2 && inf.value < 25.51, "{inf:?}");
+            assert_eq!(inf.allowed, (-20.0, 25.2), "{inf:?}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // Within the range (the shipped 120 V), the same plan passes.
+    let (stage, _) = setup();
+    assert!(check_each_sample(&sampler, &stage, &kin, no_extrema(), |_, _| {}).is_ok());
 }
 
 /// The inverse condition number is taken every 64th sample and at the last one. A 50 ms quintic
