@@ -376,8 +376,73 @@ fn controller_heartbeat_timeout_faults_the_node() {
     assert_eq!(e[0].0, Duration::from_millis(5));
     // CiA 301 error register: generic (bit 0) and communication (bit 4) error.
     assert_eq!(e[0].1.error_register.bits(), 0x11);
-    // The default error behaviour: pre-operational; every axis latched in Fault.
+    // The default error behaviour: pre-operational; every axis latched in Fault (CiA 402:
+    // statusword bits 0-3 and 6 = x0xx 1000), the controller's heartbeat being the node's.
     assert_eq!(h.node.state(), NodeState::PreOperational);
+    for axis in 0..3u16 {
+        let [lo, hi] = (0x6041 + 0x800 * axis).to_le_bytes();
+        let answer = h.sdo([0x40, lo, hi, 0x00, 0, 0, 0, 0]);
+        let word = u16::from_le_bytes([answer[0][4], answer[0][5]]);
+        assert_eq!(word & 0x4F, 0x08, "axis {axis}: 0x{word:04X}");
+    }
+}
+
+/// NMT reset forgets the controller's heartbeat: after a reset and a start, a controller that
+/// has sent none since is not timed out (the consumer starts at the first heartbeat, CiA 301
+/// §7.2.8.3.2.2); the heartbeat seen before the reset does not count.
+#[test]
+fn an_nmt_reset_forgets_the_controllers_last_heartbeat() {
+    use can_driver::protocol::{Nmt, NmtCommand};
+    let mut c = quiet_config();
+    c.heartbeat_timeout_s = Some(0.005);
+    let mut h = Harness::uncoupled(c);
+    h.start_and_enable();
+    h.controller_heartbeat();
+    h.cycle(Some([V_REST; 3]));
+    for command in [NmtCommand::ResetNode, NmtCommand::Start] {
+        h.send(Message::Nmt(Nmt {
+            command,
+            target: Some(h.node_id),
+        }));
+        h.poll();
+    }
+    let mut seen = Vec::new();
+    for _ in 0..30 {
+        seen.extend(h.cycle(None));
+    }
+    assert_eq!(
+        emergencies(&seen),
+        vec![],
+        "no heartbeat timeout after the reset"
+    );
+    assert_eq!(h.node.state(), NodeState::Operational);
+}
+
+/// NMT reset clears the error register the EMCYs carry: after the watchdog's fault (register
+/// 0x11) and a reset, the EMCY of a short RPDO (`0x8210`) carries 0.
+#[test]
+fn an_nmt_reset_clears_the_error_register_the_next_emcy_carries() {
+    use can_driver::protocol::{Nmt, NmtCommand};
+    use can_driver::{CanId, Frame, Transport};
+    let mut h = faulted_by_the_watchdog();
+    let e = emergencies(&h.seen);
+    assert_eq!(e[0].1.error_register.bits(), 0x11);
+    for command in [NmtCommand::ResetNode, NmtCommand::Start] {
+        h.send(Message::Nmt(Nmt {
+            command,
+            target: Some(h.node_id),
+        }));
+        h.poll();
+    }
+    assert_eq!(h.node.state(), NodeState::Operational);
+    let short = Frame::new(CanId::standard(0x201).expect("id"), &[0, 0, 1]).expect("frame");
+    h.ctl.send(&short).expect("send");
+    let e = emergencies(&h.poll());
+    assert_eq!(e.len(), 1, "{e:?}");
+    assert_eq!(
+        (e[0].1.code, e[0].1.error_register.bits()),
+        (FaultCode::PDO_LENGTH, 0)
+    );
 }
 
 #[test]

@@ -101,10 +101,16 @@ fn a_mapping_written_in_pre_operational_is_the_one_on_the_wire() {
     assert_eq!(second[0], (0x181, want));
     assert_eq!(second.len(), 3);
 
-    // 30 V = 30_000_000 µV = 0x01C9C380 on the new COB-ID: applied at the next SYNC.
-    send_raw(&h, 0x211, &[0x80, 0xC3, 0xC9, 0x01]);
-    let _ = sync(&mut h);
-    assert_eq!(h.node.output_voltages_v()[0], 30.0);
+    // 30 V = 30_000_000 µV = 0x01C9C380 on the new COB-ID: applied at the next SYNC. The
+    // mapping has no sequence: each RPDO counts as the one after the newest, 0 first, so the
+    // applied sequence 0x2004 read by SDO is 0, then 1.
+    let applied = |h: &mut Harness<UncoupledStage>| h.sdo([0x40, 0x04, 0x20, 0, 0, 0, 0, 0]);
+    for k in 0..2u8 {
+        send_raw(&h, 0x211, &[0x80, 0xC3, 0xC9, 0x01]);
+        let _ = sync(&mut h);
+        assert_eq!(h.node.output_voltages_v()[0], 30.0);
+        assert_eq!(applied(&mut h), [[0x4F, 0x04, 0x20, 0, k, 0, 0, 0]]);
+    }
     // The old id is no RPDO now: a command there is not taken.
     send_raw(&h, 0x201, &[0x00, 0x5A, 0x62, 0x02, 9, 0x0F, 0x00]);
     let foreign = h.node.stats().foreign_frames;

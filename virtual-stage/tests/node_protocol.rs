@@ -624,6 +624,42 @@ fn packed_commands_and_packed_readings_over_can_fd() {
         }
     }
     assert_eq!(h.node.output_voltages_v(), vec![35.0; 3]);
+    // The packed stream's own sequence: 30 then 33 misses 31 and 32; the per-axis streams
+    // had no gap.
+    assert_eq!(h.node.stats().command_seq_missed, 0);
+    packed(&h, 30, 35.0);
+    packed(&h, 33, 35.0);
+    h.poll();
+    assert_eq!(h.node.stats().command_seq_missed, 2);
+}
+
+/// A safe-stop ramp written by SDO (`0x2002:04`, 0.01 V/s) is the one in effect: it reads
+/// back, and a quick stop from 30 V above the rest voltage falls at it (20 V/s: 0.1 V in 5 ms;
+/// the default 1000 V/s would be 5 V).
+#[test]
+fn a_safe_stop_ramp_written_by_sdo_is_the_one_a_quick_stop_takes() {
+    let mut h = Harness::uncoupled(quiet_config());
+    h.start_and_enable();
+    assert_eq!(
+        h.sdo([0x23, 0x02, 0x20, 0x04, 0xD0, 0x07, 0, 0]),
+        [[0x60, 0x02, 0x20, 0x04, 0, 0, 0, 0]]
+    );
+    assert_eq!(
+        h.sdo([0x40, 0x02, 0x20, 0x04, 0, 0, 0, 0]),
+        [[0x43, 0x02, 0x20, 0x04, 0xD0, 0x07, 0, 0]]
+    );
+    h.cycle(Some([V_REST + 30.0, V_REST, V_REST]));
+    h.cycle(None);
+    assert_eq!(h.node.output_voltages_v()[0], V_REST + 30.0);
+    assert_eq!(h.sdo(controlword_request(0, 0x0002)).len(), 1);
+    for _ in 0..10 {
+        h.cycle(None);
+    }
+    let v = h.node.output_voltages_v()[0];
+    assert!(
+        (v - (V_REST + 29.9)).abs() < 0.02,
+        "{v} V after 5 ms at 20 V/s"
+    );
 }
 
 #[test]

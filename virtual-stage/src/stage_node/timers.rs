@@ -199,6 +199,21 @@ mod tests {
         Timers::new(&NodeConfig::default(), ms(0))
     }
 
+    /// CiA 301's heartbeat producer keeps its period: a heartbeat sent late (at 130 ms, due at
+    /// 100 ms) is followed by the next at 200 ms, on the grid; one sent more than a period late
+    /// (at 320 ms, due at 200 ms) starts a new grid, 420 ms.
+    #[test]
+    fn a_late_heartbeat_keeps_the_grid_unless_it_is_a_period_late() {
+        let mut t = timers();
+        t.booted(ms(0));
+        let next = |t: &Timers| t.next_event(true, false, None).map(|e| e.0);
+        assert_eq!(next(&t), Some(ms(100)));
+        t.heartbeat_sent(ms(130));
+        assert_eq!(next(&t), Some(ms(200)));
+        t.heartbeat_sent(ms(320));
+        assert_eq!(next(&t), Some(ms(420)));
+    }
+
     #[test]
     fn the_watchdog_time_is_periods_over_the_loop_rate_until_seconds_are_written() {
         let mut t = timers();
