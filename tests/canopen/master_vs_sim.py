@@ -828,8 +828,10 @@ def check_sync_length(network, node, tally):
     node.emcy.reset()
     seq = readings_sent(node, tally)
     network.sync.transmit(3)
-    log = wait_emcys(node, 1)
+    # The SDO answer after the SYNC is the barrier: the node handles frames in order and
+    # python-canopen logs its EMCY before that answer, so the log is complete after it.
     answered = (readings_sent(node, tally) - seq) & 0xFF
+    log = wait_emcys(node, 1)
     got = [(hex(e.code), e.register, e.data.hex()) for e in log]
     tally.check(got == [(hex(EMCY_SYNC_LENGTH), 0, "ff01000000")],
                 f"after a SYNC with counter 3 (0x1019 = 0): EMCYs {got}, expected one 0x8240, "
@@ -848,9 +850,9 @@ def check_sync_length(network, node, tally):
     node.emcy.reset()
     seq = readings_sent(node, tally)
     network.sync.transmit()
+    unanswered = (readings_sent(node, tally) - seq) & 0xFF
     log = wait_emcys(node, 1)
     got = [(hex(e.code), e.data.hex()) for e in log]
-    unanswered = (readings_sent(node, tally) - seq) & 0xFF
     tally.check(unanswered == 0, f"a SYNC without counter (0x1019 = 5) was answered by {unanswered} TPDO")
     tally.check(got == [(hex(EMCY_SYNC_LENGTH), "ff00000000")],
                 f"after a SYNC without counter (0x1019 = 5): EMCYs {got}, expected one 0x8240 of 0 bytes")

@@ -104,8 +104,9 @@ pub const SDO_TIMEOUT_S: f64 = 1.0;
 /// The node is the SDO server of `0x600 + node` / `0x580 + node` (CiA 301 §7.2.4) over its
 /// object dictionary (`can_driver::dictionary`, `Dictionary::node` for its axis count): the
 /// configuration parameters are written to and read from the timers and amplifiers that hold
-/// them in effect, every other object from the dictionary's store (the table and the abort
-/// codes in `stage_node/objects.rs`). A segmented transfer silent for longer than
+/// them in effect, the sampled objects (position actual value, reading and applied
+/// sequences) from the last SYNC's sample, every other object from the dictionary's store
+/// (the table and the abort codes in `stage_node/objects.rs`). A segmented transfer silent for longer than
 /// [`SDO_TIMEOUT_S`] is aborted (`0x05040000`) when the node next does what is due.
 ///
 /// # Watchdog

@@ -204,6 +204,20 @@ fn a_sync_of_a_length_0x1019_does_not_ask_for_is_answered_by_emcy_and_not_proces
     assert_eq!(ids, [0x181, 0x281, 0x381], "a SYNC with counter 1");
     assert_eq!(h.node.stats().syncs, syncs + 1);
     assert_eq!(h.node.stats().sync_errors, 3);
+    // The value held may be written again while 0x1006 is not 0 (a configuration download
+    // writes every object); another is refused.
+    download(&mut h, [0x23, 0x06, 0x10, 0x00, 0xF4, 0x01, 0, 0]);
+    download(&mut h, [0x2F, 0x19, 0x10, 0x00, 5, 0, 0, 0]);
+    refused(&mut h, [0x2F, 0x19, 0x10, 0x00, 6, 0, 0, 0], 0x0800_0022);
+    // A stopped node counts a SYNC of the wrong length but sends no EMCY (CiA 301 Table 84).
+    h.send(Message::Nmt(can_driver::protocol::Nmt {
+        command: can_driver::protocol::NmtCommand::Stop,
+        target: Some(h.node_id),
+    }));
+    let _ = raw(&mut h);
+    send_raw(&h, 0x080, &[]);
+    assert_eq!(raw(&mut h), vec![], "stopped: no EMCY");
+    assert_eq!(h.node.stats().sync_errors, 4);
 }
 
 /// CiA 402's position actual value `0x6064` and flexstage's reading sequence `0x2003` read by

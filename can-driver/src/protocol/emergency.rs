@@ -235,6 +235,11 @@ mod tests {
         let listed: Vec<u16> = FaultCode::NAMED.iter().map(|c| c.0).collect();
         let by_hand: Vec<u16> = named.iter().map(|&(raw, _)| raw).collect();
         assert_eq!(listed, by_hand);
+        // NAMED is every code `name` names, none left out (the DBC test goes by NAMED).
+        let every: Vec<u16> = (0..=u16::MAX)
+            .filter(|&raw| FaultCode(raw).name().is_some())
+            .collect();
+        assert_eq!(listed, every);
     }
 
     #[test]

@@ -40,7 +40,8 @@ pub struct DemoArgs {
     #[arg(long, value_name = "URDF")]
     pub sim_stage: Option<PathBuf>,
     /// Virtual stage configuration (the TOML of `flexstage sim --config`: sensor, hysteresis,
-    /// physics, faults). Default: the node defaults with an 8 × 4 rapier solver.
+    /// physics, faults). Default: the node defaults with an 8 × 4 rapier solver. Its
+    /// `packed_readings` is set either way: the demo's bus is the packed CAN FD layout.
     #[arg(long, value_name = "FILE")]
     pub stage_config: Option<PathBuf>,
     /// Arbitration bit rate the bus-load check assumes, bit/s (the in-process bus carries the

@@ -1,5 +1,7 @@
 //! The node's object dictionary as its SDO server sees it: [`NodeObjects`], the
-//! [`ObjectAccess`] that `StageNode` hands its [`can_driver::sdo::SdoServer`] for one request.
+//! [`ObjectAccess`] under the sampled objects (`pdos.rs`'s `SampleObjects`: position actual
+//! value `0x6064`, reading and applied sequences `0x2003`/`0x2004` as of the last SYNC) that
+//! `StageNode` hands its [`can_driver::sdo::SdoServer`] for one request.
 //! The configuration parameters (CiA 301 objects `0x1016:01`, `0x1017` and the manufacturer
 //! objects, table in `can_driver::protocol::Parameter`'s module) are held in effect by the
 //! timers and the amplifiers; every other object (identity, names, PDO parameters, CiA 402
@@ -15,7 +17,7 @@
 //! | `0x6061 + 0x800·a` modes of operation display | `-1`: the cyclic voltage mode is the one the node runs, also while `0x6060` is 0 | read-only |
 //! | `0x1001` error register, `0x1003` pre-defined error field | the store, which the node sets with each EMCY it sends (the register it carries; its error code, and axis in bits 16–23, newest at sub 1) | `0x1001` read-only; `0x1003:00` 0 clears the field |
 //! | `0x1029:01` error behaviour | the store | 0, 1 or 2 into the store (read at each communication error); above 2 `0x06090031` |
-//! | `0x1019:00` synchronous counter overflow value | the store | 0 or 2–240 into the store (the SYNC length the node then takes: 0 or 1 byte); 1 (reserved) `0x06090030`; while the communication cycle period `0x1006` is not 0, `0x08000022` (CiA 301 §7.5.2.22); above 240 `0x06090031` |
+//! | `0x1019:00` synchronous counter overflow value | the store | 0 or 2–240 into the store (the SYNC length the node then takes: 0 or 1 byte); 1 (reserved) `0x06090030`; another value than the one held while the communication cycle period `0x1006` is not 0, `0x08000022` (CiA 301 §7.5.2.22); above 240 `0x06090031` |
 //! | any other | the store | the store ([`ObjectStore`]'s rules and abort codes) |
 //!
 //! After every parameter written the store takes the values in effect
@@ -206,14 +208,19 @@ impl NodeObjects<'_> {
 
 impl NodeObjects<'_> {
     /// CiA 301 §7.5.2.22's rules for a new synchronous counter overflow value `value`: 1 is
-    /// reserved, and the value changes only while the communication cycle period is 0. A
-    /// value above 240 is left to the store's range (`0x06090031`).
+    /// reserved, and the value changes only while the communication cycle period is 0 (the
+    /// value held may be written again, as a configuration download does). A value above 240
+    /// is left to the store's range (`0x06090031`).
     fn check_sync_counter_overflow(&self, value: u8) -> Result<(), AbortCode> {
         if value == 1 {
             return Err(AbortCode::INVALID_VALUE);
         }
         let period = self.store.integer(COMMUNICATION_CYCLE_PERIOD, 0);
-        if value <= SYNC_COUNTER_MAX && period.is_some_and(|p| p != 0) {
+        let held = self.store.integer(SYNC_COUNTER_OVERFLOW, 0);
+        if value <= SYNC_COUNTER_MAX
+            && held != Some(i64::from(value))
+            && period.is_some_and(|p| p != 0)
+        {
             return Err(AbortCode::CANNOT_STORE_DEVICE_STATE);
         }
         Ok(())

@@ -134,9 +134,11 @@ impl Readings {
             .collect()
     }
 
-    /// What an SDO upload of a sampled object reads: each axis's sample at the last SYNC
-    /// with the sequence of its last reading (0 before the first) and its amplifier status
-    /// now. Empty before the first SYNC (the dictionary's defaults answer then).
+    /// What an SDO upload of a sampled object reads: each axis's sample at the last SYNC (in
+    /// any NMT state: a SYNC samples in pre-operational too) with the sequence of its last
+    /// reading sent (0 before the first; a packed frame's readings count too) and its
+    /// amplifier status now. Empty before the first SYNC (the dictionary's defaults answer
+    /// then).
     pub(crate) fn latest(&self, amplifiers: &[AmplifierStatus]) -> Vec<AxisReading> {
         let Some(samples_m) = self.last_m else {
             return Vec::new();

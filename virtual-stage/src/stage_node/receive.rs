@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use can_driver::dictionary::communication::SYNC_COUNTER_OVERFLOW;
 use can_driver::pdo::PdoError;
-use can_driver::protocol::{AxisCommand, FaultCode, Nmt};
+use can_driver::protocol::{AxisCommand, FaultCode, Nmt, NodeState};
 use can_driver::sdo::FRAME_LEN;
 use can_driver::{
     AxisIndex, AxisMask, ErrorKind, Frame, MAX_AXES, Message, MessageKind, NodeId, Received,
@@ -177,9 +177,13 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
 
     /// A SYNC of `len` bytes, not the length [`Self::sync_length`] asks for: it is not
     /// processed (no sample, no command applied, no TPDO), and is counted and reported by EMCY
-    /// `0x8240` (data: the length). The node's state does not change.
+    /// `0x8240` (data: the length), but by a stopped node, which sends no EMCY (CiA 301
+    /// Table 84). The node's state does not change.
     fn on_sync_length_error(&mut self, len: usize) {
         self.stats.sync_errors += 1;
+        if self.services.state() == NodeState::Stopped {
+            return;
+        }
         let emergency = self.faults.length_error(FaultCode::SYNC_LENGTH, len);
         self.send_emergency(&emergency);
     }
@@ -222,8 +226,9 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     }
 
     /// An SDO request received at `t`: the server answers it from the node's objects, the
-    /// sampled ones (position actual value, reading and applied sequences) as of the last
-    /// SYNC, the statusword as of now. The store learns the NMT state first (operational: PDO
+    /// sampled ones as [`Readings::latest`](super::readings::Readings::latest) gives them
+    /// (the position at the last SYNC, the sequences of the last reading sent), the
+    /// statusword as of now. The store learns the NMT state first (operational: PDO
     /// parameters are not written), so it is always that of the request.
     fn on_sdo(&mut self, data: &[u8; FRAME_LEN], t: Duration) {
         self.store.set_operational(self.services.operational());
