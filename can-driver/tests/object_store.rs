@@ -176,6 +176,58 @@ fn modes_option_codes_and_reals_take_only_what_the_node_runs() {
     );
 }
 
+/// The fault reaction option code takes only 2 (the quick stop ramp, the one the drive runs);
+/// an INTEGER16 is stored with its sign (the CSP torque offset `0x60B2`, −5); a mapping word
+/// names its sub-index (`0x6041:03` does not exist, so it is not mappable: `0x06040041`).
+#[test]
+fn the_fault_reaction_a_signed_word_and_a_mapped_sub_index_by_hand() {
+    let mut m = Master::new(1);
+    assert_eq!(m.write_code(0x605E, 0, &2i16.to_le_bytes()), None);
+    assert_eq!(
+        m.write_code(0x605E, 0, &0i16.to_le_bytes()),
+        Some(0x0609_0030)
+    );
+    assert_eq!(m.write_code(0x60B2, 0, &(-5i16).to_le_bytes()), None);
+    assert_eq!(m.store.integer(0x60B2, 0), Some(-5));
+    // TPDO1 invalid, sub 0 = 0, then the word of 0x6041:03 (16 bits).
+    assert_eq!(m.write_code(0x1800, 1, &0x8000_0185u32.to_le_bytes()), None);
+    assert_eq!(m.write_code(0x1A00, 0, &[0]), None);
+    assert_eq!(
+        m.write_code(0x1A00, 1, &0x6041_0310u32.to_le_bytes()),
+        Some(0x0604_0041)
+    );
+    assert_eq!(m.write_code(0x1A00, 1, &0x6041_0010u32.to_le_bytes()), None);
+}
+
+/// The node sets an integer anywhere in its type's range, both ends included: 0x1001
+/// (UNSIGNED8) 255, 0x607D:01 (INTEGER32) −2³¹; one past either end is refused.
+#[test]
+fn the_node_sets_an_integer_up_to_both_ends_of_its_type() {
+    let mut m = Master::new(1);
+    assert_eq!(m.store.set_integer(0x1001, 0, 255), Ok(()));
+    assert_eq!(
+        m.store.set_integer(0x1001, 0, 256),
+        Err(AbortCode::VALUE_TOO_HIGH)
+    );
+    let min = i64::from(i32::MIN);
+    assert_eq!(m.store.set_integer(0x607D, 1, min), Ok(()));
+    assert_eq!(
+        m.store.set_integer(0x607D, 1, min - 1),
+        Err(AbortCode::VALUE_TOO_LOW)
+    );
+}
+
+/// An expedited download without its size (`22`) takes the object's own length from the
+/// store: 250 ms into the 2-byte heartbeat time `0x1017`.
+#[test]
+fn an_expedited_download_without_size_takes_the_length_the_store_gives() {
+    let mut m = Master::new(1);
+    let request = [0x22, 0x17, 0x10, 0x00, 0xFA, 0x00, 0x00, 0x00];
+    let answer = m.server.on_request(&request, 0.0, &mut m.store);
+    assert_eq!(answer, Some([0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0]));
+    assert_eq!(m.store.integer(0x1017, 0), Some(250));
+}
+
 #[test]
 fn the_error_history_clears_with_zero_only() {
     let mut m = Master::new(1);
