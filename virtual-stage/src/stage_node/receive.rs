@@ -1,7 +1,7 @@
 //! Receiving: each event from the transport decoded (what is not a message for this node is
 //! counted) and handed to its service: NMT, SYNC (its length checked against `0x1019`; then
-//! sample, apply the stored commands and controlwords, send the readings), the RPDOs through the PDO engine (`pdos.rs`), the
-//! packed commands, SDO and the controller's heartbeat.
+//! sample, apply the stored commands and controlwords, send the readings), the RPDOs through
+//! the PDO engine (`pdos.rs`), the packed commands, SDO and the controller's heartbeat.
 
 use std::time::Duration;
 
