@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod busload;
+pub mod collision;
 pub mod dictionary;
 pub mod errors;
 pub mod frame;
@@ -14,6 +15,7 @@ pub mod sequence;
 pub mod transport;
 
 pub use busload::{BusLoadConfig, BusLoadReport, bus_load};
+pub use collision::{CollisionPolicy, OwnedIds};
 pub use errors::{Error, ErrorKind};
 pub use frame::{Frame, ReceiveFilter};
 pub use ids::{AxisIndex, AxisMask, CanId, Classified, MAX_AXES, MessageKind, NodeId};

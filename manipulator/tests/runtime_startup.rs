@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use can_driver::protocol::SdoFrame;
 use can_driver::sdo::{AbortCode, ObjectAddress};
-use can_driver::{Clock, Message, NodeId, Transport};
+use can_driver::{Clock, CollisionPolicy, Message, NodeId, Transport};
 use manipulator::runtime::{RunState, RuntimeError, StopReason};
 use runtime_common::{Faults, SHORT_PLAN, SdoSeen, classical_1khz, finish_into, out_dir, rig};
 
@@ -247,7 +247,12 @@ fn a_silent_sdo_server_is_aborted_just_past_the_sdo_timeout() {
 #[test]
 fn sdo_traffic_of_another_tool_is_ignored_and_counted() {
     let out = out_dir("startup-foreign-sdo");
-    let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
+    // The tool's request is on the controller's own SDO channel, an ID collision: as an alarm
+    // it is counted and the bring-up goes on (the default refuses the start,
+    // `runtime_collisions.rs`).
+    let mut c = classical_1khz();
+    c.on_id_collision = CollisionPolicy::Alarm;
+    let mut r = rig(SHORT_PLAN, &c, Faults::default(), &out);
     let other = r.bus.endpoint();
     let node = NodeId::DEFAULT;
     // Another tool's answer (an upload of 0x1000:00), twice before the bring-up.
@@ -273,13 +278,14 @@ fn sdo_traffic_of_another_tool_is_ignored_and_counted() {
         }))
         .unwrap();
     r.startup().unwrap();
-    assert_eq!(r.ctl.counters().ignored_frames, 4);
+    assert_eq!(r.ctl.counters().ignored_frames, 3, "the node's answer");
+    assert_eq!(r.ctl.counters().id_collisions, 1, "the tool's request");
     // While running, nothing is awaited: three more answers are counted, the run goes on.
     for _ in 0..3 {
         other.send_message(&answer).unwrap();
     }
     r.ctl.poll_rx().unwrap();
-    assert_eq!(r.ctl.counters().ignored_frames, 7);
+    assert_eq!(r.ctl.counters().ignored_frames, 6);
     r.cycles(|_, _| {});
     assert_eq!(
         finish_into(r.ctl, &out).summary.stop_reason,

@@ -10,8 +10,9 @@
 #   closed-loop.sh sdo                `flexstage sdo` against the sim: identity, a segmented read,
 #                                     a write read back, a refusal with its abort code, and one
 #                                     axis's CiA 402 state machine walked by controlword
-#   closed-loop.sh foreign-disable    another master disables axis 0 by SDO mid-run: the run stops
-#                                     and names that cause, not a symptom
+#   closed-loop.sh attacks            forged frames mid-run (a reading racing the sim's, the
+#                                     current command, an old one replayed, NMT stop, a disable by
+#                                     SDO): each is an ID collision, the run stops and names it
 #   closed-loop.sh canopen-master     python-canopen's RemoteNode as the sim's master (master_vs_sim.py)
 #   closed-loop.sh canopen-slave      `flexstage sdo` against python-canopen's LocalNode (local_node.py)
 #
@@ -487,26 +488,62 @@ cmd_sdo() {
     say "PASS: $SDO_CHECKS SDO transfers checked against flexstage sim"
 }
 
-cmd_foreign_disable() {
-    fd_iface
-    say "another master writes controlword 0 (Disable voltage) to axis 0 mid-run: the run must stop and say so"
-    start_dump foreign
-    start_sim foreign
-    run_until_commanding foreign
-    flexstage sdo --iface "$IFACE" --node 1 write 0x6040:00 0 >"$OUT/foreign.sdo" 2>&1 || { cat "$OUT/foreign.sdo"; fail "the foreign SDO write failed"; }
-    say "foreign master: $(cat "$OUT/foreign.sdo")"
+# attack NAME EXPECT INJECT...: a closed loop attacked mid-run: once the run commands, INJECT (a
+# command or function, its output in $OUT/NAME.inject) sends the forged frame. The run must stop
+# safely and its stop reason name EXPECT (the cause, not a symptom).
+attack() {
+    a_name=$1 a_expect=$2
+    shift 2
+    start_dump "$a_name"
+    start_sim "$a_name"
+    run_until_commanding "$a_name"
+    sleep 0.2
+    "$@" >"$OUT/$a_name.inject" 2>&1 || { cat "$OUT/$a_name.inject"; fail "$a_name: the injection failed"; }
     wait "$RUN"
-    rc=$?
+    a_rc=$?
     RUN=""
     stop_dump
-    stop_sim foreign
-    sed 's/^/  run| /' "$OUT/foreign.run"
-    [ "$rc" -ne 0 ] || fail "flexstage run exited 0 although axis 0 was disabled under it"
-    grep -q 'output disabled at the node, not by this controller' "$OUT/foreign.run" || fail "the run's error does not name the disabled output"
-    s=$OUT/foreign/summary.json
-    [ -f "$s" ] || fail "no $s"
-    grep -q '"stop_reason": ".*output disabled at the node' "$s" || fail "summary stop_reason: $(json "$s" stop_reason)"
-    say "PASS: stopped after $(json "$s" cycles) cycles, stop reason: $(json "$s" stop_reason | cut -c1-90)"
+    stop_sim "$a_name"
+    sed 's/^/  run| /' "$OUT/$a_name.run"
+    [ "$a_rc" -ne 0 ] || fail "$a_name: flexstage run exited 0 under the attack"
+    a_summary=$OUT/$a_name/summary.json
+    [ -f "$a_summary" ] || fail "$a_name: no $a_summary"
+    a_reason=$(sed -n 's/^ *"stop_reason": "\(.*\)",$/\1/p' "$a_summary")
+    echo "$a_reason" | grep -qF "$a_expect" || fail "$a_name: the stop reason \"$a_reason\" does not name $a_expect"
+    ATTACKS=$((ATTACKS + 1))
+    say "PASS: $a_name: stopped after $(json "$a_summary" cycles) of $(json "$a_summary" planned_cycles) cycles: $a_reason"
+}
+
+# resend NAME FIRST|LAST ID: sends again the first or last CAN FD frame on ID that $OUT/NAME.cap
+# holds.
+resend() {
+    if [ "$2" = FIRST ]; then pick="head -n 1"; else pick="tail -n 1"; fi
+    r_frame=$(grep " $3##" "$OUT/$1.cap" | $pick | sed 's/.* //')
+    [ -n "$r_frame" ] || { echo "no frame on $3 captured"; return 1; }
+    echo "cansend $IFACE $r_frame"
+    cansend "$IFACE" "$r_frame"
+}
+
+cmd_attacks() {
+    fd_iface
+    ATTACKS=0
+    say "attacks on a running closed loop, each detected as an ID collision: the run stops safely and names it"
+    # 1. A reading racing the sim's: the sim's own latest packed reading, sent by another. The
+    #    node sees a frame on its transmit id, latches its axes and reports EMCY 0x8150.
+    attack forged-reading "EMCY 0x8150 (CAN-ID collision) on node: node 1 received a frame on 0x3C1 (PACKED_READINGS of node 1)" \
+        resend forged-reading LAST 3C1
+    # 2. The controller's latest command (the current sequence, or one behind), sent again.
+    attack forged-command "ID collision: a frame on 0x441 (PACKED_COMMANDS of node 1)" \
+        resend forged-command LAST 441
+    # 3. The run's first command, replayed.
+    attack replayed-command "ID collision: a frame on 0x441 (PACKED_COMMANDS of node 1)" \
+        resend replayed-command FIRST 441
+    # 4. NMT stop of node 1 from another master.
+    attack forged-nmt-stop "ID collision: a frame on 0x000 (NMT)" cansend "$IFACE" 000#0201
+    # 5. Another master writes controlword 0 (Disable voltage) to axis 0 by SDO.
+    attack forged-disable "ID collision: a frame on 0x601 (SDO_REQUEST of node 1)" \
+        flexstage sdo --iface "$IFACE" --node 1 write 0x6040:00 0
+    say "PASS: $ATTACKS attacks detected as ID collisions, each run stopped safely with the collision as its reason"
 }
 
 # The repository (data entries of the VM) and the node's EDS, for python-canopen.
@@ -616,7 +653,7 @@ slave_transfers() {
 
 case ${1:-} in
 loop) cmd_loop ;;
-foreign-disable) cmd_foreign_disable ;;
+attacks) cmd_attacks ;;
 sdo) cmd_sdo ;;
 canopen-master) cmd_canopen_master ;;
 canopen-slave) cmd_canopen_slave ;;
@@ -625,7 +662,7 @@ silent-controller) cmd_silent_controller ;;
 latency) cmd_latency ;;
 sweep) cmd_sweep ;;
 *)
-    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo|foreign-disable|canopen-master|canopen-slave" >&2
+    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo|attacks|canopen-master|canopen-slave" >&2
     exit 2
     ;;
 esac

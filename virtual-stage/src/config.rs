@@ -14,6 +14,8 @@
 //! # slew_limit_v_per_s = 1e5       # output slew limit; off by default
 //! start_operational = false        # true: skip pre-operational (no NMT start needed)
 //! packed_readings = false          # true: one CAN FD PACKED_READINGS frame per SYNC
+//! on_id_collision = "stop"         # a frame on one of the node's own ids from another sender:
+//!                                  # "stop" (safe stop while an output is enabled) or "alarm"
 //!
 //! [sensor]
 //! noise_rms_m = 1e-10              # additive white noise, m RMS
@@ -47,8 +49,8 @@
 //! Cycles count the SYNCs the node has handled since it started: the first SYNC is cycle 0.
 
 use axis_control::Num;
-use can_driver::NodeId;
-use serde::{Deserialize, Serialize};
+use can_driver::{CollisionPolicy, NodeId};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::NodeError;
 
@@ -206,6 +208,15 @@ pub struct NodeConfig {
     /// Answer SYNC with one CAN FD `PACKED_READINGS` frame instead of one `AXIS_READING` per
     /// axis (needs an FD transport). Packed commands are accepted either way. Default false.
     pub packed_readings: bool,
+    /// What a frame on one of the node's own transmit ids, from another sender, does: EMCY
+    /// `0x8150` either way, and with [`CollisionPolicy::SafeStop`] while an output is enabled
+    /// the communication-error reaction (every axis latched in Fault and ramped to rest, the
+    /// NMT state `0x1029:01` names). Default [`CollisionPolicy::SafeStop`] (`"stop"`).
+    #[serde(
+        serialize_with = "policy_to_name",
+        deserialize_with = "policy_from_name"
+    )]
+    pub on_id_collision: CollisionPolicy,
     /// Sensors.
     pub sensor: SensorConfig,
     /// Physics.
@@ -229,11 +240,22 @@ impl Default for NodeConfig {
             slew_limit_v_per_s: None,
             start_operational: false,
             packed_readings: false,
+            on_id_collision: CollisionPolicy::SafeStop,
             sensor: SensorConfig::default(),
             physics: PhysicsConfig::default(),
             faults: FaultConfig::default(),
         }
     }
+}
+
+fn policy_to_name<S: Serializer>(p: &CollisionPolicy, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(p.name())
+}
+
+fn policy_from_name<'de, D: Deserializer<'de>>(d: D) -> Result<CollisionPolicy, D::Error> {
+    let name = String::deserialize(d)?;
+    name.parse()
+        .map_err(|e: String| serde::de::Error::custom(format!("on_id_collision: {e}")))
 }
 
 fn bad(field: &'static str, value: impl std::fmt::Display, limit: &str) -> NodeError {

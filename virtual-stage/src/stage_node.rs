@@ -43,7 +43,9 @@ use can_driver::dictionary::store::ObjectStore;
 use can_driver::frame::node_filters;
 use can_driver::protocol::{FaultCode, Heartbeat, NodeState, SdoFrame};
 use can_driver::sdo::{FRAME_LEN, SdoServer};
-use can_driver::{AxisMask, CanId, Frame, Message, MessageKind, NodeId, ReceiveFilter, Transport};
+use can_driver::{
+    AxisMask, CanId, Frame, Message, MessageKind, NodeId, OwnedIds, ReceiveFilter, Transport,
+};
 
 use super::NodeError;
 use super::config::NodeConfig;
@@ -141,6 +143,12 @@ pub struct StageNode<T: Transport, P: StagePhysics> {
     pdos: NodePdos,
     /// The receive filters of the node's own ids (the PDOs may add to them).
     filters: Vec<ReceiveFilter>,
+    /// The ids the node transmits on: a frame there from another sender is a collision. Set
+    /// with the PDOs in force.
+    owned: OwnedIds,
+    /// The ids whose collision has been reported by EMCY since the last error or NMT reset
+    /// (one EMCY per id, not one per forged frame).
+    collisions_reported: OwnedIds,
     /// Time the physics has reached.
     phys_t: Duration,
     sync_count: u64,
@@ -217,6 +225,8 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
             store,
             pdos: NodePdos::default(),
             filters,
+            owned: OwnedIds::none(),
+            collisions_reported: OwnedIds::none(),
             amplifiers,
             phys_t: now,
             sync_count: 0,
@@ -238,6 +248,10 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         let mut objects = node_objects!(self, self.phys_t);
         self.pdos = NodePdos::read(&mut objects);
         self.stats.pdo_errors += self.pdos.rejected().len() as u64;
+        self.owned = OwnedIds::stage_node(self.node);
+        for id in self.pdos.tpdo_ids() {
+            self.owned.insert(id);
+        }
         let mut filters = self.filters.clone();
         filters.extend(self.pdos.extra_filters(self.node));
         self.transport.set_filters(&filters)?;
@@ -409,7 +423,10 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
     fn send_emergency(&mut self, emergency: &Message) {
         if let Message::Emergency(e) = emergency {
             self.set_error_register(e.error_register.bits());
-            if e.code != FaultCode::NO_FAULT {
+            if e.code == FaultCode::NO_FAULT {
+                // The error reset: a collision seen again is reported again.
+                self.collisions_reported = OwnedIds::none();
+            } else {
                 let axis = e.axis.map_or(0xFF, |a| u32::from(a.get()));
                 self.store.record_error(u32::from(e.code.0) | axis << 16);
             }

@@ -728,12 +728,13 @@ fn foreign_frames_and_bus_errors_are_counted_apart_from_malformed_ones() {
     let mut h = Harness::uncoupled(quiet_config());
     h.start_and_enable();
     let id = |raw| CanId::standard(raw).expect("id");
-    // Frames the node's filters pass (low 7 bits 1) that are not for it: an id of no
-    // protocol message (0x781), a heartbeat on its own id, a reading on its own TPDO1 id.
+    // Frames the node's filters pass (low 7 bits 1 or 65) that are not for it: an id of no
+    // protocol message (0x781), NMT start of node 2, the heartbeat of node 65 (0x741). A
+    // frame on one of its own transmit ids is an ID collision (`node_collisions.rs`).
     for f in [
         Frame::new(id(0x781), &[1]).expect("frame"),
-        Frame::new(id(0x701), &[0x05]).expect("frame"),
-        Frame::new(id(0x181), &[0; 8]).expect("frame"),
+        Frame::new(id(0x000), &[0x01, 2]).expect("frame"),
+        Frame::new(id(0x741), &[0x05]).expect("frame"),
     ] {
         h.ctl.send(&f).expect("send");
     }
@@ -746,7 +747,12 @@ fn foreign_frames_and_bus_errors_are_counted_apart_from_malformed_ones() {
     assert!(out.is_empty(), "{out:?}");
     let s = h.node.stats();
     assert_eq!(
-        (s.foreign_frames, s.bus_errors, s.malformed_frames),
-        (4, 2, 0)
+        (
+            s.foreign_frames,
+            s.bus_errors,
+            s.malformed_frames,
+            s.id_collisions
+        ),
+        (4, 2, 0, 0)
     );
 }

@@ -123,6 +123,9 @@ impl FaultCode {
     pub const HEARTBEAT_TIMEOUT: FaultCode = FaultCode(0x8130);
     /// The node's CAN controller recovered from bus-off.
     pub const BUS_OFF_RECOVERED: FaultCode = FaultCode(0x8140);
+    /// A frame arrived on one of the node's own transmit ids, sent by another (CiA 301
+    /// "CAN-ID collision": an intruder, or a second node with the same id). Data: the CAN id.
+    pub const CAN_ID_COLLISION: FaultCode = FaultCode(0x8150);
     /// An RPDO had fewer bytes than mapped and was not processed (CiA 301 Table 21). Data:
     /// the length received.
     pub const PDO_LENGTH: FaultCode = FaultCode(0x8210);
@@ -138,7 +141,7 @@ impl FaultCode {
 
     /// Every code this version names, in ascending order (the DBC's EMCY comment lists the
     /// same).
-    pub const NAMED: [FaultCode; 14] = [
+    pub const NAMED: [FaultCode; 15] = [
         Self::NO_FAULT,
         Self::GENERIC,
         Self::OVERCURRENT,
@@ -148,6 +151,7 @@ impl FaultCode {
         Self::CAN_OVERRUN,
         Self::HEARTBEAT_TIMEOUT,
         Self::BUS_OFF_RECOVERED,
+        Self::CAN_ID_COLLISION,
         Self::PDO_LENGTH,
         Self::PDO_LENGTH_EXCEEDED,
         Self::SYNC_LENGTH,
@@ -167,6 +171,7 @@ impl FaultCode {
             Self::CAN_OVERRUN => "CAN overrun",
             Self::HEARTBEAT_TIMEOUT => "heartbeat timeout",
             Self::BUS_OFF_RECOVERED => "recovered from bus-off",
+            Self::CAN_ID_COLLISION => "CAN-ID collision",
             Self::PDO_LENGTH => "PDO length error",
             Self::PDO_LENGTH_EXCEEDED => "PDO length exceeded",
             Self::SYNC_LENGTH => "unexpected SYNC data length",
@@ -223,6 +228,7 @@ mod tests {
             (0x8110, "CAN overrun"),
             (0x8130, "heartbeat timeout"),
             (0x8140, "recovered from bus-off"),
+            (0x8150, "CAN-ID collision"),
             (0x8210, "PDO length error"),
             (0x8220, "PDO length exceeded"),
             (0x8240, "unexpected SYNC data length"),

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
 use anyhow::{Context, Result, bail};
-use can_driver::{NodeId, SocketCanTransport, Transport};
+use can_driver::{CollisionPolicy, NodeId, SocketCanTransport, Transport};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::output_dir::OutputDir;
@@ -66,6 +66,12 @@ pub struct RunArgs {
     /// Largest tolerated tracking error of any axis, µm.
     #[arg(long, value_name = "UM", default_value_t = 5.0, value_parser = positive_f64(), allow_hyphen_values = true)]
     pub max_error_um: f64,
+    /// What a frame on one of the controller's own ids (NMT, SYNC, its heartbeat, the
+    /// node's SDO request and command channels) from another sender does: `stop` stops the
+    /// run safely and names the id and the cycle (during the bring-up: refuses the start);
+    /// `alarm` counts it and goes on.
+    #[arg(long, value_name = "POLICY", default_value_t = CollisionPolicy::SafeStop)]
+    pub on_id_collision: CollisionPolicy,
     /// Output directory (replaced as a whole when the run ends; see --force).
     #[arg(long, value_name = "DIR", default_value = "out/run")]
     pub out: PathBuf,
@@ -94,6 +100,7 @@ fn runtime_config(args: &RunArgs) -> Result<RuntimeConfig> {
         max_consecutive_missed: args.max_missed,
         max_tracking_error_m: args.max_error_um * 1e-6,
         log_iface: args.iface.clone(),
+        on_id_collision: args.on_id_collision,
         ..RuntimeConfig::default()
     };
     args.law.apply(&mut config);

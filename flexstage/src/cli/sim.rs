@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use can_driver::{SocketCanTransport, Transport};
+use can_driver::{CollisionPolicy, SocketCanTransport, Transport};
 
 use virtual_stage::{NodeConfig, PhysicsModel, StageNode, StuckSensor};
 
@@ -56,6 +56,11 @@ pub struct SimArgs {
     /// interface must be CAN FD capable: `ip link set vcan0 mtu 72`).
     #[arg(long)]
     pub packed_readings: bool,
+    /// What a frame on one of the node's own transmit ids from another sender does (EMCY
+    /// 0x8150 either way): `stop` latches every axis in Fault and ramps it to rest while an
+    /// output is enabled; `alarm` only reports it (overrides the config).
+    #[arg(long, value_name = "POLICY")]
+    pub on_id_collision: Option<CollisionPolicy>,
     /// Probability that a reading frame is dropped, 0..=1.
     #[arg(long, value_name = "P", value_parser = super::non_negative_f64(), allow_hyphen_values = true)]
     pub drop_rate: Option<f64>,
@@ -134,6 +139,9 @@ pub fn load_config(args: &SimArgs) -> Result<NodeConfig> {
     }
     if args.packed_readings {
         config.packed_readings = true;
+    }
+    if let Some(p) = args.on_id_collision {
+        config.on_id_collision = p;
     }
     if let Some(p) = args.drop_rate {
         config.faults.drop_rate = p;

@@ -5,7 +5,7 @@ use std::time::Duration;
 use axis_control::{
     Bounds, LawConfig, OutputLimits, PlantEstimate, SampledConfig, TargetPerformance,
 };
-use can_driver::NodeId;
+use can_driver::{CollisionPolicy, NodeId};
 
 use crate::stage::ActuatorParams;
 
@@ -195,6 +195,12 @@ pub struct RuntimeConfig {
     pub max_start_offset_m: f64,
     /// Ramp rate written to the node for its rest voltage and safe stops, V/s. Default 1000.
     pub rest_ramp_v_per_s: f64,
+    /// What a frame on one of the controller's own ids (NMT, SYNC, its heartbeat, the node's
+    /// SDO request and command channels; [`can_driver::OwnedIds::controller`]) from another
+    /// sender does. [`CollisionPolicy::SafeStop`] (the default): while running, the run stops
+    /// safely and names the id and the cycle; during the bring-up, the start is refused.
+    /// [`CollisionPolicy::Alarm`]: counted only.
+    pub on_id_collision: CollisionPolicy,
 }
 
 impl Default for RuntimeConfig {
@@ -221,6 +227,7 @@ impl Default for RuntimeConfig {
             approach_s: 0.02,
             max_start_offset_m: 2e-5,
             rest_ramp_v_per_s: 1000.0,
+            on_id_collision: CollisionPolicy::SafeStop,
         }
     }
 }

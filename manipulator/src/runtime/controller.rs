@@ -53,7 +53,7 @@ use axis_control::{Reference, SampledController, SampledLaw};
 use can_driver::protocol::{
     AxisCommand, Heartbeat, Nmt, NmtCommand, NodeState, PackedCommands, Sync,
 };
-use can_driver::{AxisIndex, MAX_AXES, Message, NodeId, Transport};
+use can_driver::{AxisIndex, MAX_AXES, Message, NodeId, OwnedIds, Transport};
 
 use super::approach::Approach;
 use super::config::BusLayout;
@@ -92,6 +92,8 @@ pub struct Counters {
     pub offset_resyncs: u64,
     /// Bus error events reported by the transport.
     pub bus_errors: u64,
+    /// Frames on one of the controller's own ids from another sender (ID collisions).
+    pub id_collisions: u64,
     /// Frames sent.
     pub frames_sent: u64,
     /// Frames received.
@@ -153,6 +155,8 @@ pub struct Controller<T: Transport> {
     pub(crate) prep: Prepared,
     transport: T,
     node: NodeId,
+    /// The ids this controller owns: a frame on one from another sender is a collision.
+    owned: OwnedIds,
     /// One loop per axis of the run, in axis order.
     axes: Vec<AxisLoop>,
     /// The law's reference lead, samples.
@@ -242,6 +246,7 @@ impl<T: Transport> Controller<T> {
         let intake = Intake::new(n, prep.config.max_consecutive_missed);
         Ok(Self {
             node: prep.config.node,
+            owned: OwnedIds::controller(prep.config.node, n),
             prep,
             transport,
             axes,

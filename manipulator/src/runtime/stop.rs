@@ -44,6 +44,15 @@ pub enum StopReason {
         /// What it reported.
         detail: String,
     },
+    /// A frame arrived on one of the controller's own ids, sent by another: an intruder, or a
+    /// second master on the bus. Whatever that frame asked of the node is suspect from then
+    /// on, so the run stops.
+    IdCollision {
+        /// The id and what it carries (`can_driver::collision::id_named`).
+        id: String,
+        /// The cycle in which it arrived.
+        cycle: u64,
+    },
     /// The bus failed (a send was refused).
     Bus {
         /// The error.
@@ -90,6 +99,10 @@ impl std::fmt::Display for StopReason {
                 "tracking error: axis `{axis}` |e| = {error_m:e} m > {limit_m:e} m at t = {time_s:.6} s"
             ),
             StopReason::StageFault { detail } => write!(f, "stage fault: {detail}"),
+            StopReason::IdCollision { id, cycle } => write!(
+                f,
+                "ID collision: a frame on {id}, one of this controller's ids, from another sender in cycle {cycle}"
+            ),
             StopReason::Bus { detail } => write!(f, "bus failure: {detail}"),
             StopReason::StartOffset {
                 axis,
@@ -244,6 +257,15 @@ pub enum RuntimeError {
     /// The SDO client cannot be set up (a step timeout of 0 s).
     #[error("SDO client: {0}")]
     SdoSetting(#[from] can_driver::sdo::SdoConfigError),
+    /// A frame on one of the controller's own ids, from another sender, during the bring-up
+    /// (the policy [`can_driver::CollisionPolicy::SafeStop`]): the start is refused.
+    #[error(
+        "ID collision during startup: a frame on {id}, one of this controller's ids, from another sender (another master or an intruder on the bus)"
+    )]
+    IdCollision {
+        /// The id and what it carries.
+        id: String,
+    },
     /// The node is faulted or refused a request during startup.
     #[error("stage node fault during startup: {0}")]
     NodeFault(String),

@@ -199,7 +199,7 @@ impl RunSummary {
         let _ = writeln!(
             s,
             "cycles {} of {} at {} Hz; missed cycles {} (readings {}), late readings {}, \
-             malformed frames {}, sequence gaps {}",
+             malformed frames {}, sequence gaps {}, ID collisions {}",
             c.cycles,
             self.planned_cycles,
             self.rate_hz,
@@ -207,7 +207,8 @@ impl RunSummary {
             c.missed_readings,
             self.late_readings,
             c.malformed_frames,
-            c.sequence_gaps
+            c.sequence_gaps,
+            c.id_collisions
         );
         let _ = writeln!(
             s,

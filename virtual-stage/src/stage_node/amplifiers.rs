@@ -315,7 +315,6 @@ impl Amplifiers {
     }
 
     /// The enabled axes.
-    #[cfg(test)]
     pub(crate) fn enabled(&self) -> AxisMask {
         self.axes
             .iter()

@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use can_driver::protocol::{Emergency, ErrorRegister, FaultCode};
-use can_driver::{AxisIndex, AxisMask, Message, NodeId};
+use can_driver::{AxisIndex, AxisMask, CanId, Message, NodeId};
 
 /// What a fault does: the axes it latches and the EMCY frames to send once every axis is
 /// ramping to rest.
@@ -102,6 +102,24 @@ impl Faults {
         }
     }
 
+    /// A frame from another sender on the node's own id `id`, with the outputs live and the
+    /// policy a safe stop: every axis is latched, one EMCY `CAN_ID_COLLISION` (data: the id).
+    pub(crate) fn id_collision(&mut self, id: CanId) -> FaultAction {
+        self.communication_fault();
+        FaultAction {
+            faulted: self.axes,
+            watchdog: AxisMask::NONE,
+            emergencies: vec![self.emergency(FaultCode::CAN_ID_COLLISION, None, id.raw())],
+            code: FaultCode::CAN_ID_COLLISION.0,
+        }
+    }
+
+    /// The same collision as an alarm: its EMCY, with the register as it is; nothing is
+    /// latched.
+    pub(crate) fn id_collision_alarm(&self, id: CanId) -> Message {
+        self.emergency(FaultCode::CAN_ID_COLLISION, None, id.raw())
+    }
+
     /// After a fault reset (a controlword's transition 15), with `any_faulted`
     /// axes still latched: when a fault was active and none is latched any more, the register
     /// is cleared and the EMCY `NO_FAULT` is to be sent (CiA 301 §7.2.7.1: the error-reset
@@ -123,7 +141,6 @@ impl Faults {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use can_driver::CanId;
 
     fn axis(i: u8) -> AxisIndex {
         AxisIndex::new(i).expect("axis")

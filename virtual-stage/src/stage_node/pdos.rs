@@ -74,6 +74,11 @@ impl NodePdos {
         self.set.rpdo(cob_id)
     }
 
+    /// The COB-ID of each TPDO in force.
+    pub(crate) fn tpdo_ids(&self) -> impl Iterator<Item = u16> + '_ {
+        self.set.tpdos().iter().map(|p| p.cob_id())
+    }
+
     /// The receive filters the RPDOs need beyond the node's own (`node_filters`): one exact
     /// filter per COB-ID whose low 7 bits are neither `node` nor `node + 64`.
     pub(crate) fn extra_filters(&self, node: NodeId) -> Vec<ReceiveFilter> {

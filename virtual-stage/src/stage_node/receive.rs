@@ -1,7 +1,8 @@
 //! Receiving: each event from the transport decoded (what is not a message for this node is
 //! counted) and handed to its service: NMT, SYNC (its length checked against `0x1019`; then
 //! sample, apply the stored commands and controlwords, send the readings), the RPDOs through
-//! the PDO engine (`pdos.rs`), the packed commands, SDO and the controller's heartbeat.
+//! the PDO engine (`pdos.rs`), the packed commands, SDO and the controller's heartbeat. A frame
+//! on one of the node's own transmit ids is another sender's: an ID collision.
 
 use std::time::Duration;
 
@@ -10,8 +11,8 @@ use can_driver::pdo::PdoError;
 use can_driver::protocol::{AxisCommand, FaultCode, Nmt, NodeState};
 use can_driver::sdo::FRAME_LEN;
 use can_driver::{
-    AxisIndex, AxisMask, ErrorKind, Frame, MAX_AXES, Message, MessageKind, NodeId, Received,
-    RxEvent, Transport,
+    AxisIndex, AxisMask, CanId, CollisionPolicy, ErrorKind, Frame, MAX_AXES, Message, MessageKind,
+    NodeId, Received, RxEvent, Transport,
 };
 
 use super::StageNode;
@@ -60,6 +61,10 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         let id = frame.id();
         if !id.is_extended() && self.pdos.rpdo(id.raw() as u16).is_some() {
             return Some(Incoming::Rpdo(frame));
+        }
+        if self.owned.contains(id) {
+            self.on_id_collision(id);
+            return None;
         }
         if id == MessageKind::Sync.can_id(self.node) && !frame.is_fd() {
             let expected = self.sync_length();
@@ -188,6 +193,29 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
         self.send_emergency(&emergency);
     }
 
+    /// A frame on one of the node's own transmit ids: another sender has the id (an intruder,
+    /// or a second node with this node id). Counted, and reported by EMCY `0x8150` (data: the
+    /// id) once per id until the next error or NMT reset. With the policy
+    /// [`CollisionPolicy::SafeStop`] and an output enabled, the communication-error reaction
+    /// (`enter_fault`): every axis latched in Fault and ramped to rest, the NMT state the error
+    /// behaviour `0x1029:01` names. A stopped node sends no EMCY (CiA 301 Table 84).
+    fn on_id_collision(&mut self, id: CanId) {
+        self.stats.id_collisions += 1;
+        let moving = self.amplifiers.enabled() != AxisMask::NONE;
+        if self.config.on_id_collision == CollisionPolicy::SafeStop && moving {
+            self.collisions_reported.insert(id.raw() as u16);
+            let action = self.faults.id_collision(id);
+            self.enter_fault(action);
+            return;
+        }
+        if self.services.state() == NodeState::Stopped || self.collisions_reported.contains(id) {
+            return;
+        }
+        self.collisions_reported.insert(id.raw() as u16);
+        let emergency = self.faults.id_collision_alarm(id);
+        self.send_emergency(&emergency);
+    }
+
     /// SYNC at `t`: every sensor is sampled; in operational the stored commands take effect
     /// and the readings go out.
     fn on_sync(&mut self, t: Duration) {
@@ -295,6 +323,7 @@ impl<T: Transport, P: StagePhysics> StageNode<T, P> {
                 self.amplifiers.clear_latches();
                 self.amplifiers.disable_all();
                 self.faults.reset();
+                self.collisions_reported = can_driver::OwnedIds::none();
                 self.set_error_register(0);
                 self.timers.forget_controller();
                 self.boot(t);

@@ -34,6 +34,8 @@ pub struct NodeStats {
     pub sync_errors: u64,
     /// Frames not for this node (other nodes, unknown ids, remote frames).
     pub foreign_frames: u64,
+    /// Frames on one of the node's own transmit ids, from another sender (EMCY `0x8150`).
+    pub id_collisions: u64,
     /// Bus error events received.
     pub bus_errors: u64,
     /// Heartbeats sent.
@@ -73,11 +75,12 @@ impl fmt::Display for NodeStats {
         )?;
         writeln!(
             f,
-            "frames                 {} malformed, {} PDO errors, {} SYNC errors, {} foreign, {} bus errors, {} send errors, {} suppressed",
+            "frames                 {} malformed, {} PDO errors, {} SYNC errors, {} foreign, {} ID collisions, {} bus errors, {} send errors, {} suppressed",
             self.malformed_frames,
             self.pdo_errors,
             self.sync_errors,
             self.foreign_frames,
+            self.id_collisions,
             self.bus_errors,
             self.send_errors,
             self.suppressed_frames

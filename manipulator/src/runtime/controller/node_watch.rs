@@ -1,11 +1,12 @@
 //! The controller's watch of its node: every received frame decoded and counted
 //! ([`Controller::ingest`]), readings handed to the intake and judged, and what the node
 //! reports (EMCY, a heartbeat of another state than operational, an axis's statusword) turned
-//! into the fault that stops the run, named by its cause. The cycle itself is the parent
-//! module's.
+//! into the fault that stops the run, named by its cause; a frame on one of the controller's
+//! own ids from another sender is an ID collision. The cycle itself is the parent module's.
 
+use can_driver::collision::id_named;
 use can_driver::protocol::{Emergency, FaultCode, Heartbeat, NodeState};
-use can_driver::{Message, Received, RxEvent, Transport};
+use can_driver::{CanId, CollisionPolicy, Message, Received, RxEvent, Transport};
 
 use super::super::intake::{Now, Verdict};
 use super::super::stop::{RuntimeError, StopReason};
@@ -36,6 +37,10 @@ impl<T: Transport> Controller<T> {
         };
         let msg = Message::decode(&frame);
         self.recorder.received(rx.timestamp, frame, self.in_cycle);
+        if self.owned.contains(frame.id()) {
+            self.on_id_collision(frame.id());
+            return;
+        }
         let Ok(msg) = msg else {
             self.counters.malformed_frames += 1;
             return;
@@ -66,6 +71,29 @@ impl<T: Transport> Controller<T> {
         }
     }
 
+    /// A frame on one of the controller's own ids: another sender has it. Counted; with the
+    /// policy [`CollisionPolicy::SafeStop`] the stop's reason while running (named by the id
+    /// and the cycle), and the end of the bring-up before it.
+    fn on_id_collision(&mut self, id: CanId) {
+        self.counters.id_collisions += 1;
+        if self.prep.config.on_id_collision == CollisionPolicy::Alarm {
+            return;
+        }
+        match self.state {
+            RunState::Running => {
+                self.pending_stop.get_or_insert(StopReason::IdCollision {
+                    id: id_named(id),
+                    cycle: self.cycle,
+                });
+            }
+            RunState::Starting => {
+                self.startup
+                    .fault(RuntimeError::IdCollision { id: id_named(id) });
+            }
+            RunState::Stopped(_) => {}
+        }
+    }
+
     /// An EMCY of the node: any code but "no fault" is a fault.
     fn on_emergency(&mut self, e: Emergency) {
         if e.code == FaultCode::NO_FAULT {
@@ -75,6 +103,19 @@ impl<T: Transport> Controller<T> {
             .axis
             .and_then(|a| self.prep.axis_names.get(usize::from(a.get())).cloned())
             .map_or_else(|| "node".to_string(), |a| format!("axis `{a}`"));
+        if e.code == FaultCode::CAN_ID_COLLISION
+            && let Some(id) = u16::try_from(e.data).ok().and_then(CanId::standard)
+        {
+            self.fault(format!(
+                "EMCY {} on {axis}: node {} received a frame on {}, one of its own ids, from \
+                 another sender (error register 0x{:02X})",
+                e.code,
+                self.node,
+                id_named(id),
+                e.error_register.bits()
+            ));
+            return;
+        }
         self.fault(format!(
             "EMCY {} on {axis} (data 0x{:08X}, error register 0x{:02X})",
             e.code,
