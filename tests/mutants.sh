@@ -104,8 +104,9 @@ MODULES=(
     "cd-protocol|can-driver|$(echo can-driver/src/protocol/*.rs)|FaultCode::name|--lib --test=dbc_agreement --test=decode_fuzz --test=codec_checks"
     "cd-sequence|can-driver|can-driver/src/sequence.rs||--lib --test=sequence_rules --test=dbc_agreement"
     # The CAN-ID allocation (which kind, node and axis an id is: a wrong answer misroutes a
-    # command or a reading) and the receive filters that pass a node's ids.
-    "cd-ids|can-driver|can-driver/src/ids.rs can-driver/src/frame.rs||--lib --test=codec_checks --test=dbc_agreement --test=decode_fuzz --test=pdo_defaults"
+    # command or a reading), the receive filters that pass a node's ids, and the ids each peer
+    # owns (a wrong answer misses an ID collision or stops a run for none).
+    "cd-ids|can-driver|can-driver/src/ids.rs can-driver/src/frame.rs can-driver/src/collision.rs||--lib --test=codec_checks --test=dbc_agreement --test=decode_fuzz --test=pdo_defaults"
     # CANopen: the SDO codec, server and client (abort codes, toggles, lengths), and the
     # object store's write rules (access, lengths, limits, the PDO mapping procedure).
     "cd-sdo|can-driver|$(echo can-driver/src/sdo/*.rs)||--lib --test=sdo_frames --test=sdo_transfers --test=sdo_fuzz --test=object_store"
@@ -116,7 +117,7 @@ MODULES=(
     # manipulator: watchdog, limits and faults of the stage node; the controller's safety
     # checks; statistics; the planner's limit checks; kinematics; the output directory.
     # The node and its collaborators (amplifiers, faults, timers, readings, services).
-    "vs-stage-node|virtual-stage|virtual-stage/src/stage_node.rs $(echo virtual-stage/src/stage_node/*.rs virtual-stage/src/stage_node/amplifiers/*.rs)||--lib --test=node_faults --test=node_drive_state --test=node_protocol --test=node_coupled --test=node_physics --test=node_pdos"
+    "vs-stage-node|virtual-stage|virtual-stage/src/stage_node.rs $(echo virtual-stage/src/stage_node/*.rs virtual-stage/src/stage_node/amplifiers/*.rs)||--lib --test=node_faults --test=node_drive_state --test=node_protocol --test=node_coupled --test=node_physics --test=node_pdos --test=node_collisions"
     # flexstage: the output directory (all or nothing).
     "fs-output-dir|flexstage|flexstage/src/output_dir.rs||--lib --test=output_dir"
     "mp-stats|manipulator|manipulator/src/runtime/stats.rs||--lib --test=runtime_record --test=runtime_loop"
@@ -125,7 +126,7 @@ MODULES=(
     "mp-plan-check|manipulator|manipulator/src/planner/check.rs||--lib --test=plan_limits --test=planner"
     "mp-plan-extrema|manipulator|manipulator/src/planner/extrema.rs||--lib --test=plan_limits --test=planner"
     "mp-kinematics|manipulator|manipulator/src/kinematics/mod.rs||--lib --test=kinematics --test=kinematics_truth"
-    "mp-controller|manipulator|manipulator/src/runtime/controller.rs manipulator/src/runtime/controller/node_watch.rs||--lib --test=runtime_faults --test=runtime_loop --test=runtime_startup --test=runtime_preflight"
+    "mp-controller|manipulator|manipulator/src/runtime/controller.rs manipulator/src/runtime/controller/node_watch.rs||--lib --test=runtime_faults --test=runtime_loop --test=runtime_startup --test=runtime_preflight --test=runtime_collisions"
     "mp-startup|manipulator|manipulator/src/runtime/startup.rs||--lib --test=runtime_startup"
     "mp-configure|manipulator|manipulator/src/runtime/configure.rs||--lib --test=runtime_startup"
     "mp-intake|manipulator|manipulator/src/runtime/intake.rs||--lib --test=runtime_faults --test=runtime_loop"
