@@ -7,7 +7,7 @@
 
 mod runtime_common;
 
-use can_driver::protocol::{AxisCommand, Nmt, NmtCommand};
+use can_driver::protocol::{AxisCommand, Emergency, ErrorRegister, FaultCode, Nmt, NmtCommand};
 use can_driver::{AxisIndex, CanId, CollisionPolicy, Frame, Message, NodeId, Transport};
 use manipulator::runtime::{RunState, RuntimeError, StopReason};
 use runtime_common::{Faults, Rig, SHORT_PLAN, classical_1khz, finish_into, out_dir, rig};
@@ -144,4 +144,30 @@ fn another_nodes_command_channel_is_not_this_controllers() {
     assert_eq!(r.ctl.counters().id_collisions, 0);
     let s = finish_into(r.ctl, &r.out).summary;
     assert!(s.completed, "{}", s.stop_reason);
+}
+
+#[test]
+fn the_nodes_collision_emcy_is_named_by_the_id_it_carries() {
+    // What the node sends when another sender used its packed readings id: EMCY 0x8150,
+    // register generic + communication, the id as data.
+    let emcy = Message::Emergency(Emergency {
+        node: NodeId::new(1).unwrap(),
+        code: FaultCode::CAN_ID_COLLISION,
+        error_register: ErrorRegister::new(0x11).unwrap(),
+        axis: None,
+        data: 0x3C1,
+    });
+    let r = forged_at("collision-node-emcy", 30, CollisionPolicy::SafeStop, emcy);
+    assert_eq!(
+        r.ctl.counters().id_collisions,
+        0,
+        "not on the controller's ids"
+    );
+    let s = finish_into(r.ctl, &r.out).summary;
+    assert_eq!(
+        s.stop_reason,
+        "stage fault: EMCY 0x8150 (CAN-ID collision) on node: node 1 received a frame on \
+         0x3C1 (PACKED_READINGS of node 1), one of its own ids, from another sender (error \
+         register 0x11)"
+    );
 }

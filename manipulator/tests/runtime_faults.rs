@@ -6,8 +6,8 @@ mod runtime_common;
 
 use std::sync::atomic::Ordering;
 
-use can_driver::protocol::{Heartbeat, NodeState};
-use can_driver::{Message, NodeId, Transport};
+use can_driver::protocol::{AxisCommand, AxisReading, Heartbeat, NodeState, Statusword};
+use can_driver::{AxisIndex, Message, NodeId, Transport};
 use manipulator::runtime::{RunState, RuntimeConfig, StopReason};
 use manipulator::stage::PlanarStage;
 use proptest::prelude::*;
@@ -380,4 +380,49 @@ fn frames_of_another_node_are_ignored_and_counted() {
     r.cycles(|_, _| {});
     let s = finish_into(r.ctl, &r.out).summary;
     assert!(s.completed, "{}", s.stop_reason);
+}
+
+#[test]
+fn bus_errors_remote_frames_and_axes_the_run_lacks_are_counted_apart() {
+    let out = out_dir("counted-apart");
+    let mut r = rig(SHORT_PLAN, &classical_1khz(), Faults::default(), &out);
+    r.startup().unwrap();
+    let before = *r.ctl.counters();
+    let node = NodeId::new(1).unwrap();
+    let axis4 = AxisIndex::new(4).unwrap();
+    let other = r.bus.endpoint();
+    // Two bus errors and a remote frame on the controller's heartbeat id (a request, not a
+    // frame of its own).
+    r.bus.inject_bus_error(can_driver::BusError::bus_off());
+    r.bus.inject_bus_error(can_driver::BusError::rx_overflow());
+    r.bus
+        .inject_remote(can_driver::CanId::standard(0x77F).unwrap(), 1);
+    // Node 1's fifth axis, which this three-axis run does not have: a reading (TPDO5,
+    // 0x1C1) and a command (RPDO5, 0x241), neither the controller's.
+    other
+        .send_message(&Message::AxisReading(AxisReading {
+            node,
+            axis: axis4,
+            seq: 0,
+            statusword: Statusword(0x0637),
+            applied_seq: 0,
+            position_m: 0.0,
+        }))
+        .unwrap();
+    other
+        .send_message(&Message::AxisCommand(AxisCommand {
+            node,
+            axis: axis4,
+            seq: 0,
+            voltage_v: 10.0,
+            controlword: AxisCommand::ENABLE_OPERATION,
+        }))
+        .unwrap();
+    r.ctl.poll_rx().unwrap();
+    let c = r.ctl.counters();
+    assert_eq!(c.frames_received - before.frames_received, 5);
+    assert_eq!(c.bus_errors - before.bus_errors, 2);
+    assert_eq!(c.ignored_frames - before.ignored_frames, 3);
+    assert_eq!(c.id_collisions, 0);
+    assert_eq!(c.malformed_frames, before.malformed_frames);
 }

@@ -13,6 +13,8 @@
 #   closed-loop.sh attacks            forged frames mid-run (a reading racing the sim's, the
 #                                     current command, an old one replayed, NMT stop, a disable by
 #                                     SDO): each is an ID collision, the run stops and names it
+#   closed-loop.sh traffic            the loop with and without random traffic on ids nobody owns
+#                                     (cangen): both within the loop's bounds, no collision
 #   closed-loop.sh canopen-master     python-canopen's RemoteNode as the sim's master (master_vs_sim.py)
 #   closed-loop.sh canopen-slave      `flexstage sdo` against python-canopen's LocalNode (local_node.py)
 #
@@ -181,8 +183,12 @@ overruns() {
     echo "${o:-0}"
 }
 
-cmd_loop() {
-    fd_iface
+# loop_within_bounds NAME: the closed loop, attempts NAME1, NAME2, ... until one completes within
+# the bounds against the one-process reference (at most $ATTEMPTS); while $TRAFFIC is set, that
+# command runs in the background during each attempt. Sets LOOP_MOVING to the passing attempt's
+# moving tool error, m.
+loop_within_bounds() {
+    l_name=$1
     say "reference: the same plan, rate, law and physics in one process, simulated time (flexstage demo)"
     flexstage demo --plan "$MOVE" --rate "$RATE" --jerk-psd "$JERK" --physics "$PHYSICS" \
         --out "$OUT/demo" >"$OUT/demo.out" 2>&1 || { cat "$OUT/demo.out"; fail "flexstage demo failed"; }
@@ -195,14 +201,27 @@ cmd_loop() {
     say "closed loop: $(basename "$MOVE") at $RATE Hz, $PHYSICS physics, two processes on $IFACE"
     n=1
     while :; do
-        start_sim "loop$n"
-        run_ctl "loop$n" "$MOVE" --rate "$RATE" --jerk-psd "$JERK"
+        start_sim "$l_name$n"
+        traffic_pids=""
+        if [ -n "${TRAFFIC:-}" ]; then
+            for id in $TRAFFIC_IDS; do
+                cangen "$IFACE" -I "$id" -L r -D r -g "$TRAFFIC_GAP_MS" >/dev/null 2>&1 &
+                traffic_pids="$traffic_pids $!"
+            done
+        fi
+        run_ctl "$l_name$n" "$MOVE" --rate "$RATE" --jerk-psd "$JERK"
         rc=$?
-        stop_sim "loop$n"
-        s=$OUT/loop$n/summary.json
+        if [ -n "$traffic_pids" ]; then
+            # shellcheck disable=SC2086 # a list of pids
+            kill $traffic_pids 2>/dev/null
+            # shellcheck disable=SC2086
+            wait $traffic_pids 2>/dev/null
+        fi
+        stop_sim "$l_name$n"
+        s=$OUT/$l_name$n/summary.json
         [ -f "$s" ] || fail "no $s"
         missed=$(json "$s" missed_cycles)
-        over=$(overruns "loop$n")
+        over=$(overruns "$l_name$n")
         moving=$(json "$s" tool_moving_max_abs_error_m)
         rest=$(json "$s" tool_rest_max_abs_error_m)
         say "attempt $n: $(json "$s" stop_reason); tool error max: moving $(fmt 1e9 "$moving") nm (bound $(fmt 1e9 "$bound_moving")), at rest $(fmt 1e9 "$rest") nm (bound $(fmt 1e9 "$bound_rest")); missed cycles $missed, pacing overruns $over; latency p50 $(fmt 1e6 "$(json "$s" latency_p50_s)") us, p99 $(fmt 1e6 "$(json "$s" latency_p99_s)") us"
@@ -218,12 +237,41 @@ cmd_loop() {
             break
         fi
         counters "$s"
-        say "missed at cycles: $(missed_at "$OUT/loop$n")"
+        say "missed at cycles: $(missed_at "$OUT/$l_name$n")"
         [ "$n" -lt "$ATTEMPTS" ] || fail "$ATTEMPTS attempts, none passed; the last: $why"
         say "attempt $n: $why: again"
         n=$((n + 1))
     done
+    LOOP_MOVING=$moving
+    LOOP_SUMMARY=$s
+}
+
+cmd_loop() {
+    fd_iface
+    loop_within_bounds loop
     say "PASS (attempt $n; $missed of $cycles cycles missed, each ridden through)"
+}
+
+# Other devices' traffic: random lengths and data on ids neither side owns, each one frame per
+# TRAFFIC_GAP_MS ms. 0x1C1 (a fifth axis's TPDO: the stage has three) and 0x741 (node 65's
+# heartbeat) pass the sim's receive filters; 0x123 and 0x7A0 are no protocol id.
+TRAFFIC_IDS="1C1 741 123 7A0"
+TRAFFIC_GAP_MS=${FLEXSTAGE_CL_TRAFFIC_GAP_MS:-2}
+
+cmd_traffic() {
+    fd_iface
+    say "the closed loop with and without other devices' traffic (cangen on $TRAFFIC_IDS, one frame each per $TRAFFIC_GAP_MS ms)"
+    TRAFFIC=""
+    loop_within_bounds quiet
+    quiet=$LOOP_MOVING
+    TRAFFIC=1
+    loop_within_bounds traffic
+    ignored=$(json "$LOOP_SUMMARY" ignored_frames)
+    malformed=$(json "$LOOP_SUMMARY" malformed_frames)
+    collisions=$(json "$LOOP_SUMMARY" id_collisions)
+    [ "$collisions" = 0 ] || fail "$collisions ID collisions counted for traffic on ids nobody owns"
+    [ $((ignored + malformed)) -gt 0 ] || fail "the controller saw none of the traffic (ignored $ignored, malformed $malformed)"
+    say "PASS: under traffic the controller ignored $ignored and dropped $malformed malformed frames, no ID collision; moving tool error $(fmt 1e9 "$LOOP_MOVING") nm against $(fmt 1e9 "$quiet") nm without ($(awk -v a="$LOOP_MOVING" -v b="$quiet" 'BEGIN { printf "%.3f", a / b }') x); both within the loop's bounds"
 }
 
 cmd_silent_sensor() {
@@ -654,6 +702,7 @@ slave_transfers() {
 case ${1:-} in
 loop) cmd_loop ;;
 attacks) cmd_attacks ;;
+traffic) cmd_traffic ;;
 sdo) cmd_sdo ;;
 canopen-master) cmd_canopen_master ;;
 canopen-slave) cmd_canopen_slave ;;
@@ -662,7 +711,7 @@ silent-controller) cmd_silent_controller ;;
 latency) cmd_latency ;;
 sweep) cmd_sweep ;;
 *)
-    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo|attacks|canopen-master|canopen-slave" >&2
+    echo "usage: $0 loop|silent-sensor|silent-controller|latency|sweep|sdo|attacks|traffic|canopen-master|canopen-slave" >&2
     exit 2
     ;;
 esac

@@ -8,7 +8,7 @@
 
 mod node_common;
 
-use can_driver::protocol::{SdoFrame, Sync};
+use can_driver::protocol::{Nmt, NmtCommand, SdoFrame, Sync};
 use can_driver::{CanId, Clock, Frame, Message, Transport};
 use node_common::*;
 use virtual_stage::{StagePhysics, UncoupledStage};
@@ -147,6 +147,16 @@ fn an_rpdo_of_the_wrong_length_is_answered_by_emcy() {
     assert_eq!(h.node.output_voltages_v()[0], 35.0);
     assert_eq!(h.node.stats().pdo_errors, 3);
     assert_eq!(h.node.state(), can_driver::protocol::NodeState::Operational);
+    // NMT pre-operational, then start: the PDOs are read again, the count is kept.
+    for command in [NmtCommand::EnterPreOperational, NmtCommand::Start] {
+        h.send(Message::Nmt(Nmt {
+            command,
+            target: Some(h.node_id),
+        }));
+        let _ = raw(&mut h);
+    }
+    assert_eq!(h.node.state(), can_driver::protocol::NodeState::Operational);
+    assert_eq!(h.node.stats().pdo_errors, 3, "kept across the new read");
 }
 
 /// An expedited download to node 1 refused with `code` (`80 ii ii ss cc cc cc cc`).
