@@ -168,6 +168,6 @@ fn the_nodes_collision_emcy_is_named_by_the_id_it_carries() {
         s.stop_reason,
         "stage fault: EMCY 0x8150 (CAN-ID collision) on node: node 1 received a frame on \
          0x3C1 (PACKED_READINGS of node 1), one of its own ids, from another sender (error \
-         register 0x11)"
+         register 0x11), in cycle 30"
     );
 }

@@ -108,11 +108,12 @@ impl<T: Transport> Controller<T> {
         {
             self.fault(format!(
                 "EMCY {} on {axis}: node {} received a frame on {}, one of its own ids, from \
-                 another sender (error register 0x{:02X})",
+                 another sender (error register 0x{:02X}), in cycle {}",
                 e.code,
                 self.node,
                 id_named(id),
-                e.error_register.bits()
+                e.error_register.bits(),
+                self.cycle
             ));
             return;
         }
